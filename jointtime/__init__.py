@@ -1,0 +1,25 @@
+"""jointtime: time-optimal retiming of joint paths with continuous acceleration.
+
+Implements Singh, Gopalakrishnan & Krishna, "Time Optimal Control along
+Specified Paths with Acceleration Continuity: A Non-Linear Time Scaling based
+approach", for n-joint arms::
+
+    import jointtime
+    path = jointtime.JointPath.from_waypoints(waypoints)      # (n, dof)
+    traj = jointtime.retime(path, jointtime.Limits(vmax, amax))
+    q, qd, qdd = traj(t), traj(t, 1), traj(t, 2)
+"""
+
+from .errors import InfeasibleError, InvalidInputError, JointtimeError, SolverError
+from .limits import Limits
+from .path import JointPath
+from .retime import METHODS, retime
+from .robots import Robot, load_robot, robot_names
+from .trajectory import Trajectory, TrajectoryInfo
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "JointPath", "Limits", "retime", "Trajectory", "TrajectoryInfo", "load_robot", "robot_names",
+    "Robot", "METHODS", "JointtimeError", "InvalidInputError", "InfeasibleError", "SolverError",
+]

@@ -1,0 +1,157 @@
+"""Constraint kinds: each turns the limits into sparse QP rows at sample points.
+
+Two shapes cover the kinematic (and, later, the dynamic) limits of an arm:
+
+- first order, ``lo <= udot a(u) <= hi``: joint velocity (``a = q'``);
+- second order, ``lo <= udot^2 (a(u) k + b(u)) <= hi``: joint acceleration
+  (``a = q'``, ``b = q''``, paper eqs. 7-9); joint torque has the same form.
+
+A constraint object gives, for the sample points ``pts`` (a :class:`Points`):
+
+- ``rows(pts, lin)``: linear rows ``G x <= h`` valid for the current SCP
+  iterate ``lin`` (exact for first order; the DC linearisation for second order),
+- ``ratio(pts, sd, sdd)``: the true worst ``|value| / bound`` per point for a
+  given ``(udot, uddot)``, used for feasibility checks and refinement.
+
+Adding a kind of limit means adding one class here and listing it in
+:func:`kinematic_constraints`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+from .limits import Limits
+
+#: Joint motion coefficients below this are treated as "joint not moving here".
+_TINY = 1e-14
+
+
+@dataclass(frozen=True)
+class Points:
+    """Sample points along the path where constraints are imposed.
+
+    ``seg``/``tau`` locate each point (segment index, offset into the segment);
+    ``dq``/``ddq`` are ``q'(u), q''(u)`` there, shape (P, dof); ``L, lc, K, kc``
+    are the affine maps ``l = L x + lc`` and ``k = K x + kc``.  ``l_max`` is the
+    velocity-limit curve ``log s(u)`` (eq. 20), +inf where unbounded.
+    ``margin`` (<= 1) multiplies every bound at a point: the refinement lowers
+    it in cells whose limits are exceeded between the points.
+    """
+
+    seg: np.ndarray
+    tau: np.ndarray
+    u: np.ndarray
+    dq: np.ndarray
+    ddq: np.ndarray
+    L: sp.csr_matrix
+    lc: np.ndarray
+    K: sp.csr_matrix
+    kc: np.ndarray
+    l_max: np.ndarray
+    margin: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.u)
+
+
+def velocity_limit_curve(dq: np.ndarray, vmax: np.ndarray) -> np.ndarray:
+    """``log s(u) = min_j log(vmax_j / |q'_j(u)|)`` (eq. 20, per joint); +inf if unbounded."""
+    with np.errstate(divide="ignore"):
+        r = np.where(np.abs(dq) > _TINY, vmax / np.abs(dq), np.inf)
+    return np.log(r.min(axis=1))
+
+
+class JointVelocity:
+    """``|q'_j(u) udot| <= v_j``: in log space the linear row ``l(u) <= log s(u)`` (eq. 19)."""
+
+    name = "velocity"
+    order = 1  # power of udot in the limited quantity
+
+    def __init__(self, vmax: np.ndarray):
+        self.vmax = vmax
+
+    def rows(self, pts: Points, lin, slack=None):
+        keep = np.isfinite(pts.l_max)
+        return pts.L[keep], (pts.l_max + np.log(pts.margin) - pts.lc)[keep]
+
+    def ratio(self, pts_dq: np.ndarray, ddq: np.ndarray, sd: np.ndarray, sdd: np.ndarray):
+        return (np.abs(pts_dq * sd[:, None]) / self.vmax).max(axis=1)
+
+
+class JointAcceleration:
+    """``|q'_j(u) uddot + q''_j(u) udot^2| <= a_j`` in difference-of-convex form.
+
+    With ``g = q'' + q' k`` (linear in ``x``) the limit reads
+    ``2 l + log|g| <= log a`` (eqs. 23-24).  The slack split (26) with the
+    linearisation (29) of ``log J`` at ``J^k``, and the slack eliminated
+    (``J = |g|`` at the optimum, notes section 2), gives two linear rows::
+
+        +g / J^k + 2 l <= 1 + log(a / J^k)
+        -g / J^k + 2 l <= 1 + log(a / J^k)          (eq. 30)
+
+    Both are tangent planes of a convex function, so every iterate satisfies
+    the true limit at the sample points.  ``J^k`` is the current ``|g|`` per
+    sign, floored at ``a / s(u)^2``, the bound at the velocity limit: a tangent
+    point above the velocity limit is never useful and a tiny ``J^k`` would
+    freeze ``g`` near zero.
+    """
+
+    name = "acceleration"
+    order = 2
+
+    def __init__(self, amax: np.ndarray):
+        self.amax = amax
+        self.joints = np.flatnonzero(np.isfinite(amax))
+
+    def linearisation_point(self, pts: Points, lin, slack=None) -> tuple[np.ndarray, np.ndarray]:
+        """``(J_up, J_lo)``, shape (P, n_joints): slack values for the two rows.
+
+        ``lin = (l, k)`` at the points is the iterate to linearise around;
+        ``slack``, if given, replaces ``|g|`` as the paper's initial guess
+        ``J^0``.  Where ``k`` does not depend on ``x`` (inside a rest ramp),
+        ``J = |g|`` makes the row exact.
+        """
+        joints = self.joints
+        a = self.amax[joints]
+        l_cap = np.where(np.isfinite(pts.l_max), pts.l_max, 20.0)
+        floor = a[None, :] * np.exp(-2.0 * l_cap)[:, None]
+        g = pts.ddq[:, joints] + pts.dq[:, joints] * lin[1][:, None]
+        J_up, J_lo = g, -g
+        if slack is not None:
+            J_up = J_lo = np.broadcast_to(np.asarray(slack, dtype=float), floor.shape)
+        fixed = (np.diff(pts.K.indptr) == 0)[:, None]
+        J_up = np.where(fixed, np.abs(g), np.maximum(J_up, floor))
+        J_lo = np.where(fixed, np.abs(g), np.maximum(J_lo, floor))
+        return J_up, J_lo
+
+    def rows(self, pts: Points, lin, slack=None):
+        J_up, J_lo = self.linearisation_point(pts, lin, slack)
+        blocks, rhs = [], []
+        for col, j in enumerate(self.joints):
+            a_j, b_j = pts.dq[:, j], pts.ddq[:, j]
+            moving = ((np.abs(a_j) + np.abs(b_j)) > _TINY) & (J_up[:, col] > 0) & (J_lo[:, col] > 0)
+            if not moving.any():
+                continue
+            g0 = b_j + a_j * pts.kc  # g = a_j K x + g0
+            for sign, J in ((1.0, J_up[:, col]), (-1.0, J_lo[:, col])):
+                D = sp.diags(sign * a_j / J)
+                G = (D @ pts.K + 2.0 * pts.L)[moving]
+                h = 1.0 + np.log(self.amax[j] * pts.margin / J) - 2.0 * pts.lc - sign * g0 / J
+                blocks.append(G)
+                rhs.append(h[moving])
+        if not blocks:
+            return sp.csr_matrix((0, pts.L.shape[1])), np.empty(0)
+        return sp.vstack(blocks, format="csr"), np.concatenate(rhs)
+
+    def ratio(self, dq: np.ndarray, ddq: np.ndarray, sd: np.ndarray, sdd: np.ndarray):
+        acc = dq * sdd[:, None] + ddq * (sd**2)[:, None]
+        return (np.abs(acc) / self.amax).max(axis=1)
+
+
+def kinematic_constraints(limits: Limits) -> list:
+    """The constraint objects for joint velocity and acceleration limits."""
+    return [JointVelocity(limits.velocity), JointAcceleration(limits.acceleration)]

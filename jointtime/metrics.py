@@ -1,0 +1,39 @@
+"""Measures of a trajectory used by the demo, the tests and the comparisons."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .trajectory import Trajectory
+
+
+def acceleration_change(traj: Trajectory, dt: float = 1e-3, samples: int = 20001) -> np.ndarray:
+    """Largest ``|qddot_j(t + dt) - qddot_j(t)|`` per joint over ``samples`` start times [rad/s^2].
+
+    A jump in acceleration shows up in full however small ``dt`` is; a
+    continuous acceleration gives a value that shrinks with ``dt``.
+    """
+    T = traj.duration
+    t = np.linspace(0.0, max(T - dt, 0.0), samples)
+    return np.abs(traj(np.minimum(t + dt, T), 2) - traj(t, 2)).max(axis=0)
+
+
+def peak_jerk(traj: Trajectory, dt: float = 1e-4, samples: int = 20001) -> float:
+    """Largest finite-difference joint jerk ``|dqddot| / dt`` [rad/s^3] (jumps give ~ jump / dt)."""
+    return float(acceleration_change(traj, dt, samples).max() / dt)
+
+
+def summary(traj: Trajectory, samples: int = 20001) -> dict[str, float]:
+    """Duration, worst limit ratios, acceleration continuity and end accelerations."""
+    ratio = traj.limit_ratio(samples)
+    a = traj.limits.acceleration
+    ends = traj(np.array([0.0, traj.duration]), 2)
+    return {
+        "duration": traj.duration,
+        "velocity_ratio": ratio["velocity"],
+        "acceleration_ratio": ratio["acceleration"],
+        "acc_change_1ms": float((acceleration_change(traj, 1e-3, samples) / a).max()),
+        "peak_jerk": peak_jerk(traj, 1e-4, samples),
+        "end_acceleration": float((np.abs(ends) / a).max()),
+        "solve_time": traj.info.solve_time,
+    }

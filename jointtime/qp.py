@@ -1,0 +1,74 @@
+"""The one module that talks to the QP solver (PIQP).
+
+Problem form: ``min 0.5 x'Px + c'x  s.t.  A x = b,  G x <= h``.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import piqp
+import scipy.sparse as sp
+
+
+
+SOLVED = "PIQP_SOLVED"
+
+
+@dataclass(frozen=True)
+class QPResult:
+    x: np.ndarray
+    status: str
+    iterations: int
+    setup_time: float  # [s] building the solver's data (factorisation pattern, scaling)
+    solve_time: float  # [s] PIQP's own solve
+
+
+class QPSolver:
+    """Solves a sequence of QPs; reuses PIQP's set-up when the sparsity pattern repeats."""
+
+    def __init__(self, eps_abs: float = 1e-9, eps_rel: float = 1e-10, max_iter: int = 250):
+        self._settings = dict(eps_abs=eps_abs, eps_rel=eps_rel, max_iter=max_iter)
+        self._solver = None
+        self._pattern = None
+
+    def _new_solver(self):
+        s = piqp.SparseSolver()
+        for k, v in self._settings.items():
+            setattr(s.settings, k, v)
+        s.settings.verbose = False
+        return s
+
+    @staticmethod
+    def _signature(*mats):
+        return tuple((m.shape, m.indptr.tobytes(), m.indices.tobytes()) for m in mats)
+
+    def solve(self, P, c, A, b, G, h) -> QPResult:
+        P = sp.triu(sp.csc_matrix(P), format="csc")
+        A, G = sp.csc_matrix(A), sp.csc_matrix(G)
+        for m in (P, A, G):
+            m.sort_indices()
+        sig = self._signature(P, A, G)
+        t0 = time.perf_counter()
+        if self._solver is not None and sig == self._pattern:
+            self._solver.update(P=P, c=c, A=A, b=b, G=G, h_u=h)
+        else:
+            self._solver = self._new_solver()
+            self._solver.setup(P, c, A, b, G, None, h)
+            self._pattern = sig
+        t1 = time.perf_counter()
+        status = self._solver.solve()
+        t2 = time.perf_counter()
+        x = np.array(self._solver.result.x, dtype=float)
+        name = str(status).split(".")[-1]
+        if status == piqp.PIQP_SOLVED and not np.isfinite(x).all():
+            name = "PIQP_NUMERICS"
+        return QPResult(x, name, int(self._solver.result.info.iter), t1 - t0, t2 - t1)
+
+    @property
+    def size(self) -> str:
+        return "no QP set up" if self._pattern is None else (
+            f"{self._pattern[0][0][0]} variables, {self._pattern[1][0][0]} equalities, "
+            f"{self._pattern[2][0][0]} inequalities")

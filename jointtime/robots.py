@@ -1,0 +1,94 @@
+"""Arm models from example-robot-data with per-robot limits from ``robots/NAME.toml``.
+
+The URDFs come from the ``example-robot-data`` package (its files only; the
+Python loaders are not needed): the model is built with
+``pinocchio.buildModelFromUrdf`` and reduced to the arm joints.
+"""
+
+from __future__ import annotations
+
+import importlib.metadata
+import importlib.resources
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .errors import InvalidInputError
+from .limits import Limits
+
+
+@dataclass(frozen=True)
+class Robot:
+    """An arm: Pinocchio model of the arm joints and their limits."""
+
+    name: str
+    model: object  # pinocchio.Model
+    limits: Limits
+    joint_names: tuple[str, ...]
+    lower: np.ndarray  # position limits [rad]
+    upper: np.ndarray
+    sources: dict
+
+    @property
+    def dof(self) -> int:
+        return int(self.model.nv)
+
+    def random_waypoints(self, n: int, rng: np.random.Generator, margin: float = 0.05) -> np.ndarray:
+        """``n`` random configurations inside the joint ranges (shrunk by ``margin``, capped to +-pi)."""
+        lo = np.maximum(self.lower, -np.pi)
+        hi = np.minimum(self.upper, np.pi)
+        pad = margin * (hi - lo)
+        return rng.uniform(lo + pad, hi - pad, size=(n, self.dof))
+
+
+def _robot_files() -> dict[str, Path]:
+    root = importlib.resources.files("jointtime.robot_data")
+    return {Path(p.name).stem: Path(str(p)) for p in root.iterdir() if p.name.endswith(".toml")}
+
+
+def robot_names() -> list[str]:
+    """Names accepted by :func:`load_robot`."""
+    return sorted(_robot_files())
+
+
+def _urdf_root() -> Path:
+    dist = importlib.metadata.distribution("example-robot-data")
+    return Path(str(dist.locate_file("cmeel.prefix/share/example-robot-data/robots")))
+
+
+def load_robot(name: str) -> Robot:
+    """Load an arm by name (see :func:`robot_names`), e.g. ``"panda"``."""
+    import pinocchio as pin
+
+    files = _robot_files()
+    if name not in files:
+        raise InvalidInputError(f"unknown robot {name!r}; available: {', '.join(sorted(files))}")
+    spec = tomllib.loads(files[name].read_text())
+    urdf = _urdf_root() / spec["urdf"]
+    if not urdf.exists():
+        raise InvalidInputError(f"robot {name!r}: URDF {urdf} not found (is example-robot-data installed?)")
+    model = pin.buildModelFromUrdf(str(urdf))
+    locked = [model.getJointId(j) for j in spec.get("locked_joints", [])]
+    if locked:
+        model = pin.buildReducedModel(model, locked, pin.neutral(model))
+    if model.nq != model.nv:
+        raise InvalidInputError(f"robot {name!r}: continuous joints (nq != nv) are not supported")
+    acc = np.array(spec["acceleration"]["values"], dtype=float)
+    if acc.size != model.nv:
+        raise InvalidInputError(f"robots/{name}.toml lists {acc.size} accelerations for {model.nv} joints")
+    limits = Limits(np.array(model.velocityLimit, dtype=float), acc)
+    sources = {k: spec[k]["source"] for k in ("velocity", "acceleration", "jerk") if k in spec}
+    jerk = np.array(spec["jerk"]["values"], dtype=float) if "jerk" in spec else None
+    if jerk is not None:
+        sources["jerk_values"] = jerk.tolist()
+    return Robot(
+        name=name,
+        model=model,
+        limits=limits,
+        joint_names=tuple(model.names[1:]),
+        lower=np.array(model.lowerPositionLimit, dtype=float),
+        upper=np.array(model.upperPositionLimit, dtype=float),
+        sources=sources,
+    )

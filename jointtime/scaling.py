@@ -1,0 +1,388 @@
+"""The exponential time scaling: the path velocity ``udot(u)`` as a chain of exponentials.
+
+Notation (paper, Sec. III, and ``shared/notes``): on segment ``[u_i, u_{i+1}]``
+the paper writes ``udot = p exp(-q u^2 - r u)`` (eq. 10).  We carry two node
+quantities instead of ``(p, q, r)``:
+
+- ``l(u) = log udot(u)``
+- ``k(u) = uddot / udot^2 = dl/du = -(2 q u + r)``  (eq. 17)
+
+With acceleration continuity (method ``"continuous"``) ``k`` is piecewise
+linear and continuous, which *is* the paper's continuity condition (22), and
+``l`` is its integral, so node values obey the trapezoid rule exactly::
+
+    l_{i+1} = l_i + h_i (k_i + k_{i+1}) / 2          (h_i = u_{i+1} - u_i)
+
+The paper's earlier variant (its ref. [16], ``udot = p exp(-q u)``, eq. 32,
+method ``"discontinuous"``) has ``l`` piecewise linear and ``k`` constant per
+segment, jumping at the nodes.
+
+An exponential is never zero, so a motion that starts or ends at rest gets a
+*ramp* segment at that end: ``udot = exp(l_a) (tau / h)^beta`` with ``tau`` the
+distance from the resting end.  ``beta = 2/3`` is constant path jerk from rest
+(``uddot = 0`` at the standstill, used by ``"continuous"``); ``beta = 1/2`` is
+constant path acceleration (used by ``"discontinuous"``, which does not claim
+continuity).  The ramp's only unknown is ``l_a``, its speed at the inner end.
+
+Everything the optimiser needs -- ``l`` and ``k`` at any point of any segment
+-- is affine in the unknown vector ``x``; :meth:`Parametrization.maps` returns
+those affine maps as sparse matrices.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+
+EXP, RAMP_START, RAMP_END = 0, 1, 2
+BETA = {"continuous": 2.0 / 3.0, "discontinuous": 0.5}
+
+_GL_X, _GL_W = np.polynomial.legendre.leggauss(16)
+_GL_X = 0.5 * (_GL_X + 1.0)  # nodes on [0, 1]
+_GL_W = 0.5 * _GL_W
+
+
+def make_grid(
+    u0: float,
+    uf: float,
+    segments: int,
+    rest_start: bool,
+    rest_end: bool,
+    ramp_fraction: float,
+    grading: float = 2.0,
+) -> np.ndarray:
+    """Nodes ``u_0 < ... < u_N`` with geometric refinement towards resting ends.
+
+    The interior is uniform with ``segments`` cells.  At an end that starts or
+    stops at rest the first cell is split geometrically (ratio ``grading``)
+    until the cell touching the end has length ``<= ramp_fraction * (uf - u0)``:
+    the profile from rest behaves like ``udot ~ tau^beta`` and needs small cells
+    there, and the ramp cell length sets how quickly the acceleration builds up.
+    """
+    L = uf - u0
+    h = L / segments
+    interior = np.linspace(u0, uf, segments + 1)
+    head = tail = np.empty(0)
+    n_split = max(0, int(np.ceil(np.log(h / (ramp_fraction * L)) / np.log(grading))))
+    if n_split:
+        offsets = h * grading ** -np.arange(1, n_split + 1, dtype=float)
+        if rest_start:
+            head = u0 + offsets
+        if rest_end:
+            tail = uf - offsets
+    return np.unique(np.r_[interior, head, tail])
+
+
+@dataclass(frozen=True)
+class ExponentialProfile:
+    """A piecewise exponential path-velocity profile: the time law ``u(t)``.
+
+    Per segment ``i`` (``h = u[i+1] - u[i]``, ``tau = u - u[i]``):
+
+    - ``EXP``: ``l = la + ka tau + (kb - ka) tau^2 / (2 h)``, ``k = ka + (kb - ka) tau / h``
+    - ``RAMP_START``: ``udot = exp(la) (tau / h)^beta``
+    - ``RAMP_END``: ``udot = exp(la) ((h - tau) / h)^beta``
+    """
+
+    u: np.ndarray  # (N + 1,) nodes
+    kind: np.ndarray  # (N,) EXP / RAMP_START / RAMP_END
+    la: np.ndarray  # (N,) l at the segment start (at the inner end for RAMP_START)
+    ka: np.ndarray  # (N,) k at the segment start (EXP only)
+    kb: np.ndarray  # (N,) k at the segment end (EXP only)
+    beta: float
+
+    def __post_init__(self) -> None:
+        h = np.diff(self.u)
+        seg_t = np.empty_like(h)
+        e = self.kind == EXP
+        seg_t[e] = h[e] * (_GL_W * np.exp(-self._l_exp(e, h[e][:, None] * _GL_X))).sum(axis=1)
+        seg_t[~e] = h[~e] * np.exp(-self.la[~e]) / (1.0 - self.beta)
+        object.__setattr__(self, "h", h)
+        object.__setattr__(self, "seg_t", seg_t)
+        object.__setattr__(self, "t_nodes", np.r_[0.0, np.cumsum(seg_t)])
+
+    @property
+    def duration(self) -> float:
+        return float(self.t_nodes[-1])
+
+    def _l_exp(self, seg, tau):
+        """``l`` on EXP segments ``seg`` (index or mask) at offsets ``tau`` (broadcast)."""
+        la, ka, kb, h = self.la[seg], self.ka[seg], self.kb[seg], np.diff(self.u)[seg]
+        if np.ndim(tau) == 2:
+            la, ka, kb, h = la[:, None], ka[:, None], kb[:, None], h[:, None]
+        return la + ka * tau + (kb - ka) * tau**2 / (2.0 * h)
+
+    def segment_of(self, u: np.ndarray) -> np.ndarray:
+        """Segment index of each ``u`` (half-open ``[u_i, u_{i+1})``, last one closed)."""
+        return np.clip(np.searchsorted(self.u, u, side="right") - 1, 0, len(self.kind) - 1)
+
+    def derivatives(self, u: np.ndarray, seg: np.ndarray | None = None):
+        """``(udot, uddot, udddot)`` at path positions ``u`` [1/s, 1/s^2, 1/s^3 in u units].
+
+        ``seg`` forces the segment each point belongs to (used at nodes, where
+        the ``"discontinuous"`` profile has two one-sided accelerations).
+        """
+        u = np.asarray(u, dtype=float)
+        seg = self.segment_of(u) if seg is None else seg
+        tau = u - self.u[seg]
+        h = self.h[seg]
+        kind = self.kind[seg]
+        sd, sdd, sddd = (np.zeros_like(u) for _ in range(3))
+        e = kind == EXP
+        if e.any():
+            s, ta, hh = seg[e], tau[e], h[e]
+            ka, kb = self.ka[s], self.kb[s]
+            k = ka + (kb - ka) * ta / hh
+            dk = (kb - ka) / hh
+            sd[e] = np.exp(self._l_exp(s, ta))
+            sdd[e] = k * sd[e] ** 2  # eq. (17)
+            sddd[e] = sd[e] ** 3 * (dk + 2.0 * k**2)
+        r = ~e
+        if r.any():
+            b = self.beta
+            s, hh = seg[r], h[r]
+            dist = np.where(kind[r] == RAMP_START, tau[r], hh - tau[r]).clip(0.0, None)
+            sign = np.where(kind[r] == RAMP_START, 1.0, -1.0)
+            E = np.exp(self.la[s])
+            # closed forms of d^m/dt^m of u for udot = E (dist/h)^beta, finite at dist = 0
+            sd[r] = E * (dist / hh) ** b
+            sdd[r] = sign * b * E**2 * dist ** (2 * b - 1) / hh ** (2 * b)
+            if b * (2 * b - 1) != 0.0:
+                sddd[r] = b * (2 * b - 1) * E**3 * dist ** (3 * b - 2) / hh ** (3 * b)
+        return sd, sdd, sddd
+
+    def state(self, t: np.ndarray):
+        """``(u, udot, uddot, udddot)`` at times ``t`` in ``[0, duration]``."""
+        u, seg = self._locate(t)
+        return (u, *self.derivatives(u, seg))
+
+    def u_of_t(self, t: np.ndarray) -> np.ndarray:
+        """Path position ``u(t)`` for ``t`` in ``[0, duration]`` (inverse of ``t(u)``)."""
+        return self._locate(t)[0]
+
+    def _locate(self, t):
+        t = np.clip(np.asarray(t, dtype=float), 0.0, self.duration)
+        seg = np.clip(np.searchsorted(self.t_nodes, t, side="right") - 1, 0, len(self.kind) - 1)
+        dt = t - self.t_nodes[seg]
+        h = self.h[seg]
+        tau = np.zeros_like(t)
+        kind = self.kind[seg]
+        b = self.beta
+        rs, re = kind == RAMP_START, kind == RAMP_END
+        # ramp: t - t_start = exp(-la) h^beta dist^(1 - beta) / (1 - beta), solved for dist
+        for mask, elapsed in ((rs, dt[rs]), (re, self.seg_t[seg[re]] - dt[re])):
+            if mask.any():
+                s = seg[mask]
+                dist = (elapsed.clip(0.0, None) * (1 - b) * np.exp(self.la[s]) / h[mask] ** b) ** (1 / (1 - b))
+                tau[mask] = dist if mask is rs else h[mask] - dist
+        e = kind == EXP
+        if e.any():
+            tau[e] = self._invert_exp(seg[e], dt[e], h[e])
+        return np.clip(self.u[seg] + np.clip(tau, 0.0, h), self.u[0], self.u[-1]), seg
+
+    def _invert_exp(self, seg, dt, h):
+        """Solve ``int_0^tau exp(-l) = dt`` on EXP segments by safeguarded Newton."""
+        lo, hi = np.zeros_like(dt), h.copy()
+        tau = h * np.clip(dt / self.seg_t[seg], 0.0, 1.0)
+        for _ in range(50):
+            F = tau * (_GL_W * np.exp(-self._l_exp(seg, tau[:, None] * _GL_X))).sum(axis=1) - dt
+            lo = np.where(F < 0, tau, lo)
+            hi = np.where(F > 0, tau, hi)
+            step = F * np.exp(self._l_exp(seg, tau))
+            new = tau - step
+            bad = (new <= lo) | (new >= hi)
+            new = np.where(bad, 0.5 * (lo + hi), new)
+            if np.all(np.abs(new - tau) <= 1e-15 * h + 1e-300):
+                return new
+            tau = new
+        return tau
+
+
+@dataclass(frozen=True)
+class ConstantAccelerationProfile:
+    """TOPP-RA's time law: ``udot^2`` linear in ``u`` on each grid segment.
+
+    ``sd`` are the path velocities at the grid nodes ``u``; the path
+    acceleration is constant on each segment and jumps at the nodes.
+    """
+
+    u: np.ndarray
+    sd: np.ndarray
+
+    def __post_init__(self) -> None:
+        h = np.diff(self.u)
+        acc = (self.sd[1:] ** 2 - self.sd[:-1] ** 2) / (2.0 * h)
+        seg_t = 2.0 * h / (self.sd[1:] + self.sd[:-1])
+        object.__setattr__(self, "acc", acc)
+        object.__setattr__(self, "t_nodes", np.r_[0.0, np.cumsum(seg_t)])
+
+    @property
+    def duration(self) -> float:
+        return float(self.t_nodes[-1])
+
+    def state(self, t: np.ndarray):
+        """``(u, udot, uddot, udddot)`` at times ``t``."""
+        t = np.clip(np.asarray(t, dtype=float), 0.0, self.duration)
+        seg = np.clip(np.searchsorted(self.t_nodes, t, side="right") - 1, 0, len(self.acc) - 1)
+        tau = t - self.t_nodes[seg]
+        a = self.acc[seg]
+        u = np.clip(self.u[seg] + self.sd[seg] * tau + 0.5 * a * tau**2, self.u[0], self.u[-1])
+        return u, self.sd[seg] + a * tau, a, np.zeros_like(t)
+
+
+class Parametrization:
+    """Maps the QP unknowns ``x`` to the profile for one method on one grid.
+
+    Unknowns: ``"continuous"``: ``x = (l_0..l_N, k_0..k_N)``;
+    ``"discontinuous"``: ``x = (l_0..l_N)``.  Node unknowns inside a ramp are
+    unused and pinned to 0 by an equality row.
+    """
+
+    def __init__(self, u: np.ndarray, method: str, rest_start: bool, rest_end: bool):
+        if method not in BETA:
+            raise ValueError(method)
+        self.u = u
+        self.h = np.diff(u)
+        self.N = len(u) - 1
+        self.method = method
+        self.beta = BETA[method]
+        self.continuous = method == "continuous"
+        self.nx = 2 * (self.N + 1) if self.continuous else self.N + 1
+        kind = np.full(self.N, EXP)
+        if rest_start:
+            kind[0] = RAMP_START
+        if rest_end:
+            kind[-1] = RAMP_END
+        self.kind = kind
+
+    def il(self, i):
+        return np.asarray(i)
+
+    def ik(self, i):
+        return self.N + 1 + np.asarray(i)
+
+    def anchor(self, seg: np.ndarray) -> np.ndarray:
+        """Index of the ``l`` unknown that sets each segment's level."""
+        return np.where(self.kind[seg] == RAMP_START, seg + 1, seg)
+
+    def maps(self, seg: np.ndarray, tau: np.ndarray):
+        """Affine maps ``l = L x + lc``, ``k = K x + kc`` at points ``(seg, tau)``.
+
+        Returns ``(L, lc, K, kc)`` with ``L, K`` sparse CSR of shape (P, nx).
+        Ramp points must have ``0 < dist <= h`` from the resting end.
+        """
+        P = len(seg)
+        h = self.h[seg]
+        kind = self.kind[seg]
+        rows = np.arange(P)
+        lc, kc = np.zeros(P), np.zeros(P)
+        Lr, Lc, Lv, Kr, Kc, Kv = [], [], [], [], [], []
+        e = kind == EXP
+        re, s, t, hh = rows[e], seg[e], tau[e], h[e]
+        if self.continuous:
+            wa, wb = t - t**2 / (2 * hh), t**2 / (2 * hh)
+            Lr += [re, re, re]
+            Lc += [self.il(s), self.ik(s), self.ik(s + 1)]
+            Lv += [np.ones_like(t), wa, wb]
+            Kr += [re, re]
+            Kc += [self.ik(s), self.ik(s + 1)]
+            Kv += [1 - t / hh, t / hh]
+        else:
+            Lr += [re, re]
+            Lc += [self.il(s), self.il(s + 1)]
+            Lv += [1 - t / hh, t / hh]
+            Kr += [re, re]
+            Kc += [self.il(s), self.il(s + 1)]
+            Kv += [-1 / hh, 1 / hh]
+        r = ~e
+        if r.any():
+            rr, s = rows[r], seg[r]
+            start = kind[r] == RAMP_START
+            dist = np.where(start, tau[r], h[r] - tau[r])
+            Lr.append(rr)
+            Lc.append(self.anchor(s))
+            Lv.append(np.ones(len(rr)))
+            lc[r] = self.beta * np.log(dist / h[r])
+            kc[r] = np.where(start, 1.0, -1.0) * self.beta / dist
+
+        def mat(r_, c_, v_):
+            if not r_:
+                return sp.csr_matrix((P, self.nx))
+            return sp.csr_matrix(
+                (np.concatenate(v_), (np.concatenate(r_), np.concatenate(c_))), shape=(P, self.nx)
+            )
+
+        return mat(Lr, Lc, Lv), lc, mat(Kr, Kc, Kv), kc
+
+    def equalities(self, sd0: float, sdd0: float, sdf: float, sddf: float):
+        """Linear equalities ``A x = b``: trapezoid rule, ramp joins and boundary states.
+
+        - continuity and node consistency of ``l`` (trapezoid rule, from eq. 22),
+        - ``k`` at a ramp's inner end equals the ramp's ``k`` (acceleration continuity),
+        - ``l = log udot`` and ``k = uddot / udot^2`` at moving ends (eqs. 5, 6, 21, C_aeq).
+        """
+        N, h = self.N, self.h
+        rows: list[tuple[list, list, float]] = []
+        if self.continuous:
+            for i in np.flatnonzero(self.kind == EXP):
+                rows.append(([self.il(i + 1), self.il(i), self.ik(i), self.ik(i + 1)],
+                             [1.0, -1.0, -h[i] / 2, -h[i] / 2], 0.0))
+        ends = ((0, RAMP_START, 1, sd0, sdd0, 1.0), (N - 1, RAMP_END, N - 1, sdf, sddf, -1.0))
+        for seg, ramp_kind, inner, sd, sdd, sign in ends:
+            outer = 0 if ramp_kind == RAMP_START else N
+            if self.kind[seg] == ramp_kind:
+                rows.append(([self.il(outer)], [1.0], 0.0))  # unused
+                if self.continuous:
+                    rows.append(([self.ik(outer)], [1.0], 0.0))
+                    rows.append(([self.ik(inner)], [1.0], sign * self.beta / h[seg]))
+            else:
+                rows.append(([self.il(outer)], [1.0], float(np.log(sd))))
+                if self.continuous:
+                    rows.append(([self.ik(outer)], [1.0], sdd / sd**2))
+                else:
+                    a, b = (0, 1) if ramp_kind == RAMP_START else (N - 1, N)
+                    rows.append(([self.il(b), self.il(a)], [1 / h[seg], -1 / h[seg]], sdd / sd**2))
+        r = np.concatenate([[j] * len(c) for j, (c, _, _) in enumerate(rows)])
+        c = np.concatenate([np.asarray(c, dtype=int) for c, _, _ in rows])
+        v = np.concatenate([v for _, v, _ in rows])
+        A = sp.csr_matrix((v, (r, c)), shape=(len(rows), self.nx))
+        return A, np.array([b for _, _, b in rows])
+
+    def time_quadrature(self, order: int = 8):
+        """``(L, lc, w)`` with traversal time ``T(x) = sum w exp(-(L x + lc))``.
+
+        Gauss-Legendre on EXP segments; a ramp contributes its closed-form time
+        ``h exp(-l_a) / (1 - beta)`` as one term.
+        """
+        gx, gw = np.polynomial.legendre.leggauss(order)
+        gx, gw = 0.5 * (gx + 1), 0.5 * gw
+        ex = np.flatnonzero(self.kind == EXP)
+        seg = np.repeat(ex, order)
+        tau = (self.h[ex][:, None] * gx).ravel()
+        w = (self.h[ex][:, None] * gw).ravel()
+        L, lc, _, _ = self.maps(seg, tau)
+        ramps = np.flatnonzero(self.kind != EXP)
+        if ramps.size:
+            Lr = sp.csr_matrix(
+                (np.ones(ramps.size), (np.arange(ramps.size), self.anchor(ramps))),
+                shape=(ramps.size, self.nx),
+            )
+            L = sp.vstack([L, Lr]).tocsr()
+            lc = np.r_[lc, np.zeros(ramps.size)]
+            w = np.r_[w, self.h[ramps] / (1 - self.beta)]
+        return L, lc, w
+
+    def profile(self, x: np.ndarray) -> ExponentialProfile:
+        """The time law described by unknowns ``x``."""
+        seg = np.arange(self.N)
+        la = x[self.anchor(seg)]
+        if self.continuous:
+            ka, kb = x[self.ik(seg)], x[self.ik(seg + 1)]
+        else:
+            ka = kb = (x[seg + 1] - x[seg]) / self.h
+        ramp = self.kind != EXP
+        ka = np.where(ramp, 0.0, ka)
+        kb = np.where(ramp, 0.0, kb)
+        return ExponentialProfile(self.u, self.kind, la, ka, kb, self.beta)

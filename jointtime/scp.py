@@ -1,0 +1,387 @@
+"""Sequential convex programming for the exponential time scaling (paper Sec. IV).
+
+Each iteration linearises the concave part of the acceleration rows around
+the previous iterate (eq. 29-30), builds the objective's quadratic model and
+solves one sparse QP (eq. 31).  The loop stops, as in the paper, when the
+iterate is feasible and the objective changed by less than a tolerance.
+
+Limits must hold at every instant, not only at the sample points (notes,
+section 5), so after convergence the profile is checked densely inside every
+segment; where a limit is exceeded the worst point becomes a new sample
+point and the SCP continues from the current iterate.  A last, provable
+safeguard scales the whole motion down if a residual excess remains.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.sparse as sp
+
+from .constraints import Points, kinematic_constraints, velocity_limit_curve
+from .errors import InfeasibleError, SolverError
+from .limits import Limits
+from .path import JointPath
+from .qp import SOLVED, QPSolver
+from .scaling import EXP, RAMP_END, RAMP_START, ExponentialProfile, Parametrization, make_grid
+
+OBJECTIVES = ("time", "paper")
+
+
+@dataclass(frozen=True)
+class Options:
+    """Discretisation and solver options of the exponential methods.
+
+    segments : int
+        Uniform grid cells along the path (before refinement towards resting ends).
+    ramp_fraction : float
+        Length of a rest ramp cell relative to the path length.  Smaller means a
+        steeper start (shorter motion, larger jerk at the standstill).
+    interior_points : int
+        Constraint sample points inside each cell, besides its nodes.
+    objective : {"time", "paper"}
+        ``"time"``: the exact traversal time ``sum int exp(-l) du`` (convex, a
+        Newton model per iteration with a line search); ``"paper"``: eq. (28),
+        squared log-distance to the velocity limit curve.
+    initial_slack : None, float or array
+        ``J^0`` of eq. (29) for the first iteration; ``None`` uses the path
+        curvature ``|q''|`` (the acceleration at constant path speed).
+    tol : float
+        Relative change of the objective that ends the SCP.
+    max_iterations : int
+        SCP iterations (QP solves) allowed in total, refinement included.
+    check_points : int
+        Dense check samples per cell for the a posteriori limit check.
+    max_refinements, refine_above : int, float
+        Cells whose dense check exceeds a limit by more than ``refine_above``
+        (relative) get a new sample point at their worst instant and their
+        bounds tightened by the excess; the SCP continues, at most
+        ``max_refinements`` times.  What remains (at most
+        ``refine_above`` after the last round) is removed by scaling the whole
+        profile down, which costs at most that fraction of duration.
+    """
+
+    segments: int = 100
+    ramp_fraction: float = 1e-3
+    interior_points: int = 3
+    objective: str = "time"
+    initial_slack: object = None
+    tol: float = 1e-4
+    max_iterations: int = 40
+    check_points: int = 24
+    max_refinements: int = 4
+    refine_above: float = 1e-4
+
+
+@dataclass(frozen=True)
+class ScpInfo:
+    """What the SCP did.  ``history``: objective after each iteration."""
+
+    status: str
+    iterations: int
+    history: tuple[float, ...]
+    durations: tuple[float, ...]
+    refinements: int
+    sample_points: int
+    grid_points: int
+    solve_time: float
+    qp_time: float
+    worst_ratio_before_scaling: float
+    scaled_by: float = 1.0
+    phases: tuple[str, ...] = ()
+    timings: dict = field(default_factory=dict)
+
+
+class _Problem:
+    """One method on one grid: sample points, equalities, objective pieces."""
+
+    def __init__(self, path: JointPath, limits: Limits, method: str, opts: Options, boundary):
+        sd0, sdd0, sdf, sddf = boundary
+        u0, uf = path.interval
+        grid = make_grid(u0, uf, opts.segments, sd0 == 0, sdf == 0, opts.ramp_fraction)
+        self.path, self.limits, self.opts = path, limits, opts
+        self.boundary = boundary
+        self.param = Parametrization(grid, method, sd0 == 0, sdf == 0)
+        self.constraints = kinematic_constraints(limits)
+        self.A, self.b = self.param.equalities(sd0, sdd0, sdf, sddf)
+        self.Lq, self.lcq, self.wq = self.param.time_quadrature()
+        seg, tau = self._initial_samples()
+        self.set_points(seg, tau, np.ones(len(seg)))
+
+    def _initial_samples(self):
+        p, n = self.param, self.opts.interior_points
+        seg, tau = [], []
+        frac = np.arange(n + 1) / (n + 1)
+        for i in range(p.N):
+            h = p.h[i]
+            if p.kind[i] == EXP:
+                f = frac
+                nxt_exp = i + 1 < p.N and p.kind[i + 1] == EXP
+                if not p.continuous or not nxt_exp:
+                    f = np.r_[f, 1.0]
+            else:  # distance from the resting end; 0 itself is trivially feasible
+                d = np.array([1.0, 0.75, 0.5, 0.25, 0.1, 0.01])
+                f = d if p.kind[i] == RAMP_START else 1.0 - d
+            seg.append(np.full(len(f), i))
+            tau.append(f * h)
+        return np.concatenate(seg), np.concatenate(tau)
+
+    def set_points(self, seg, tau, margin):
+        u = self.param.u[seg] + tau
+        dq, ddq = self.path(u, 1), self.path(u, 2)
+        L, lc, K, kc = self.param.maps(seg, tau)
+        lmax = velocity_limit_curve(dq, self.limits.velocity)
+        self.pts = Points(seg, tau, u, dq, ddq, L, lc, K, kc, lmax, margin)
+
+    def refine(self, cells, tau, worst):
+        """Add a sample point at ``tau`` in each of ``cells`` and tighten the cells' bounds.
+
+        Between sample points a limit overshoots by about the curvature of the
+        profile times the spacing squared, which changes little from one
+        iteration to the next; dividing the cell's bounds by the overshoot just
+        seen removes most of it in one round, the new point the rest.
+        """
+        factor = np.ones(self.param.N)
+        factor[cells] = 1.0 / worst
+        margin = np.r_[self.pts.margin * factor[self.pts.seg], factor[cells]]
+        self.set_points(np.r_[self.pts.seg, cells], np.r_[self.pts.tau, tau], margin)
+
+    def rows(self, lin, slack=None):
+        blocks = [c.rows(self.pts, lin, slack) for c in self.constraints]
+        return sp.vstack([g for g, _ in blocks], format="csr"), np.concatenate([h for _, h in blocks])
+
+    def lk(self, x):
+        return self.pts.L @ x + self.pts.lc, self.pts.K @ x + self.pts.kc
+
+    def ratio_at_points(self, x):
+        l, k = self.lk(x)
+        sd = np.exp(l)
+        sdd = k * sd**2
+        return max(c.ratio(self.pts.dq, self.pts.ddq, sd, sdd).max() for c in self.constraints)
+
+    def time(self, x) -> float:
+        return float(np.sum(self.wq * np.exp(-(self.Lq @ x + self.lcq))))
+
+    def objective_value(self, x, phase: str) -> float:
+        if phase == "time":
+            return self.time(x)
+        i, ls = self._paper_nodes()
+        return float(np.sum((x[i] - ls) ** 2))
+
+    def _paper_nodes(self):
+        """Node indices and ``log s(u_i)`` entering eq. (28)."""
+        p = self.param
+        nodes = np.unique(p.anchor(np.arange(p.N)))
+        ls = velocity_limit_curve(self.path(p.u[nodes], 1), self.limits.velocity)
+        ok = np.isfinite(ls)
+        return nodes[ok], ls[ok]
+
+    def objective_model(self, x, phase: str):
+        """``(P, c)`` of the QP objective ``0.5 x'Px + c'x`` for ``phase`` "paper" or "time"."""
+        nx = self.param.nx
+        reg = sp.identity(nx, format="csc") * 1e-9
+        if phase == "paper":  # eq. (28)
+            i, ls = self._paper_nodes()
+            w = np.zeros(nx)
+            w[i] = 2.0
+            c = np.zeros(nx)
+            c[i] = -2.0 * ls
+            return sp.diags(w) + reg, c
+        e = self.wq * np.exp(-(self.Lq @ x + self.lcq))
+        T = e.sum()
+        H = (self.Lq.T @ sp.diags(e / T) @ self.Lq).tocsc()
+        grad = -(self.Lq.T @ e) / T
+        return H + reg, grad - H @ x
+
+    def initial_x(self, boundary=None):
+        """A first profile: constant path acceleration from/to the boundary speeds, capped by s(u).
+
+        ``udot^2 = udot_end^2 + 2 alpha dist`` near each end, with ``alpha`` the
+        path acceleration the joint limits allow at that end, and the velocity
+        limit curve elsewhere; ``k`` is its log-derivative.  This is only the
+        point the first QP linearises around.
+        """
+        p = self.param
+        u0, uf = self.path.interval
+        dq = self.path(p.u, 1)
+        l0 = velocity_limit_curve(dq, self.limits.velocity)
+        l0 = np.where(np.isfinite(l0), l0, 20.0)
+        k0 = np.gradient(l0, p.u)
+        sd0, _, sdf, _ = self.boundary
+        for sd, dist, node, sign in ((sd0, p.u - u0, 0, 1.0), (sdf, uf - p.u, -1, -1.0)):
+            with np.errstate(divide="ignore"):
+                alpha = np.min(self.limits.acceleration / np.abs(dq[node]))
+            if not np.isfinite(alpha):
+                continue
+            sq = sd**2 + 2.0 * alpha * dist
+            with np.errstate(divide="ignore"):
+                l_acc = 0.5 * np.log(sq)
+            use = l_acc < l0
+            l0 = np.where(use, l_acc, l0)
+            k0 = np.where(use, sign * alpha / np.maximum(sq, 1e-300), k0)
+        l0 = np.where(np.isfinite(l0), l0, 0.0)
+        return np.r_[l0, k0] if p.continuous else l0
+
+    def _ratios(self, profile: ExponentialProfile, seg: np.ndarray, tau: np.ndarray):
+        """True limit ratios of each constraint at points ``(seg, tau)``, shape (n_c, P)."""
+        u = self.param.u[seg] + tau
+        sd, sdd, _ = profile.derivatives(u, seg)
+        dq, ddq = self.path(u, 1), self.path(u, 2)
+        return np.array([c.ratio(dq, ddq, sd, sdd) for c in self.constraints])
+
+    def dense_check(self, profile: ExponentialProfile):
+        """Worst ratio of each constraint in each cell, and where the overall worst sits.
+
+        Samples ``check_points`` per cell, then zooms in around the worst sample
+        (as many points again, within one sample spacing) so that a peak
+        between samples is located to ``h / check_points^2``.  Returns
+        ``(per_constraint (n_c, N), worst (N,), tau_of_worst (N,))``.
+        """
+        p, m = self.param, self.opts.check_points
+        N = p.N
+        cells = np.repeat(np.arange(N), m)
+        f = (np.arange(m) + 0.5) / m
+        tau = (p.h[:, None] * f).ravel()
+        r = self._ratios(profile, cells, tau).reshape(-1, N, m)
+        j = r.max(axis=0).argmax(axis=1)
+        centre = p.h * f[j]
+        zoom = (np.arange(m) + 0.5) / m * 2.0 - 1.0  # in (-1, 1) sample spacings
+        tau2 = np.clip(centre[:, None] + zoom[None, :] * p.h[:, None] / m, 0.0, p.h[:, None])
+        r2 = self._ratios(profile, cells, tau2.ravel()).reshape(-1, N, m)
+        per = np.maximum(r.max(axis=2), r2.max(axis=2))
+        k = r2.max(axis=0).argmax(axis=1)
+        best2 = r2.max(axis=0)[np.arange(N), k]
+        best1 = r.max(axis=0)[np.arange(N), j]
+        where = np.where(best2 >= best1, tau2[np.arange(N), k], centre)
+        return per, per.max(axis=0), where
+
+
+def _check_boundary(path: JointPath, limits: Limits, boundary):
+    sd0, sdd0, sdf, sddf = boundary
+    u0, uf = path.interval
+    for where, u, sd, sdd in (("start", u0, sd0, sdd0), ("end", uf, sdf, sddf)):
+        dq, ddq = path(u, 1)[0], path(u, 2)[0]
+        vel = np.abs(dq * sd)
+        acc = np.abs(dq * sdd + ddq * sd**2)
+        for name, val, bound in (("velocity", vel, limits.velocity), ("acceleration", acc, limits.acceleration)):
+            j = int(np.argmax(val / bound))
+            if val[j] > bound[j] * (1 + 1e-9):
+                raise InfeasibleError(
+                    f"{where} state: joint {j} {name} {val[j]:.6g} exceeds its limit {bound[j]:.6g}"
+                )
+
+
+def solve(path: JointPath, limits: Limits, method: str, opts: Options, boundary) -> tuple:
+    """Run the SCP; returns ``(profile, ScpInfo)``."""
+    t_start = time.perf_counter()
+    _check_boundary(path, limits, boundary)
+    prob = _Problem(path, limits, method, opts, boundary)
+    qp = QPSolver()
+    x = prob.initial_x(boundary)
+    x_feasible = False
+    lin = prob.lk(x)
+    slack = opts.initial_slack  # used by the first iteration only (eq. 29 at k = 0)
+    # The time objective's quadratic model only trusts steps of about one
+    # e-fold in udot, so from a poor start it would crawl; eq. (28) has no such
+    # limit.  "time" therefore runs (28) to convergence first, then polishes.
+    phase = "paper"
+    # a uniform slow-down would break moving boundary states, so refine fully there
+    can_scale = boundary[0] == 0 and boundary[2] == 0
+    refine_above = opts.refine_above if can_scale else 1e-7
+    history, durations, phases = [], [], []
+    qp_time = t_rows = t_model = 0.0
+    refinements = 0
+    status = "max_iterations"
+    prev = None
+    for it in range(opts.max_iterations):
+        t0 = time.perf_counter()
+        G, h = prob.rows(lin, slack)
+        slack = None
+        t1 = time.perf_counter()
+        P, c = prob.objective_model(x, phase)
+        t_rows += t1 - t0
+        t_model += time.perf_counter() - t1
+        res = qp.solve(P, c, prob.A, prob.b, G, h)
+        qp_time += res.setup_time + res.solve_time
+        if res.status != SOLVED:
+            if res.status == "PIQP_PRIMAL_INFEASIBLE" and it == 0:
+                raise InfeasibleError(
+                    "no velocity profile satisfies the limits and the boundary states "
+                    f"(PIQP: primal infeasible on the first QP, {qp.size})"
+                )
+            if x_feasible:  # keep the last feasible iterate and stop
+                status = f"stopped: {res.status}"
+                break
+            raise SolverError(f"PIQP returned {res.status} at SCP iteration {it + 1} ({qp.size})")
+        x_new = res.x
+        if x_feasible and phase == "time":
+            # line search on the true traversal time; convex combinations of
+            # feasible points of the linearised problem stay feasible (inner approx.)
+            T_old = prob.time(x)
+            for alpha in (1.0, 0.5, 0.25, 0.125, 0.0):
+                x_new = x + alpha * (res.x - x)
+                if prob.time(x_new) <= T_old:
+                    break
+        x = x_new
+        lin = prob.lk(x)
+        obj = prob.objective_value(x, phase)
+        history.append(obj)
+        durations.append(prob.time(x))
+        phases.append(phase)
+        x_feasible = prob.ratio_at_points(x) <= 1 + 1e-6
+        if not (x_feasible and prev is not None and abs(obj - prev) <= opts.tol * max(abs(obj), 1e-12)):
+            prev = obj
+            continue
+        if phase != opts.objective:  # (28) converged: polish the traversal time
+            phase, prev = opts.objective, None
+            continue
+        # converged on the current sample points: check between them
+        _, worst, where = prob.dense_check(prob.param.profile(x))
+        bad = np.flatnonzero(worst > 1 + refine_above)
+        if bad.size == 0 or refinements >= opts.max_refinements:
+            status = "converged"
+            break
+        refinements += 1
+        prob.refine(bad, where[bad], worst[bad])
+        lin = prob.lk(x)
+        x_feasible, prev = False, None
+    else:
+        if not x_feasible:
+            raise SolverError(f"SCP found no feasible iterate in {opts.max_iterations} iterations")
+    profile = prob.param.profile(x)
+    per_kind, worst, _ = prob.dense_check(profile)
+    worst_ratio = float(worst.max())
+    scale = 1.0
+    if worst_ratio > 1.0:
+        if not can_scale:
+            if worst_ratio > 1 + 1e-6:
+                raise SolverError(
+                    f"limits exceeded by {worst_ratio - 1:.2e} (relative) after {refinements} "
+                    "refinements, and a uniform slow-down would change the moving boundary states"
+                )
+        else:
+            # udot -> c udot scales a limit of order m (velocity 1, acceleration 2) by c^m
+            # and keeps k: a provable fix that leaves rest-to-rest boundaries intact
+            scale = min(float(r.max()) ** (-1.0 / c.order) for c, r in zip(prob.constraints, per_kind))
+            scale = min(scale, 1.0) * (1 - 1e-12)
+            profile = ExponentialProfile(
+                profile.u, profile.kind, profile.la + np.log(scale), profile.ka, profile.kb, profile.beta
+            )
+    info = ScpInfo(
+        status=status,
+        iterations=len(history),
+        history=tuple(history),
+        durations=tuple(durations),
+        refinements=refinements,
+        sample_points=len(prob.pts),
+        grid_points=prob.param.N + 1,
+        solve_time=time.perf_counter() - t_start,
+        qp_time=qp_time,
+        worst_ratio_before_scaling=worst_ratio,
+        scaled_by=scale,
+        timings={"rows": t_rows, "objective": t_model, "qp": qp_time},
+        phases=tuple(phases),
+    )
+    return profile, info

@@ -1,0 +1,1 @@
+"""Per-robot limit files (TOML), installed as ``jointtime.robot_data``; read by ``jointtime.robots``."""

@@ -1,0 +1,114 @@
+"""The core claims of the retimer, measured on seeded random paths of three arms."""
+
+import numpy as np
+import pytest
+from conftest import TOL, random_path
+
+import jointtime
+from jointtime import InfeasibleError, InvalidInputError, Limits, retime
+from jointtime.metrics import acceleration_change
+
+N_PATHS = 51  # 17 per robot
+
+
+@pytest.fixture(scope="module")
+def cases(robots):
+    out = []
+    for i in range(N_PATHS):
+        robot = robots[("panda", "ur5", "talos_arm")[i % 3]]
+        path = random_path(robot, seed=1000 + i)
+        ours = retime(path, robot.limits)
+        ref = retime(path, robot.limits, "toppra", grid_points=1000)
+        out.append((robot, path, ours, ref))
+    return out
+
+
+def test_every_path_is_retimed_with_finite_values(cases):
+    for _, _, traj, _ in cases:
+        t = np.linspace(0, traj.duration, 1001)
+        assert np.isfinite(traj.duration) and traj.duration > 0
+        for order in range(4):
+            assert np.isfinite(traj(t, order)).all()
+
+
+def test_limits_hold_at_a_dense_sampling(cases):
+    worst = max(max(tr.limit_ratio(TOL["samples"]).values()) for _, _, tr, _ in cases)
+    assert worst <= 1 + TOL["limit"]
+
+
+def test_acceleration_is_continuous_and_zero_at_rest(cases):
+    for robot, _, traj, _ in cases:
+        jump = acceleration_change(traj, dt=1e-4, samples=TOL["samples"]) / robot.limits.acceleration
+        assert jump.max() <= TOL["continuity"]
+        ends = traj(np.array([0.0, traj.duration]), 2) / robot.limits.acceleration
+        assert np.abs(ends).max() <= TOL["rest_acceleration"]
+        np.testing.assert_array_equal(traj(np.array([0.0, traj.duration]), 1), 0.0)
+
+
+def test_trajectory_stays_on_the_path_and_hits_the_end_waypoints(cases):
+    for _, path, traj, _ in cases:
+        t = np.linspace(0, traj.duration, 5001)
+        s = traj.path_parameter(t)
+        assert np.all(np.diff(s) >= 0)
+        np.testing.assert_allclose(traj(t), path(s), atol=TOL["on_path"], rtol=0)
+        np.testing.assert_allclose(traj(np.array([0.0]))[0], path.waypoints[0], atol=1e-12)
+        np.testing.assert_allclose(traj(np.array([traj.duration]))[0], path.waypoints[-1], atol=1e-12)
+
+
+def test_duration_against_toppra(cases):
+    ratios = np.array([tr.duration / ref.duration for _, _, tr, ref in cases])
+    assert np.median(ratios) <= 1.03
+    assert ratios.max() <= TOL["duration_worst"]
+    # never meaningfully faster than the fine-grid optimum: that would be a broken limit
+    assert ratios.min() >= 0.995
+
+
+def test_info_reports_the_scp(cases):
+    for _, _, traj, _ in cases:
+        info = traj.info
+        assert info.status == "converged"
+        assert info.iterations == len(info.history) >= 2
+        assert info.solve_time > 0
+
+
+def test_discontinuous_variant_holds_limits_but_jumps(robots):
+    robot = robots["panda"]
+    path = random_path(robot, seed=7, n_min=4)
+    traj = retime(path, robot.limits, "discontinuous")
+    assert max(traj.limit_ratio().values()) <= 1 + TOL["limit"]
+    jump = acceleration_change(traj, dt=1e-4) / robot.limits.acceleration
+    assert jump.max() > 0.2  # the paper's Fig. 3c: jumps at the nodes
+
+
+def test_moving_boundary_states_are_met(robots):
+    robot = robots["ur5"]
+    path = random_path(robot, seed=11, n_min=3)
+    traj = retime(path, robot.limits, start_velocity=0.3, end_velocity=0.2,
+                  start_acceleration=0.1, end_acceleration=-0.05)
+    _, sd, sdd, _ = traj.path_state(np.array([0.0, traj.duration]))
+    np.testing.assert_allclose(sd, [0.3, 0.2], rtol=1e-9)
+    np.testing.assert_allclose(sdd, [0.1, -0.05], atol=1e-9)
+    assert max(traj.limit_ratio().values()) <= 1 + TOL["limit"]
+
+
+def test_boundary_speed_above_the_limit_is_infeasible(robots):
+    robot = robots["panda"]
+    path = random_path(robot, seed=3)
+    with pytest.raises(InfeasibleError, match="start state: joint"):
+        retime(path, robot.limits, start_velocity=1e3)
+
+
+def test_bad_arguments():
+    path = jointtime.JointPath.from_waypoints([[0.0, 0.0], [1.0, 1.0]])
+    lim = Limits([1.0, 1.0], [1.0, 1.0])
+    for kwargs in ({"method": "magic"}, {"start_velocity": -1.0}, {"start_acceleration": 1.0},
+                   {"objective": "fast"}, {"nonsense": 1}, {"end_velocity": np.nan}):
+        with pytest.raises(InvalidInputError):
+            retime(path, lim, **kwargs)
+    with pytest.raises(InvalidInputError, match="limits are for 3 joints"):
+        retime(path, Limits([1.0] * 3, [1.0] * 3))
+    traj = retime(path, lim)
+    with pytest.raises(InvalidInputError):
+        traj(np.array([traj.duration + 1.0]))
+    assert traj(0.5).shape == (1, 2)
+    assert traj(np.empty(0)).shape == (0, 2)
