@@ -10,6 +10,8 @@ A constraint object gives, for the sample points ``pts`` (a :class:`Points`):
 
 - ``rows(pts, lin)``: linear rows ``G x <= h`` valid for the current SCP
   iterate ``lin`` (exact for first order; the DC linearisation for second order),
+  and each row's value at the iterate relative to its bound (the SCP keeps
+  rows far from their bound out of the QP while they stay satisfied),
 - ``ratio(pts, sd, sdd)``: the true worst ``|value| / bound`` per point for a
   given ``(udot, uddot)``, used for feasibility checks and refinement.
 
@@ -75,8 +77,9 @@ class JointVelocity:
         self.vmax = vmax
 
     def rows(self, pts: Points, lin, slack=None):
+        """Rows ``L x <= log s + log margin - lc`` and each row's current ``|qdot| / v`` ratio."""
         keep = np.isfinite(pts.l_max)
-        return pts.L[keep], (pts.l_max + np.log(pts.margin) - pts.lc)[keep]
+        return pts.L[keep], (pts.l_max + np.log(pts.margin) - pts.lc)[keep], np.exp(lin[0] - pts.l_max)[keep]
 
     def ratio(self, pts_dq: np.ndarray, ddq: np.ndarray, sd: np.ndarray, sdd: np.ndarray):
         return (np.abs(pts_dq * sd[:, None]) / self.vmax).max(axis=1)
@@ -106,6 +109,7 @@ class JointAcceleration:
     def __init__(self, amax: np.ndarray):
         self.amax = amax
         self.joints = np.flatnonzero(np.isfinite(amax))
+        self._cache = None  # row blocks that depend on the sample points only
 
     def linearisation_point(self, pts: Points, lin, slack=None) -> tuple[np.ndarray, np.ndarray]:
         """``(J_up, J_lo)``, shape (P, n_joints): slack values for the two rows.
@@ -129,23 +133,29 @@ class JointAcceleration:
         return J_up, J_lo
 
     def rows(self, pts: Points, lin, slack=None):
+        """All rows (eq. 30) and each row's current value ``+-qddot_j / a_j``, ordered (sign, joint, point)."""
         J_up, J_lo = self.linearisation_point(pts, lin, slack)
-        blocks, rhs = [], []
-        for col, j in enumerate(self.joints):
-            a_j, b_j = pts.dq[:, j], pts.ddq[:, j]
-            moving = ((np.abs(a_j) + np.abs(b_j)) > _TINY) & (J_up[:, col] > 0) & (J_lo[:, col] > 0)
-            if not moving.any():
-                continue
-            g0 = b_j + a_j * pts.kc  # g = a_j K x + g0
-            for sign, J in ((1.0, J_up[:, col]), (-1.0, J_lo[:, col])):
-                D = sp.diags(sign * a_j / J)
-                G = (D @ pts.K + 2.0 * pts.L)[moving]
-                h = 1.0 + np.log(self.amax[j] * pts.margin / J) - 2.0 * pts.lc - sign * g0 / J
-                blocks.append(G)
-                rhs.append(h[moving])
-        if not blocks:
-            return sp.csr_matrix((0, pts.L.shape[1])), np.empty(0)
-        return sp.vstack(blocks, format="csr"), np.concatenate(rhs)
+        jj = self.joints
+        nj, P = len(jj), len(pts)
+        a, b = pts.dq[:, jj], pts.ddq[:, jj]
+        g0 = b + a * pts.kc[:, None]  # g = a K x + g0
+        am = self.amax[jj][None, :] * pts.margin[:, None]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            coef = np.stack([a / J_up, -a / J_lo])  # (2, P, nj)
+            h = np.stack([1.0 + np.log(am / J_up) - 2.0 * pts.lc[:, None] - g0 / J_up,
+                          1.0 + np.log(am / J_lo) - 2.0 * pts.lc[:, None] + g0 / J_lo])
+        acc = (g0 + a * (lin[1] - pts.kc)[:, None]) * np.exp(2.0 * lin[0])[:, None] / self.amax[jj]
+        score = np.stack([acc, -acc])
+        keep = ((np.abs(a) + np.abs(b)) > _TINY)[None] & (np.stack([J_up, J_lo]) > 0)
+        # reorder to (sign, joint, point) so that one block is one joint's rows
+        coef, h, score, keep = (np.transpose(v, (0, 2, 1)).ravel() for v in (coef, h, score, keep))
+        if self._cache is None or self._cache[0] is not pts:
+            self._cache = (pts, sp.vstack([2.0 * pts.L] * (2 * nj), format="csr"),
+                           sp.vstack([pts.K] * (2 * nj), format="csr"))
+        _, L_rep, K_rep = self._cache
+        G = L_rep + sp.diags(np.where(keep, coef, 0.0)) @ K_rep
+        idx = np.flatnonzero(keep)
+        return G[idx], h[idx], score[idx]
 
     def ratio(self, dq: np.ndarray, ddq: np.ndarray, sd: np.ndarray, sdd: np.ndarray):
         acc = dq * sdd[:, None] + ddq * (sd**2)[:, None]

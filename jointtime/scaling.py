@@ -324,31 +324,40 @@ class Parametrization:
         - ``l = log udot`` and ``k = uddot / udot^2`` at moving ends (eqs. 5, 6, 21, C_aeq).
         """
         N, h = self.N, self.h
-        rows: list[tuple[list, list, float]] = []
+        r, c, v, b = [], [], [], []
+
+        def add(cols, vals, rhs):
+            """Append rows; ``cols``/``vals`` are lists of equal-length column/value arrays."""
+            n = len(np.atleast_1d(rhs))
+            first = len(b)
+            for cc, vv in zip(cols, vals):
+                r.append(first + np.arange(n))
+                c.append(np.broadcast_to(cc, n))
+                v.append(np.broadcast_to(vv, n))
+            b.extend(np.broadcast_to(rhs, n))
+
         if self.continuous:
-            for i in np.flatnonzero(self.kind == EXP):
-                rows.append(([self.il(i + 1), self.il(i), self.ik(i), self.ik(i + 1)],
-                             [1.0, -1.0, -h[i] / 2, -h[i] / 2], 0.0))
+            i = np.flatnonzero(self.kind == EXP)
+            add([self.il(i + 1), self.il(i), self.ik(i), self.ik(i + 1)],
+                [1.0, -1.0, -h[i] / 2, -h[i] / 2], np.zeros(len(i)))
         ends = ((0, RAMP_START, 1, sd0, sdd0, 1.0), (N - 1, RAMP_END, N - 1, sdf, sddf, -1.0))
         for seg, ramp_kind, inner, sd, sdd, sign in ends:
             outer = 0 if ramp_kind == RAMP_START else N
             if self.kind[seg] == ramp_kind:
-                rows.append(([self.il(outer)], [1.0], 0.0))  # unused
+                add([self.il(outer)], [1.0], 0.0)  # unused
                 if self.continuous:
-                    rows.append(([self.ik(outer)], [1.0], 0.0))
-                    rows.append(([self.ik(inner)], [1.0], sign * self.beta / h[seg]))
+                    add([self.ik(outer)], [1.0], 0.0)
+                    add([self.ik(inner)], [1.0], sign * self.beta / h[seg])
             else:
-                rows.append(([self.il(outer)], [1.0], float(np.log(sd))))
+                add([self.il(outer)], [1.0], float(np.log(sd)))
                 if self.continuous:
-                    rows.append(([self.ik(outer)], [1.0], sdd / sd**2))
+                    add([self.ik(outer)], [1.0], sdd / sd**2)
                 else:
-                    a, b = (0, 1) if ramp_kind == RAMP_START else (N - 1, N)
-                    rows.append(([self.il(b), self.il(a)], [1 / h[seg], -1 / h[seg]], sdd / sd**2))
-        r = np.concatenate([[j] * len(c) for j, (c, _, _) in enumerate(rows)])
-        c = np.concatenate([np.asarray(c, dtype=int) for c, _, _ in rows])
-        v = np.concatenate([v for _, v, _ in rows])
-        A = sp.csr_matrix((v, (r, c)), shape=(len(rows), self.nx))
-        return A, np.array([b for _, _, b in rows])
+                    lo, hi = (0, 1) if ramp_kind == RAMP_START else (N - 1, N)
+                    add([self.il(hi), self.il(lo)], [1 / h[seg], -1 / h[seg]], sdd / sd**2)
+        A = sp.csr_matrix((np.concatenate(v), (np.concatenate(r), np.concatenate(c))),
+                          shape=(len(b), self.nx))
+        return A, np.array(b, dtype=float)
 
     def time_quadrature(self, order: int = 8):
         """``(L, lc, w)`` with traversal time ``T(x) = sum w exp(-(L x + lc))``.

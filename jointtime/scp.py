@@ -61,6 +61,9 @@ class Options:
         ``max_refinements`` times.  What remains (at most
         ``refine_above`` after the last round) is removed by scaling the whole
         profile down, which costs at most that fraction of duration.
+    active_threshold : float
+        Rows whose value at the current iterate is below this fraction of
+        their bound are left out of the QP unless the QP's solution breaks them.
     """
 
     segments: int = 100
@@ -72,6 +75,7 @@ class Options:
     max_iterations: int = 40
     check_points: int = 24
     max_refinements: int = 4
+    active_threshold: float = 0.5
     refine_above: float = 1e-4
 
 
@@ -149,8 +153,10 @@ class _Problem:
         self.set_points(np.r_[self.pts.seg, cells], np.r_[self.pts.tau, tau], margin)
 
     def rows(self, lin, slack=None):
+        """All constraint rows ``G x <= h`` and each row's value at ``lin`` relative to its bound."""
         blocks = [c.rows(self.pts, lin, slack) for c in self.constraints]
-        return sp.vstack([g for g, _ in blocks], format="csr"), np.concatenate([h for _, h in blocks])
+        return (sp.vstack([b[0] for b in blocks], format="csr"),
+                np.concatenate([b[1] for b in blocks]), np.concatenate([b[2] for b in blocks]))
 
     def lk(self, x):
         return self.pts.L @ x + self.pts.lc, self.pts.K @ x + self.pts.kc
@@ -292,29 +298,32 @@ def solve(path: JointPath, limits: Limits, method: str, opts: Options, boundary)
     refine_above = opts.refine_above if can_scale else 1e-7
     history, durations, phases = [], [], []
     qp_time = t_rows = t_model = 0.0
+    qp_solves = 0
     refinements = 0
     status = "max_iterations"
     prev = None
     for it in range(opts.max_iterations):
         t0 = time.perf_counter()
-        G, h = prob.rows(lin, slack)
+        G_all, h_all, score = prob.rows(lin, slack)
+        # Working set: rows whose limit the iterate is far from stay out of the
+        # QP; if the solution breaks one of them it joins and the QP is solved
+        # again, so the result is the optimum of the full QP.
+        active = score >= opts.active_threshold if slack is None else np.ones(len(h_all), bool)
         slack = None
         t1 = time.perf_counter()
         P, c = prob.objective_model(x, phase)
         t_rows += t1 - t0
         t_model += time.perf_counter() - t1
-        res = qp.solve(P, c, prob.A, prob.b, G, h)
-        qp_time += res.setup_time + res.solve_time
-        if res.status != SOLVED:
-            if res.status == "PIQP_PRIMAL_INFEASIBLE" and it == 0:
-                raise InfeasibleError(
-                    "no velocity profile satisfies the limits and the boundary states "
-                    f"(PIQP: primal infeasible on the first QP, {qp.size})"
-                )
-            if x_feasible:  # keep the last feasible iterate and stop
-                status = f"stopped: {res.status}"
+        for _ in range(10):
+            res = qp.solve(P, c, prob.A, prob.b, G_all[active], h_all[active])
+            qp_time += res.setup_time + res.solve_time
+            qp_solves += 1
+            if res.status != SOLVED:
                 break
-            raise SolverError(f"PIQP returned {res.status} at SCP iteration {it + 1} ({qp.size})")
+            broken = ~active & (G_all @ res.x > h_all + 1e-9)
+            if not broken.any():
+                break
+            active |= broken
         x_new = res.x
         if x_feasible and phase == "time":
             # line search on the true traversal time; convex combinations of
@@ -381,7 +390,7 @@ def solve(path: JointPath, limits: Limits, method: str, opts: Options, boundary)
         qp_time=qp_time,
         worst_ratio_before_scaling=worst_ratio,
         scaled_by=scale,
-        timings={"rows": t_rows, "objective": t_model, "qp": qp_time},
+        timings={"rows": t_rows, "objective": t_model, "qp": qp_time, "qp_solves": qp_solves},
         phases=tuple(phases),
     )
     return profile, info
