@@ -1,0 +1,147 @@
+"""Shared helpers of the comparison scripts: seeded paths, provenance, tables, output folder.
+
+The scripts are plain programs (``python comparisons/NAME.py [--quick] [--out DIR]``);
+this module sits beside them and is imported as ``common``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import json
+import os
+import platform
+import shlex
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+import jointtime
+
+HERE = Path(__file__).resolve().parent
+RESULTS = HERE / "results"
+QUICK_RESULTS = RESULTS / "quick"
+METHODS = ("continuous", "discontinuous", "toppra")
+ROBOTS = ("panda", "ur5", "talos_arm")
+
+
+def parse_args(description: str, argv=None, extra=None) -> argparse.Namespace:
+    """``--quick`` (a small subset, for a smoke run) and ``--out`` (default results/ or results/quick/)."""
+    p = argparse.ArgumentParser(description=description)
+    p.add_argument("--quick", action="store_true", help="a few paths only (smoke run)")
+    p.add_argument("--out", type=Path, default=None,
+                   help="output folder (default comparisons/results/, or results/quick/ with --quick)")
+    if extra is not None:
+        extra(p)
+    args = p.parse_args(argv)
+    if args.out is None:
+        args.out = QUICK_RESULTS if args.quick else RESULTS
+    args.out.mkdir(parents=True, exist_ok=True)
+    args.argv = list(sys.argv[1:] if argv is None else argv)
+    return args
+
+
+def command_line(script: str, argv) -> str:
+    """The command that reproduces an output, as written into the markdown files."""
+    return " ".join(["python", f"comparisons/{script}", *map(shlex.quote, argv)])
+
+
+_ROBOT_CACHE: dict = {}
+
+
+def robot(name: str) -> jointtime.Robot:
+    if name not in _ROBOT_CACHE:
+        _ROBOT_CACHE[name] = jointtime.load_robot(name)
+    return _ROBOT_CACHE[name]
+
+
+def random_case(index: int, seed: int = 2024, robots=ROBOTS, n_min: int = 2, n_max: int = 8):
+    """Path number ``index`` of a seeded family: robot ``robots[index % len]``, 2..8 waypoints.
+
+    Each path has its own generator ``np.random.default_rng([seed, index])``, so
+    a subset (``--quick``) reproduces the same first paths as the full run.
+    """
+    rng = np.random.default_rng([seed, index])
+    rob = robot(robots[index % len(robots)])
+    n = int(rng.integers(n_min, n_max + 1))
+    W = rob.random_waypoints(n, rng)
+    return rob, jointtime.JointPath.from_waypoints(W)
+
+
+def library_version() -> str:
+    """The jointtime commit the numbers come from (``+dirty`` if its sources differ from it)."""
+    pkg = Path(jointtime.__file__).resolve().parent
+    stamp = pkg.parent / "COMMIT"
+    if stamp.exists():  # an exported snapshot of a commit
+        return stamp.read_text().strip()
+    try:
+        head = subprocess.run(["git", "-C", str(pkg), "rev-parse", "--short", "HEAD"],
+                              capture_output=True, text=True, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(pkg), "status", "--porcelain", "--", "."],
+                               capture_output=True, text=True, check=True).stdout.strip()
+        return head + ("+dirty" if dirty else "")
+    except (OSError, subprocess.CalledProcessError):
+        return f"jointtime {jointtime.__version__} (no git)"
+
+
+def provenance(script: str, argv) -> str:
+    """A markdown block: command, library commit, date, machine."""
+    import toppra  # noqa: F401  (version via metadata)
+    from importlib.metadata import version
+
+    return "\n".join([
+        f"Produced by `{command_line(script, argv)}` "
+        f"(or `jointtime compare{' --quick' if '--quick' in argv else ''}`).",
+        "",
+        f"- jointtime commit: `{library_version()}`; toppra {version('toppra')}, piqp {version('piqp')}, "
+        f"numpy {np.__version__}, Python {platform.python_version()}",
+        f"- date: {datetime.datetime.now().strftime('%Y-%m-%d %H:%M')}; machine: {platform.machine()}, "
+        f"{os.cpu_count()} cores, shared with other jobs (timings are noisy; methods alternate per path)",
+    ])
+
+
+def md_table(header, rows, align=None) -> str:
+    """A GitHub markdown table; ``rows`` are sequences of already formatted cells."""
+    align = align or ["l"] + ["r"] * (len(header) - 1)
+    sep = ["---:" if a == "r" else ":---" for a in align]
+    lines = ["| " + " | ".join(header) + " |", "| " + " | ".join(sep) + " |"]
+    lines += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+def write_text(path: Path, text: str) -> Path:
+    path.write_text(text.rstrip() + "\n")
+    print(f"wrote {path}")
+    return path
+
+
+def write_json(path: Path, data) -> Path:
+    def default(o):
+        if isinstance(o, (np.floating, np.integer)):
+            return o.item()
+        if isinstance(o, np.ndarray):
+            return o.tolist()
+        raise TypeError(type(o))
+
+    path.write_text(json.dumps(data, indent=1, default=default) + "\n")
+    print(f"wrote {path}")
+    return path
+
+
+def timed(fn, *args, **kwargs):
+    """``(result or exception, wall seconds)``; library errors are returned, not raised."""
+    t0 = time.perf_counter()
+    try:
+        out = fn(*args, **kwargs)
+    except jointtime.JointtimeError as e:
+        out = e
+    return out, time.perf_counter() - t0
+
+
+def fmt(x, spec=".4f") -> str:
+    if x is None or (isinstance(x, float) and not np.isfinite(x)):
+        return "–"
+    return format(x, spec)
