@@ -66,8 +66,8 @@ class Options:
         their bound are left out of the QP unless the QP's solution breaks them.
     """
 
-    segments: int = 100
-    ramp_fraction: float = 1e-3
+    segments: int = 60
+    ramp_fraction: float = 1e-4
     interior_points: int = 3
     objective: str = "time"
     initial_slack: object = None
@@ -340,7 +340,8 @@ def solve(path: JointPath, limits: Limits, method: str, opts: Options, boundary)
         durations.append(prob.time(x))
         phases.append(phase)
         x_feasible = prob.ratio_at_points(x) <= 1 + 1e-6
-        if not (x_feasible and prev is not None and abs(obj - prev) <= opts.tol * max(abs(obj), 1e-12)):
+        tol = opts.tol if phase == opts.objective else 10 * opts.tol  # (28) only warms up "time"
+        if not (x_feasible and prev is not None and abs(obj - prev) <= tol * max(abs(obj), 1e-12)):
             prev = obj
             continue
         if phase != opts.objective:  # (28) converged: polish the traversal time
@@ -355,7 +356,7 @@ def solve(path: JointPath, limits: Limits, method: str, opts: Options, boundary)
         refinements += 1
         prob.refine(bad, where[bad], worst[bad])
         lin = prob.lk(x)
-        x_feasible, prev = False, None
+        x_feasible, prev = False, obj  # new points move the optimum only slightly
     else:
         if not x_feasible:
             raise SolverError(f"SCP found no feasible iterate in {opts.max_iterations} iterations")
