@@ -9,13 +9,22 @@ import numpy as np
 
 from . import scp
 from .baselines import toppra_profile
-from .errors import InvalidInputError
+from .errors import InfeasibleError, InvalidInputError, SolverError
 from .limits import Limits
 from .path import JointPath
-from .trajectory import Trajectory, TrajectoryInfo
+from .trajectory import Trajectory, TrajectoryInfo, dense_check
 
 METHODS = ("continuous", "discontinuous", "toppra")
 _OPTION_NAMES = {f.name for f in dataclasses.fields(scp.Options)}
+
+#: A returned trajectory of the exponential methods has ``|value| / limit <= 1 + LIMIT_TOL``
+#: at every sample of :meth:`Trajectory.dense_check`; otherwise retime raises SolverError.
+LIMIT_TOL = 1e-5
+
+# lower bounds of the numeric options (inclusive unless noted); integer-valued ones
+_INT_OPTIONS = {"segments": 4, "interior_points": 1, "max_iterations": 1, "check_points": 2,
+                "max_refinements": 0}
+_POSITIVE_OPTIONS = ("tol", "refine_above")
 
 
 def _boundary_value(name: str, value) -> float:
@@ -26,6 +35,110 @@ def _boundary_value(name: str, value) -> float:
     if not np.isfinite(v):
         raise InvalidInputError(f"{name} must be finite, got {v}")
     return v
+
+
+def _check_options(opts: scp.Options, limits: Limits) -> None:
+    """Types and ranges of the exponential methods' options (the SCP trusts them)."""
+    for name, low in _INT_OPTIONS.items():
+        v = getattr(opts, name, low)
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)):
+            raise InvalidInputError(f"{name} must be an integer, got {v!r}")
+        if v < low:
+            raise InvalidInputError(f"{name} must be >= {low}, got {v}")
+    for f in dataclasses.fields(opts):
+        v = getattr(opts, f.name)
+        if isinstance(f.default, float) and not (
+            isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, bool)
+            and np.isfinite(v)
+        ):
+            raise InvalidInputError(f"{f.name} must be a finite number, got {v!r}")
+    for name in _POSITIVE_OPTIONS:
+        v = getattr(opts, name, 1.0)
+        if not v > 0:
+            raise InvalidInputError(f"{name} must be > 0, got {v}")
+    if opts.initial_slack is not None:
+        try:
+            J = np.asarray(opts.initial_slack, dtype=float)
+        except (TypeError, ValueError) as e:
+            raise InvalidInputError(f"initial_slack must be None or numbers, got {opts.initial_slack!r}") from e
+        n = int(np.isfinite(limits.acceleration).sum())
+        if J.ndim > 1 or (J.ndim == 1 and J.size != n):
+            raise InvalidInputError(
+                f"initial_slack must be a scalar or have one entry per acceleration-limited joint "
+                f"({n}), got shape {J.shape}"
+            )
+        if not (np.isfinite(J).all() and (J > 0).all()):
+            raise InvalidInputError(f"initial_slack must be positive and finite, got {opts.initial_slack!r}")
+
+
+def _check_moving_joints(path: JointPath, limits: Limits) -> None:
+    """Some joint that moves must be bounded, or the motion would take zero time."""
+    moving = np.ptp(path.waypoints, axis=0) > 0
+    bounded = np.isfinite(limits.velocity) | np.isfinite(limits.acceleration)
+    if not (moving & bounded).any():
+        joints = ", ".join(str(j) for j in np.flatnonzero(moving))
+        raise InvalidInputError(
+            f"every joint that moves along the path (joints {joints}) has infinite velocity and "
+            "acceleration limits: the motion would take zero time"
+        )
+
+
+def _check_boundary_direction(path: JointPath, limits: Limits, bc) -> None:
+    """An end exactly at a joint's velocity limit must not accelerate that joint past it.
+
+    At the start ``|qdot_j| = v_j`` with ``qdot_j qddot_j > 0`` breaks the limit
+    at once; at the end, arriving at the limit with ``qdot_j qddot_j < 0`` means
+    it was broken just before.  (:func:`scp._check_boundary` has already checked
+    the values themselves.)
+    """
+    u0, uf = path.interval
+    for where, u, sd, sdd, sign in (("start", u0, bc[0], bc[1], 1.0), ("end", uf, bc[2], bc[3], -1.0)):
+        if sd == 0:
+            continue
+        dq, ddq = path(u, 1)[0], path(u, 2)[0]
+        vel, acc = dq * sd, dq * sdd + ddq * sd**2
+        with np.errstate(invalid="ignore"):
+            at_limit = np.abs(vel) >= limits.velocity * (1 - 1e-9)
+        away = sign * np.sign(vel) * acc > 1e-12 * limits.acceleration
+        bad = np.flatnonzero(at_limit & away)
+        if bad.size:
+            j = bad[0]
+            raise InfeasibleError(
+                f"{where} state: joint {j} velocity {vel[j]:.6g} is at its limit "
+                f"{limits.velocity[j]:.6g} and its acceleration {acc[j]:.6g} "
+                + ("drives it beyond" if sign > 0 else "means it was beyond just before")
+            )
+
+
+def _verify(traj: Trajectory, bc, check_limits: bool) -> dict:
+    """The last gate: finite, boundary states met, limits held on a dense sampling.
+
+    Returns the check's figures (stored in ``info.details["check"]``); raises
+    :class:`SolverError` for a trajectory that must not be returned.
+    """
+    method = traj.info.method
+    T = traj.duration
+    if not (np.isfinite(T) and T > 0):
+        raise SolverError(f"{method}: the solver returned a motion of duration {T!r}")
+    check = dense_check(traj.path, traj.law, traj.limits)
+    if not check.finite:
+        raise SolverError(f"{method}: the solver returned non-finite joint velocities or accelerations")
+    if check_limits and check.worst > 1 + LIMIT_TOL:
+        raise SolverError(
+            f"{method}: joint {check.joint} {check.kind} {check.value:.6g} exceeds its limit "
+            f"{check.bound:.6g} by {check.worst - 1:.2e} (relative) at u = {check.u:.6g} after the "
+            f"solver's own checks (status {traj.info.status!r}); try more segments"
+        )
+    _, sd, sdd, _ = traj.path_state(np.array([0.0, T]))
+    for i, where in enumerate(("start", "end")):
+        want_sd, want_sdd = bc[2 * i], bc[2 * i + 1]
+        pairs = [("velocity", sd[i], want_sd)]
+        if method == "continuous" or (method == "discontinuous" and want_sd > 0):
+            pairs.append(("acceleration", sdd[i], want_sdd))
+        for name, got, want in pairs:
+            if not abs(got - want) <= 1e-6 * max(abs(want), abs(got)) + 1e-12:
+                raise SolverError(f"{method}: {where} path {name} is {got!r}, asked for {want!r}")
+    return {"velocity": check.velocity, "acceleration": check.acceleration, "samples": check.samples}
 
 
 def retime(
@@ -67,21 +180,30 @@ def retime(
     **options
         Options of the exponential methods, see :class:`jointtime.scp.Options`
         (``segments``, ``ramp_fraction``, ``objective``, ``initial_slack``, ...).
+        ``segments`` defaults to the larger of ``Options.segments`` and the
+        number of waypoint gaps, so that long waypoint lists get a grid that
+        resolves them.
 
     Returns
     -------
     Trajectory
-        Holds the limits at every instant (checked densely before returning,
-        see :meth:`Trajectory.limit_ratio`).
+        Checked before it is returned (:meth:`Trajectory.dense_check`: samples
+        between every pair of waypoints and grid nodes): finite, boundary
+        states met, and for the exponential methods ``|value| / limit <= 1 +
+        LIMIT_TOL`` (1e-5).  For ``"toppra"`` the limits hold at its grid points
+        and are exceeded between them by about the grid error; the check's
+        figures are in ``info.details["check"]`` for every method.
 
     Raises
     ------
     InvalidInputError
-        Wrong shapes, non-finite values, unknown method or option.
+        Wrong shapes, non-finite values, unknown method or option, an option
+        of the wrong type or range, or every moving joint unbounded.
     InfeasibleError
-        A boundary state violates the limits, or no motion meets them.
+        A boundary state violates the limits (or sits at a velocity limit
+        while accelerating past it), or no motion meets them.
     SolverError
-        The numerical solver failed.
+        The numerical solver failed, or its result did not pass the check.
     """
     t0 = time.perf_counter()
     if not isinstance(path, JointPath):
@@ -103,30 +225,50 @@ def retime(
     for name, sd, sdd in (("start", bc[0], bc[1]), ("end", bc[2], bc[3])):
         if sd == 0 and sdd != 0:
             raise InvalidInputError(f"{name}_acceleration must be 0 when {name}_velocity is 0 (at rest)")
+    _check_moving_joints(path, limits)
 
     if method == "toppra":
         if options:
             raise InvalidInputError(f"options {sorted(options)} do not apply to method 'toppra'")
-        if int(grid_points) < 2:
+        if isinstance(grid_points, bool) or not isinstance(grid_points, (int, np.integer)):
+            raise InvalidInputError(f"grid_points must be an integer, got {grid_points!r}")
+        if grid_points < 2:
             raise InvalidInputError(f"grid_points must be >= 2, got {grid_points}")
-        scp._check_boundary(path, limits, (bc[0], 0.0, bc[2], 0.0))
+        bc = [bc[0], 0.0, bc[2], 0.0]  # toppra cannot impose path accelerations
+        scp._check_boundary(path, limits, bc)
         law, details = toppra_profile(path, limits, int(grid_points), bc[0], bc[2])
         info = TrajectoryInfo("toppra", "solved", 0, (), time.perf_counter() - t0, (), details)
-        return Trajectory(path, law, limits, info)
+        traj = Trajectory(path, law, limits, info)
+        # constant acceleration between grid points exceeds the limits there by
+        # about the grid error (the baseline's known flaw): recorded, not raised
+        details["check"] = _verify(traj, bc, check_limits=False)
+        return traj
 
     unknown = set(options) - _OPTION_NAMES
     if unknown:
         raise InvalidInputError(f"unknown options {sorted(unknown)}; valid: {sorted(_OPTION_NAMES)}")
+    if "segments" not in options:
+        # one cell per waypoint gap at least: a coarser grid cannot follow the
+        # path's curvature, and its checks would miss peaks between waypoints
+        options["segments"] = max(scp.Options().segments, len(path.knots_u) - 1)
     opts = scp.Options(**options)
+    _check_options(opts, limits)
     if opts.objective not in scp.OBJECTIVES:
         raise InvalidInputError(f"objective must be one of {scp.OBJECTIVES}, got {opts.objective!r}")
     if int(opts.segments) < 4:
         raise InvalidInputError(f"segments must be >= 4, got {opts.segments}")
     if not 0 < opts.ramp_fraction < 0.25:
         raise InvalidInputError(f"ramp_fraction must be in (0, 0.25), got {opts.ramp_fraction}")
+    if not 1.0 < opts.grading <= 4.0:
+        raise InvalidInputError(f"grading must be in (1, 4], got {opts.grading}")
+    scp._check_boundary(path, limits, bc)
+    _check_boundary_direction(path, limits, bc)
     profile, sinfo = scp.solve(path, limits, method, opts, (bc[0], bc[1], bc[2], bc[3]))
+    details = dataclasses.asdict(sinfo)
     info = TrajectoryInfo(
         method, sinfo.status, sinfo.iterations, sinfo.history, time.perf_counter() - t0,
-        sinfo.durations, dataclasses.asdict(sinfo),
+        sinfo.durations, details,
     )
-    return Trajectory(path, profile, limits, info)
+    traj = Trajectory(path, profile, limits, info)
+    details["check"] = _verify(traj, bc, check_limits=True)
+    return traj

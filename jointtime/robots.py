@@ -44,8 +44,13 @@ class Robot:
 
 
 def _robot_files() -> dict[str, Path]:
-    root = importlib.resources.files("jointtime.robot_data")
-    return {Path(p.name).stem: Path(str(p)) for p in root.iterdir() if p.name.endswith(".toml")}
+    """``robots/*.toml``: installed as the package ``jointtime.robot_data``, or the
+    source tree's ``robots/`` when jointtime is imported from a checkout."""
+    try:
+        root = Path(str(importlib.resources.files("jointtime.robot_data")))
+    except ModuleNotFoundError:
+        root = Path(__file__).resolve().parent.parent / "robots"
+    return {p.stem: p for p in sorted(root.glob("*.toml"))}
 
 
 def robot_names() -> list[str]:

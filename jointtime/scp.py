@@ -39,6 +39,9 @@ class Options:
     ramp_fraction : float
         Length of a rest ramp cell relative to the path length.  Smaller means a
         steeper start (shorter motion, larger jerk at the standstill).
+    grading : float
+        Ratio of neighbouring cell lengths in the refinement towards a resting
+        end (1.25: measured smoother and 0.3 % shorter than 2.0 at equal cost).
     interior_points : int
         Constraint sample points inside each cell, besides its nodes.
     objective : {"time", "paper"}
@@ -68,6 +71,7 @@ class Options:
 
     segments: int = 60
     ramp_fraction: float = 1e-4
+    grading: float = 1.25
     interior_points: int = 3
     objective: str = "time"
     initial_slack: object = None
@@ -104,7 +108,7 @@ class _Problem:
     def __init__(self, path: JointPath, limits: Limits, method: str, opts: Options, boundary):
         sd0, sdd0, sdf, sddf = boundary
         u0, uf = path.interval
-        grid = make_grid(u0, uf, opts.segments, sd0 == 0, sdf == 0, opts.ramp_fraction)
+        grid = make_grid(u0, uf, opts.segments, sd0 == 0, sdf == 0, opts.ramp_fraction, opts.grading)
         self.path, self.limits, self.opts = path, limits, opts
         self.boundary = boundary
         self.param = Parametrization(grid, method, sd0 == 0, sdf == 0)
