@@ -7,7 +7,7 @@ from scipy.interpolate import BSpline, make_interp_spline
 
 from .errors import InvalidInputError
 
-#: Waypoints closer than this (Euclidean norm, [rad]) to their predecessor are merged.
+#: Waypoints closer than this (Euclidean norm, [rad]) to the previous kept one are merged.
 DUPLICATE_TOL = 1e-12
 
 
@@ -19,6 +19,20 @@ def as_points(x, name: str = "u") -> np.ndarray:
     if not np.isfinite(arr).all():
         raise InvalidInputError(f"{name} contains NaN or inf")
     return arr
+
+
+def _merge_duplicates(w: np.ndarray) -> np.ndarray:
+    """Drop waypoints within ``DUPLICATE_TOL`` of the last kept one; keep the last waypoint."""
+    steps = np.linalg.norm(np.diff(w, axis=0), axis=1)
+    if (steps > DUPLICATE_TOL).all():
+        return w
+    keep = [0]
+    for i in range(1, len(w)):
+        if np.linalg.norm(w[i] - w[keep[-1]]) > DUPLICATE_TOL:
+            keep.append(i)
+    if len(keep) > 1:
+        keep[-1] = len(w) - 1  # end exactly on the requested goal
+    return w[keep]
 
 
 class JointPath:
@@ -56,15 +70,21 @@ class JointPath:
         waypoint in order, leaves the first waypoint along the chord to the
         second and arrives at the last along the last chord, with zero
         curvature ``q''`` at both ends.  Two waypoints give a straight line.
+        A joint with the same value at every waypoint does not move: its
+        derivatives are exactly zero.
 
-        Consecutive waypoints closer than ``DUPLICATE_TOL`` are merged (a
-        repeated point carries no geometric information).
+        A waypoint closer than ``DUPLICATE_TOL`` [rad] to the last one kept is
+        dropped (a repeated point carries no geometric information); the last
+        waypoint is always kept, so the path ends exactly where asked.
+        A path that comes back along itself (``A, B, A``) is allowed: the
+        spline then has ``q'(u) = 0`` at the turning point, so every joint
+        stops there whatever the path speed.
 
         Raises
         ------
         InvalidInputError
-            If ``waypoints`` is not a finite (n, dof) array with at least two
-            distinct points.
+            If ``waypoints`` is not a finite (n, dof) array with ``n >= 2`` and
+            ``dof >= 1``, or all its points are identical (zero-length path).
         """
         try:
             w = np.array(waypoints, dtype=float)
@@ -74,23 +94,31 @@ class JointPath:
             raise InvalidInputError(f"waypoints must be a 2-D array (n, dof), got shape {w.shape}")
         n, dof = w.shape
         if dof == 0:
-            raise InvalidInputError("waypoints have zero joints (shape (n, 0))")
+            raise InvalidInputError(f"waypoints have zero joints (shape {w.shape})")
         if n < 2:
-            raise InvalidInputError(f"need at least 2 waypoints, got {n}")
+            raise InvalidInputError(f"need at least 2 waypoints, got {n} (shape {w.shape})")
         bad = np.argwhere(~np.isfinite(w))
         if bad.size:
             i, j = bad[0]
             raise InvalidInputError(f"waypoint {i}, joint {j} is {w[i, j]} (must be finite)")
-        steps = np.linalg.norm(np.diff(w, axis=0), axis=1)
-        keep = np.r_[True, steps > DUPLICATE_TOL]
-        w, steps = w[keep], steps[steps > DUPLICATE_TOL]
+        w = _merge_duplicates(w)
         if len(w) < 2:
-            raise InvalidInputError("all waypoints are identical: the path has zero length")
+            raise InvalidInputError(
+                f"all {n} waypoints are identical (within {DUPLICATE_TOL} rad): the path has zero "
+                "length, so there is no motion to retime"
+            )
+        steps = np.linalg.norm(np.diff(w, axis=0), axis=1)
+        if not np.isfinite(steps).all():
+            raise InvalidInputError("waypoints are so large that the path length overflows")
         u = np.r_[0.0, np.cumsum(steps)]
         d0 = (w[1] - w[0]) / steps[0]
         d1 = (w[-1] - w[-2]) / steps[-1]
         zero = np.zeros(dof)
         spline = make_interp_spline(u, w, k=5, bc_type=([(1, d0), (2, zero)], [(1, d1), (2, zero)]))
+        # a joint with the same value at every waypoint stays exactly still
+        # (the solve leaves ~1e-16 ripples; equal coefficients give zero derivatives)
+        still = np.ptp(w, axis=0) == 0
+        spline.c[:, still] = w[0, still]
         return cls(spline, w, u)
 
     @property
