@@ -143,5 +143,5 @@ def timed(fn, *args, **kwargs):
 
 def fmt(x, spec=".4f") -> str:
     if x is None or (isinstance(x, float) and not np.isfinite(x)):
-        return "–"
+        return "n/a"
     return format(x, spec)

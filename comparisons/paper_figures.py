@@ -81,7 +81,7 @@ def main(argv=None) -> int:
 
     # ---- Fig. 4 ---------------------------------------------------------
     rob, path = fig3_path(*FIG3_PATHS[0])
-    slacks = SLACKS
+    slacks = SLACKS[::3] if args.quick else SLACKS  # quick: 1e-3, 1, 1e3
     runs, rows = {}, []
     final_default = None
     for J0 in slacks:
@@ -102,8 +102,9 @@ def main(argv=None) -> int:
               f"(T = {tp.duration:.5f} s)")
     finals = [float(r[5]) for r in rows]
     f = figure_convergence(runs, out / "fig4_panda.png", final=float(np.median(finals)), band=BAND,
-                           title=f"panda path of Fig. 3: SCP from initial slacks J^0 = 1e-3 .. 1e3")
-    md += ["## Fig. 4: SCP from seven initial slacks (Panda path above)", "", f"![{f.name}]({f.name})", "",
+                           title=f"panda path of Fig. 3: SCP from initial slacks J^0 = "
+                                 + ", ".join(runs))
+    md += [f"## Fig. 4: SCP from {len(slacks)} initial slacks (Panda path above)", "", f"![{f.name}]({f.name})", "",
            "`within 0.5% from`: first SCP iteration from which the traversal time of every later iterate "
            "is within 0.5% of the final duration. `(28) its`: iterations spent on eq. (28) before the "
            "time polish. Iteration 1 is the first QP solve, linearised at the initial slack.", "",

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -53,15 +55,56 @@ def demo(out: Path, robot_name: str = "panda") -> dict:
     return rows
 
 
+COMPARISONS = ("paper_figures", "head_to_head", "benchmark", "scaling", "grid_study")
+
+
+def comparisons_dir() -> Path:
+    """The repository's ``comparisons/`` folder: under the working directory, else beside the package."""
+    for root in (Path.cwd(), Path(__file__).resolve().parent.parent):
+        d = root / "comparisons"
+        if (d / "common.py").exists():
+            return d
+    raise FileNotFoundError(
+        "no comparisons/ folder found (run `jointtime compare` from a checkout of the repository)")
+
+
+def compare(quick: bool = False, only=None, out: Path | None = None) -> int:
+    """Run the comparison scripts one after the other, each in its own process."""
+    d = comparisons_dir()
+    names = list(only or COMPARISONS)
+    failed = []
+    for name in names:
+        cmd = [sys.executable, str(d / f"{name}.py")] + (["--quick"] if quick else [])
+        if out is not None:
+            cmd += ["--out", str(out)]
+        print(f"== {name}: {' '.join(cmd[1:])}", flush=True)
+        t0 = time.perf_counter()
+        rc = subprocess.call(cmd)
+        print(f"== {name}: {'ok' if rc == 0 else f'FAILED (exit {rc})'} in {time.perf_counter() - t0:.1f} s",
+              flush=True)
+        if rc:
+            failed.append(name)
+    where = out or d / "results" / ("quick" if quick else "")
+    print(f"outputs in {where}" + (f"; failed: {', '.join(failed)}" if failed else ""))
+    return 1 if failed else 0
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="jointtime")
     sub = parser.add_subparsers(dest="command", required=True)
     d = sub.add_parser("demo", help="retime a Panda path with all three methods and print a table")
     d.add_argument("--robot", default="panda")
     d.add_argument("--out", type=Path, default=Path("jointtime-demo"))
+    c = sub.add_parser("compare", help="run the comparisons/ scripts (results in comparisons/results/)")
+    c.add_argument("--quick", action="store_true",
+                   help="a small subset (few paths), written to comparisons/results/quick/")
+    c.add_argument("--only", nargs="+", choices=COMPARISONS, help="run only these comparisons")
+    c.add_argument("--out", type=Path, default=None, help="write every output here instead")
     args = parser.parse_args(argv)
     if args.command == "demo":
         demo(args.out, args.robot)
+    elif args.command == "compare":
+        return compare(args.quick, args.only, args.out)
     return 0
 
 

@@ -1,0 +1,193 @@
+"""Benchmark: ``jointtime.retime(path, limits)`` against TOPP-RA used with its own defaults.
+
+On the same waypoints, in one process, the four calls alternate (the order
+rotates from path to path):
+
+- ``ours``: ``jointtime.retime(path, limits)`` with every default (the path,
+  ``JointPath.from_waypoints``, is built beforehand and timed separately);
+- ``toppra``: what a toppra user writes, ``toppra.SplineInterpolator(ss, W)``
+  (built beforehand, timed separately) with ``ss`` the chord length of the
+  waypoints (our path parameter), then
+  ``toppra.algorithm.TOPPRA([JointVelocityConstraint, JointAccelerationConstraint], path)``
+  with its default grid (``propose_gridpoints``) and ``compute_trajectory()``;
+  construction (grid proposal) plus solve are timed;
+- ``toppra-01``: the same with ``ss = linspace(0, 1, n)`` as in toppra's examples
+  (a coarser default grid, since ``propose_gridpoints`` caps segment length at 0.05 in ``ss``);
+- ``toppra-1000``: ``jointtime.retime(path, limits, method="toppra")``, TOPP-RA
+  with 1000 grid points on our own path.
+
+Prints the median of the per-path time ratios and where our time goes
+(``info.details["timings"]``: QP rows, objective model, PIQP; the rest of the
+SCP is set-up, dense limit checks and refinement; the rest of ``retime`` is
+input checks and building the Trajectory).
+
+    python comparisons/benchmark.py [--quick] [--paths N] [--seed S] [--out DIR]
+"""
+
+from __future__ import annotations
+
+import logging
+import sys
+import time
+
+import numpy as np
+
+import common
+import jointtime
+
+CALLS = ("ours", "toppra", "toppra-01", "toppra-1000")
+
+
+def toppra_own(W, limits, ss):
+    """TOPP-RA the way its README does it; returns ``(duration or None, seconds, grid points, interp seconds)``."""
+    import toppra
+    import toppra.algorithm as algo
+    import toppra.constraint as constraint
+
+    t0 = time.perf_counter()
+    path = toppra.SplineInterpolator(ss, W)
+    t_interp = time.perf_counter() - t0
+    vlim = np.c_[-limits.velocity, limits.velocity]
+    alim = np.c_[-limits.acceleration, limits.acceleration]
+    t0 = time.perf_counter()
+    instance = algo.TOPPRA([constraint.JointVelocityConstraint(vlim), constraint.JointAccelerationConstraint(alim)],
+                           path)
+    traj = instance.compute_trajectory()
+    elapsed = time.perf_counter() - t0
+    duration = None if traj is None else float(traj.duration)
+    return duration, elapsed, len(instance.gridpoints), t_interp
+
+
+def run(n_paths: int, seed: int):
+    logging.getLogger("toppra").setLevel(logging.ERROR)
+    rows = []
+    for i in range(n_paths):
+        rob, _ = common.random_case(i, seed)
+        # rebuild the same waypoints, timing our path construction
+        rng = np.random.default_rng([seed, i])
+        W = rob.random_waypoints(int(rng.integers(2, 9)), rng)
+        t0 = time.perf_counter()
+        path = jointtime.JointPath.from_waypoints(W)
+        t_path = time.perf_counter() - t0
+        chord = path.knots_u
+        row = {"index": i, "robot": rob.name, "waypoints": len(W), "path_build": t_path}
+        order = CALLS[i % 4:] + CALLS[: i % 4]
+        for c in order:
+            if c == "ours":
+                t0 = time.perf_counter()
+                tr = jointtime.retime(path, rob.limits)
+                wall = time.perf_counter() - t0
+                d = tr.info.details
+                row[c] = {"time": wall, "duration": tr.duration, "iterations": tr.info.iterations,
+                          "scp": d.get("solve_time"), "qp_time": d.get("qp_time"),
+                          "timings": dict(d.get("timings", {})), "grid_points": d.get("grid_points"),
+                          "sample_points": d.get("sample_points"), "refinements": d.get("refinements")}
+            elif c == "toppra-1000":
+                t0 = time.perf_counter()
+                tr = jointtime.retime(path, rob.limits, "toppra")
+                row[c] = {"time": time.perf_counter() - t0, "duration": tr.duration,
+                          "toppra_time": tr.info.details.get("toppra_time")}
+            else:
+                ss = chord if c == "toppra" else np.linspace(0.0, 1.0, len(W))
+                dur, wall, grid, t_interp = toppra_own(W, rob.limits, ss)
+                row[c] = {"time": wall, "duration": dur, "grid_points": grid, "interp_build": t_interp}
+        rows.append(row)
+        print(f"[{i + 1:3d}/{n_paths}] {rob.name:9s} {len(W)} wp  ours {1e3 * row['ours']['time']:6.1f} ms  "
+              f"toppra {1e3 * row['toppra']['time']:6.1f} ms ({row['toppra']['grid_points']} pts)  "
+              f"toppra-01 {1e3 * row['toppra-01']['time']:6.1f} ms ({row['toppra-01']['grid_points']} pts)  "
+              f"toppra-1000 {1e3 * row['toppra-1000']['time']:6.1f} ms", flush=True)
+    return rows
+
+
+def main(argv=None) -> int:
+    def extra(p):
+        p.add_argument("--paths", type=int, default=None, help="number of paths (default 60, quick 4)")
+        p.add_argument("--seed", type=int, default=7)
+
+    args = common.parse_args(__doc__.splitlines()[0], argv, extra)
+    n = args.paths or (4 if args.quick else 60)
+    # warm-up (imports, first PIQP set-up, toppra's solver wrapper): not timed
+    rob, path = common.random_case(0, args.seed + 1)
+    jointtime.retime(path, rob.limits)
+    jointtime.retime(path, rob.limits, "toppra")
+    toppra_own(path.waypoints, rob.limits, path.knots_u)
+    rows = run(n, args.seed)
+
+    t = {c: np.array([r[c]["time"] for r in rows]) for c in CALLS}
+    ratio = {c: t["ours"] / t[c] for c in CALLS[1:]}
+    lines = []
+    table = []
+    for c in CALLS:
+        dur = [r[c]["duration"] for r in rows]
+        fails = sum(d is None for d in dur)
+        grid = [r[c].get("grid_points") for r in rows if r[c].get("grid_points") is not None]
+        table.append([c, f"{1e3 * np.median(t[c]):.1f}", f"{1e3 * np.percentile(t[c], 90):.1f}",
+                      "1" if c == "ours" else f"{np.median(ratio[c]):.1f}",
+                      "–" if c == "ours" else f"{ratio[c].min():.1f} .. {ratio[c].max():.1f}",
+                      f"{int(np.median(grid))}" if grid else ("1000" if c == "toppra-1000" else "–"),
+                      str(fails)])
+    # our duration relative to each toppra variant (different spline for the toppra-own rows)
+    dur_rel = {c: np.median([r["ours"]["duration"] / r[c]["duration"] for r in rows if r[c]["duration"]])
+               for c in CALLS[1:]}
+
+    # where our time goes
+    keys = ["rows", "objective", "qp"]
+    parts = {k: np.array([r["ours"]["timings"].get(k, np.nan) for r in rows]) for k in keys}
+    scp = np.array([r["ours"]["scp"] for r in rows])
+    total = t["ours"]
+    scp_other = scp - sum(parts.values())
+    outside = total - scp
+    frac = [["QP rows (constraint assembly)", parts["rows"]], ["objective model", parts["objective"]],
+            ["PIQP (set-up + solve)", parts["qp"]],
+            ["rest of the SCP (grid, dense checks, refinement)", scp_other],
+            ["outside the SCP (checks, Trajectory)", outside]]
+    split = [[name, f"{1e3 * np.median(v):.1f}", f"{100 * np.median(v / total):.0f}%"] for name, v in frac]
+    its = np.array([r["ours"]["iterations"] for r in rows])
+    solves = [r["ours"]["timings"].get("qp_solves") for r in rows]
+    solves = np.array([s for s in solves if s is not None])
+    extra_info = (f"SCP iterations: median {np.median(its):.0f} (range {its.min()}..{its.max()})"
+                  + (f"; QP solves: median {np.median(solves):.0f} (range {solves.min()}..{solves.max()})"
+                     if solves.size else "")
+                  + f"; grid points: median {np.median([r['ours']['grid_points'] for r in rows]):.0f}; "
+                  f"sample points: median {np.median([r['ours']['sample_points'] for r in rows]):.0f}; "
+                  f"time per SCP iteration: median {1e3 * np.median(scp / its):.1f} ms.")
+    pb = np.median([r["path_build"] for r in rows])
+    ib = np.median([r["toppra"]["interp_build"] for r in rows])
+    summary_line = (f"median time ratio ours/toppra(own defaults) = {np.median(ratio['toppra']):.1f}x, "
+                    f"ours/toppra(ss in [0,1]) = {np.median(ratio['toppra-01']):.1f}x, "
+                    f"ours/toppra(1000 pts, our path) = {np.median(ratio['toppra-1000']):.1f}x")
+    print(summary_line)
+    for name, ms, pc in split:
+        print(f"  {name:50s} {ms:>7} ms  {pc:>4}")
+    print("  " + extra_info)
+
+    md = ["# Benchmark: solve time of jointtime against TOPP-RA", "",
+          common.provenance("benchmark.py", args.argv), "",
+          f"{n} seeded random paths (panda, ur5, talos_arm in turn, 2..8 waypoints, "
+          f"`np.random.default_rng([{args.seed}, i])`), the four calls alternating in one process after an "
+          "untimed warm-up. Times are wall-clock per call; ratios are ours / that call, per path, then the "
+          "median. `toppra` is TOPP-RA as its documentation uses it: `SplineInterpolator(ss, waypoints)` with "
+          "`ss` the chord length (the same parametrisation as ours), default constraints "
+          "(`JointAccelerationConstraint` with interpolation discretisation), default grid from "
+          "`propose_gridpoints`, `compute_trajectory()`; `toppra-01` uses `ss = linspace(0, 1, n)` as in "
+          "toppra's examples; `toppra-1000` is `retime(path, limits, method=\"toppra\")` (1000 grid points, our "
+          "quintic path, our constant-acceleration evaluation).", "",
+          common.md_table(["call", "median [ms]", "90th pct [ms]", "ours / this (median)", "ours / this (range)",
+                           "grid points (median)", "failures"], table), "",
+          f"**{summary_line}.**", "",
+          "Our duration relative to each: " + ", ".join(f"{c} {v:.4f}" for c, v in dur_rel.items()) +
+          " (the `toppra` and `toppra-01` rows follow toppra's own cubic spline through the waypoints, "
+          "a different geometry from our quintic, so only `toppra-1000` compares durations on one path).", "",
+          f"Path construction, not included above: `JointPath.from_waypoints` {1e3 * pb:.2f} ms, "
+          f"`toppra.SplineInterpolator` {1e3 * ib:.2f} ms (medians).", "",
+          "## Where our time goes (medians over the paths)", "",
+          common.md_table(["part of `retime()`", "median [ms]", "share of the call (median)"], split), "",
+          extra_info]
+    common.write_text(args.out / "benchmark.md", "\n".join(md))
+    common.write_json(args.out / "benchmark.json", {"command": common.command_line("benchmark.py", args.argv),
+                                                  "library": common.library_version(), "rows": rows})
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

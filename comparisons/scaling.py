@@ -1,0 +1,191 @@
+"""Scaling: solve time and duration against grid size and against the number of joints.
+
+Grid size: on seeded random paths (panda, ur5, talos_arm in turn), ours with
+``segments = n`` against TOPP-RA with ``grid_points = n`` for n in 50 .. 2000,
+the two alternating per path and size.  Our grid has a few more nodes than
+``segments`` (the geometric refinement towards the resting ends); the actual
+node count is reported.  A size whose solve takes more than ``--cap`` seconds
+ends the sweep for larger sizes on that path (reported, not hidden).
+
+Joints: synthetic arms with 2..12 joints (per-joint limits drawn in
+[1.5, 3] rad/s and [5, 15] rad/s^2, 5 waypoints uniform in [-2, 2] rad), plus
+the real UR5 (6) and Panda (7), every method with its defaults.
+
+    python comparisons/scaling.py [--quick] [--out DIR] [--cap SECONDS]
+"""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+
+import common
+import jointtime
+
+SIZES = (50, 100, 200, 500, 1000, 2000)
+DOFS = tuple(range(2, 13))
+
+
+def synthetic_case(dof: int, index: int, seed: int = 11):
+    rng = np.random.default_rng([seed, dof, index])
+    limits = jointtime.Limits(rng.uniform(1.5, 3.0, dof), rng.uniform(5.0, 15.0, dof))
+    W = rng.uniform(-2.0, 2.0, size=(5, dof))
+    return limits, jointtime.JointPath.from_waypoints(W)
+
+
+def grid_sweep(n_paths: int, sizes, cap: float, seed: int):
+    rows = []  # (path, method, n, solve, duration, nodes)
+    capped = []
+    for i in range(n_paths):
+        rob, path = common.random_case(i, seed)
+        stop = False
+        for n in sizes:
+            if stop:
+                capped.append((i, rob.name, n))
+                continue
+            calls = [("continuous", dict(segments=n)), ("toppra", dict(grid_points=n))]
+            if i % 2:
+                calls.reverse()
+            for m, kw in calls:
+                tr, wall = common.timed(jointtime.retime, path, rob.limits, m, **kw)
+                if isinstance(tr, Exception):
+                    rows.append(dict(path=i, robot=rob.name, method=m, n=n, ok=False, error=str(tr), solve=wall))
+                    continue
+                nodes = tr.info.details.get("grid_points", n)
+                rows.append(dict(path=i, robot=rob.name, method=m, n=n, ok=True, solve=wall,
+                                 duration=tr.duration, nodes=nodes, iterations=tr.info.iterations))
+                if m == "continuous" and wall > cap:
+                    stop = True
+            last = {r["method"]: r for r in rows[-2:]}
+            print(f"path {i} {rob.name:9s} n={n:5d}  ours {last['continuous']['solve']:7.3f} s  "
+                  f"toppra {last['toppra']['solve']:7.3f} s", flush=True)
+    return rows, capped
+
+
+def dof_sweep(n_paths: int, dofs, seed: int):
+    rows = []
+    cases = [(f"synthetic {d}", d, lambda d=d, k=0: synthetic_case(d, k, seed)) for d in dofs]
+    cases += [("ur5", 6, None), ("panda", 7, None)]
+    for label, dof, make in cases:
+        for k in range(n_paths):
+            if make is None:
+                rob = common.robot(label)
+                rng = np.random.default_rng([seed, dof, k])
+                limits, path = rob.limits, jointtime.JointPath.from_waypoints(rob.random_waypoints(5, rng))
+            else:
+                limits, path = synthetic_case(dof, k, seed)
+            order = ("continuous", "toppra") if k % 2 == 0 else ("toppra", "continuous")
+            for m in order:
+                tr, wall = common.timed(jointtime.retime, path, limits, m)
+                ok = not isinstance(tr, Exception)
+                rows.append(dict(case=label, dof=dof, path=k, method=m, ok=ok, solve=wall,
+                                 duration=tr.duration if ok else None, error=None if ok else str(tr)))
+        sub = [r for r in rows if r["case"] == label]
+        print(f"{label:13s} ours {np.median([r['solve'] for r in sub if r['method'] == 'continuous']):.3f} s  "
+              f"toppra {np.median([r['solve'] for r in sub if r['method'] == 'toppra']):.3f} s", flush=True)
+    return rows
+
+
+def main(argv=None) -> int:
+    def extra(p):
+        p.add_argument("--cap", type=float, default=60.0, help="seconds per solve beyond which larger grids are skipped")
+        p.add_argument("--seed", type=int, default=99)
+
+    args = common.parse_args(__doc__.splitlines()[0], argv, extra)
+    sizes = SIZES[:3] if args.quick else SIZES
+    dofs = (2, 7, 12) if args.quick else DOFS
+    n_grid, n_dof = (1, 1) if args.quick else (6, 5)
+    grid_rows, capped = grid_sweep(n_grid, sizes, args.cap, args.seed)
+    dof_rows = dof_sweep(n_dof, dofs, args.seed)
+
+    # --- grid table: per size, medians over paths; durations relative to toppra at the finest grid
+    finest = max(sizes)
+    ref = {r["path"]: r["duration"] for r in grid_rows if r["method"] == "toppra" and r["n"] == finest and r["ok"]}
+    table, plot = [], {"continuous": ([], [], []), "toppra": ([], [], [])}
+    ratios = {}
+    for n in sizes:
+        cell = {}
+        for m in ("continuous", "toppra"):
+            sub = [r for r in grid_rows if r["method"] == m and r["n"] == n and r["ok"]]
+            cell[m] = sub
+            if sub:
+                plot[m][0].append(np.median([r["nodes"] for r in sub]))
+                plot[m][1].append(np.median([r["solve"] for r in sub]))
+                plot[m][2].append(np.median([r["duration"] / ref[r["path"]] for r in sub if r["path"] in ref]))
+        pair = {(r["path"]): r["solve"] for r in cell["toppra"]}
+        rr = [r["solve"] / pair[r["path"]] for r in cell["continuous"] if r["path"] in pair]
+        ratios[n] = float(np.median(rr)) if rr else float("nan")
+        c, t = cell["continuous"], cell["toppra"]
+        table.append([
+            str(n), f"{np.median([r['nodes'] for r in c]):.0f}" if c else "–",
+            f"{1e3 * np.median([r['solve'] for r in c]):.0f}" if c else "capped",
+            f"{1e3 * np.median([r['solve'] for r in t]):.1f}" if t else "–",
+            common.fmt(ratios[n], ".1f"),
+            f"{np.median([r['duration'] / ref[r['path']] for r in c if r['path'] in ref]):.4f}" if c else "–",
+            f"{np.median([r['duration'] / ref[r['path']] for r in t if r['path'] in ref]):.4f}" if t else "–",
+            f"{np.median([r['iterations'] for r in c]):.0f}" if c else "–",
+            f"{len(c)}/{n_grid}",
+        ])
+    # --- dof table
+    dtable, dplot = [], {"continuous": ([], []), "toppra": ([], [])}
+    for label in dict.fromkeys(r["case"] for r in dof_rows):
+        sub = [r for r in dof_rows if r["case"] == label and r["ok"]]
+        by = {m: {r["path"]: r for r in sub if r["method"] == m} for m in ("continuous", "toppra")}
+        common_paths = sorted(set(by["continuous"]) & set(by["toppra"]))
+        tc = [by["continuous"][k]["solve"] for k in common_paths]
+        tt = [by["toppra"][k]["solve"] for k in common_paths]
+        dr = [by["continuous"][k]["duration"] / by["toppra"][k]["duration"] for k in common_paths]
+        dof = sub[0]["dof"] if sub else None
+        if label.startswith("synthetic") and common_paths:
+            dplot["continuous"][0].append(dof)
+            dplot["continuous"][1].append(np.median(tc))
+            dplot["toppra"][0].append(dof)
+            dplot["toppra"][1].append(np.median(tt))
+        dtable.append([label, str(dof), f"{1e3 * np.median(tc):.0f}" if tc else "–",
+                       f"{1e3 * np.median(tt):.1f}" if tt else "–",
+                       f"{np.median(np.array(tc) / np.array(tt)):.1f}" if tc else "–",
+                       f"{np.median(dr):.4f}" if dr else "–",
+                       f"{len(common_paths)}/{n_dof}"])
+
+    from jointtime.plotting import figure_scaling
+
+    f = figure_scaling({m: tuple(np.array(v) for v in plot[m]) for m in plot},
+                       {m: tuple(np.array(v) for v in dplot[m]) for m in dplot}, args.out / "scaling.png")
+    r100, r1000 = ratios.get(100, float("nan")), ratios.get(1000, float("nan"))
+    x = lambda r: "n/a" if not np.isfinite(r) else f"{r:.1f}x"  # noqa: E731
+    headline = (f"median solve-time ratio ours/toppra at the same grid size: {x(r100)} at 100, "
+                f"{x(r1000)} at 1000 grid points" + (" (1000 not run with --quick)" if 1000 not in sizes else ""))
+    print(headline)
+    failures = [r for r in grid_rows + dof_rows if not r["ok"]]
+    md = ["# Scaling with grid size and joint count", "", common.provenance("scaling.py", args.argv), "",
+          f"![scaling]({f.name})", "",
+          f"## Grid size ({n_grid} seeded paths: panda, ur5, talos_arm in turn, "
+          f"`np.random.default_rng([{args.seed}, i])`)", "",
+          f"`n` is `segments` for ours and `grid_points` for TOPP-RA; ours has `nodes` grid nodes (the extra "
+          f"ones refine the rest ramps). Times are medians of wall-clock `retime()` calls; the ratio is the "
+          f"median over paths of ours/toppra on the same path and `n`. Durations are relative to TOPP-RA at "
+          f"n = {finest} on the same path.", "",
+          common.md_table(["n", "ours: nodes", "ours [ms]", "toppra [ms]", "time ratio", "ours: T/T_ref",
+                           "toppra: T/T_ref", "ours: SCP its", "ours solved"], table), "",
+          f"**{headline}.**", ""]
+    if capped:
+        md += [f"Capped (a smaller grid already took more than {args.cap:g} s): "
+               + ", ".join(f"path {i} ({rb}) n={n}" for i, rb, n in capped), ""]
+    else:
+        md += [f"No size was capped (cap: {args.cap:g} s per solve).", ""]
+    md += [f"## Joint count ({n_dof} paths per row, defaults of each method)", "",
+           "Synthetic rows: per-joint limits drawn in [1.5, 3] rad/s and [5, 15] rad/s^2, 5 waypoints uniform in "
+           "[-2, 2] rad per joint; ur5 and panda: their own limits, 5 random waypoints.", "",
+           common.md_table(["case", "joints", "ours [ms]", "toppra [ms]", "time ratio", "T ours / T toppra",
+                            "both solved"], dtable), ""]
+    md += ["## Failures", ""] + ([f"- {r}" for r in failures] or ["none"])
+    common.write_text(args.out / "scaling.md", "\n".join(md))
+    common.write_json(args.out / "scaling.json", {"command": common.command_line("scaling.py", args.argv),
+                                                "library": common.library_version(), "grid": grid_rows,
+                                                "dof": dof_rows, "capped": capped})
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
