@@ -41,7 +41,9 @@ class Points:
     are the affine maps ``l = L x + lc`` and ``k = K x + kc``.  ``l_max`` is the
     velocity-limit curve ``log s(u)`` (eq. 20), +inf where unbounded.
     ``margin`` (<= 1) multiplies every bound at a point: the refinement lowers
-    it in cells whose limits are exceeded between the points.
+    it in cells whose limits are exceeded between the points.  ``pinned``
+    marks points whose ``k`` the equalities fix (inside a rest ramp, at a
+    moving boundary node), where linearising at the exact ``|g|`` is exact.
     """
 
     seg: np.ndarray
@@ -55,6 +57,7 @@ class Points:
     kc: np.ndarray
     l_max: np.ndarray
     margin: np.ndarray
+    pinned: np.ndarray
 
     def __len__(self) -> int:
         return len(self.u)
@@ -116,18 +119,21 @@ class JointAcceleration:
 
         ``lin = (l, k)`` at the points is the iterate to linearise around;
         ``slack``, if given, replaces ``|g|`` as the paper's initial guess
-        ``J^0``.  Where ``k`` does not depend on ``x`` (inside a rest ramp),
-        ``J = |g|`` makes the row exact.
+        ``J^0``.  At pinned points ``J = |g|`` makes the row exact.
         """
         joints = self.joints
         a = self.amax[joints]
         l_cap = np.where(np.isfinite(pts.l_max), pts.l_max, 20.0)
         floor = a[None, :] * np.exp(-2.0 * l_cap)[:, None]
         g = pts.ddq[:, joints] + pts.dq[:, joints] * lin[1][:, None]
-        J_up, J_lo = g, -g
+        # an iterate that breaks the limit (the first guess may) is linearised
+        # at the bound at its own speed instead: the tangent at the speed it has
+        with np.errstate(over="ignore"):
+            cap = a[None, :] * np.exp(-2.0 * lin[0])[:, None]
+        J_up, J_lo = np.minimum(g, cap), np.minimum(-g, cap)
         if slack is not None:
             J_up = J_lo = np.broadcast_to(np.asarray(slack, dtype=float), floor.shape)
-        fixed = (np.diff(pts.K.indptr) == 0)[:, None]
+        fixed = pts.pinned[:, None]
         J_up = np.where(fixed, np.abs(g), np.maximum(J_up, floor))
         J_lo = np.where(fixed, np.abs(g), np.maximum(J_lo, floor))
         return J_up, J_lo

@@ -44,35 +44,25 @@ _GL_X = 0.5 * (_GL_X + 1.0)  # nodes on [0, 1]
 _GL_W = 0.5 * _GL_W
 
 
-def make_grid(
-    u0: float,
-    uf: float,
-    segments: int,
-    rest_start: bool,
-    rest_end: bool,
-    ramp_fraction: float,
-    grading: float = 2.0,
-) -> np.ndarray:
-    """Nodes ``u_0 < ... < u_N`` with geometric refinement towards resting ends.
+def make_grid(u0: float, uf: float, segments: int, end_cells: tuple, grading: float = 2.0) -> np.ndarray:
+    """Nodes ``u_0 < ... < u_N``: uniform, refined geometrically towards the ends.
 
-    The interior is uniform with ``segments`` cells.  At an end that starts or
-    stops at rest the first cell is split geometrically (ratio ``grading``)
-    until the cell touching the end has length ``<= ramp_fraction * (uf - u0)``:
-    the profile from rest behaves like ``udot ~ tau^beta`` and needs small cells
-    there, and the ramp cell length sets how quickly the acceleration builds up.
+    The interior has ``segments`` uniform cells.  ``end_cells = (h_start,
+    h_end)`` asks for a cell of at most that length at each end (``None``: no
+    refinement); the first uniform cell is then split geometrically (ratio
+    ``grading``).  A resting end needs it because the profile from rest behaves
+    like ``udot ~ tau^beta`` and the ramp cell sets how fast the acceleration
+    builds up; a moving end with a large ``|k| = |uddot| / udot^2`` needs cells
+    shorter than the profile's own length scale ``1 / |k|``.
     """
-    L = uf - u0
-    h = L / segments
-    interior = np.linspace(u0, uf, segments + 1)
-    head = tail = np.empty(0)
-    n_split = max(0, int(np.ceil(np.log(h / (ramp_fraction * L)) / np.log(grading))))
-    if n_split:
-        offsets = h * grading ** -np.arange(1, n_split + 1, dtype=float)
-        if rest_start:
-            head = u0 + offsets
-        if rest_end:
-            tail = uf - offsets
-    return np.unique(np.r_[interior, head, tail])
+    h = (uf - u0) / segments
+    nodes = [np.linspace(u0, uf, segments + 1)]
+    for end, sign, h_end in ((u0, 1.0, end_cells[0]), (uf, -1.0, end_cells[1])):
+        if h_end is None or h_end >= h:
+            continue
+        n_split = int(np.ceil(np.log(h / h_end) / np.log(grading)))
+        nodes.append(end + sign * h * grading ** -np.arange(1, n_split + 1, dtype=float))
+    return np.unique(np.concatenate(nodes))
 
 
 @dataclass(frozen=True)

@@ -70,7 +70,7 @@ class Options:
     """
 
     segments: int = 60
-    ramp_fraction: float = 1e-4
+    ramp_fraction: float = 2e-4
     grading: float = 1.25
     interior_points: int = 3
     objective: str = "time"
@@ -108,7 +108,15 @@ class _Problem:
     def __init__(self, path: JointPath, limits: Limits, method: str, opts: Options, boundary):
         sd0, sdd0, sdf, sddf = boundary
         u0, uf = path.interval
-        grid = make_grid(u0, uf, opts.segments, sd0 == 0, sdf == 0, opts.ramp_fraction, opts.grading)
+        L = uf - u0
+
+        def end_cell(sd, sdd):
+            if sd == 0:
+                return opts.ramp_fraction * L
+            k = abs(sdd) / sd**2
+            return 0.5 / k if k > 0 else None
+
+        grid = make_grid(u0, uf, opts.segments, (end_cell(sd0, sdd0), end_cell(sdf, sddf)), opts.grading)
         self.path, self.limits, self.opts = path, limits, opts
         self.boundary = boundary
         self.param = Parametrization(grid, method, sd0 == 0, sdf == 0)
@@ -141,7 +149,13 @@ class _Problem:
         dq, ddq = self.path(u, 1), self.path(u, 2)
         L, lc, K, kc = self.param.maps(seg, tau)
         lmax = velocity_limit_curve(dq, self.limits.velocity)
-        self.pts = Points(seg, tau, u, dq, ddq, L, lc, K, kc, lmax, margin)
+        p = self.param
+        pinned = np.diff(K.indptr) == 0  # inside a rest ramp
+        if p.kind[0] == EXP:  # moving start: k(u0) is fixed by the boundary acceleration
+            pinned |= (seg == 0) & (tau == 0)
+        if p.kind[-1] == EXP:
+            pinned |= (seg == p.N - 1) & (tau == p.h[-1])
+        self.pts = Points(seg, tau, u, dq, ddq, L, lc, K, kc, lmax, margin, pinned)
 
     def refine(self, cells, tau, worst):
         """Add a sample point at ``tau`` in each of ``cells`` and tighten the cells' bounds.
@@ -232,7 +246,20 @@ class _Problem:
             l0 = np.where(use, l_acc, l0)
             k0 = np.where(use, sign * alpha / np.maximum(sq, 1e-300), k0)
         l0 = np.where(np.isfinite(l0), l0, 0.0)
-        return np.r_[l0, k0] if p.continuous else l0
+        # moving ends: start exactly on the boundary state, so that the rows at
+        # the (pinned) boundary nodes are linearised at their true |g|
+        sd0, sdd0, sdf, sddf = self.boundary
+        if sd0 > 0:
+            l0[0], k0[0] = np.log(sd0), sdd0 / sd0**2
+        if sdf > 0:
+            l0[-1], k0[-1] = np.log(sdf), sddf / sdf**2
+        if p.continuous:
+            return np.r_[l0, k0]
+        if sd0 > 0:  # k of the first cell is (l_1 - l_0) / h_0
+            l0[1] = l0[0] + p.h[0] * k0[0]
+        if sdf > 0:
+            l0[-2] = l0[-1] - p.h[-1] * k0[-1]
+        return l0
 
     def _ratios(self, profile: ExponentialProfile, seg: np.ndarray, tau: np.ndarray):
         """True limit ratios of each constraint at points ``(seg, tau)``, shape (n_c, P)."""
@@ -320,6 +347,10 @@ def solve(path: JointPath, limits: Limits, method: str, opts: Options, boundary)
         t_model += time.perf_counter() - t1
         for _ in range(10):
             res = qp.solve(P, c, prob.A, prob.b, G_all[active], h_all[active])
+            if res.status != SOLVED:  # retry once from a fresh factorisation, more iterations
+                tried = res.status
+                qp = QPSolver(max_iter=2000)
+                res = qp.solve(P, c, prob.A, prob.b, G_all[active], h_all[active])
             qp_time += res.setup_time + res.solve_time
             qp_solves += 1
             if res.status != SOLVED:
@@ -328,6 +359,17 @@ def solve(path: JointPath, limits: Limits, method: str, opts: Options, boundary)
             if not broken.any():
                 break
             active |= broken
+        if res.status != SOLVED:
+            what = f"PIQP returned {tried}, then {res.status} with 2000 iterations ({qp.size})"
+            if it == 0 and res.status == "PIQP_PRIMAL_INFEASIBLE":
+                raise InfeasibleError(
+                    "no velocity profile meets the limits and the boundary states: first QP "
+                    f"infeasible. {what}"
+                )
+            if not x_feasible:
+                raise SolverError(f"SCP iteration {it + 1}: {what}")
+            status = f"stopped early: {what}"  # keep the last feasible iterate
+            break
         x_new = res.x
         if x_feasible and phase == "time":
             # line search on the true traversal time; convex combinations of

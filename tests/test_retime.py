@@ -112,3 +112,18 @@ def test_bad_arguments():
         traj(np.array([traj.duration + 1.0]))
     assert traj(0.5).shape == (1, 2)
     assert traj(np.empty(0)).shape == (0, 2)
+
+
+def test_slow_start_at_nearly_full_acceleration(robots):
+    # the boundary node's row is linearised at its true |g|: a start state on the
+    # edge of the acceleration limit must stay feasible for the first QP
+    robot = robots["panda"]
+    path = random_path(robot, seed=13, n_min=3)
+    u0 = path.interval[0]
+    dq, ddq = path(u0, 1)[0], path(u0, 2)[0]
+    sd0 = 0.05
+    sdd_max = np.min((robot.limits.acceleration - np.abs(ddq) * sd0**2) / np.maximum(np.abs(dq), 1e-12))
+    traj = retime(path, robot.limits, start_velocity=sd0, start_acceleration=0.95 * sdd_max)
+    _, sd, sdd, _ = traj.path_state(np.array([0.0]))
+    assert sd[0] == pytest.approx(sd0) and sdd[0] == pytest.approx(0.95 * sdd_max)
+    assert max(traj.limit_ratio().values()) <= 1 + TOL["limit"]

@@ -51,7 +51,7 @@ def test_ramp_from_rest_has_zero_speed_and_acceleration_and_finite_jerk():
 
 
 def test_grid_is_refined_towards_resting_ends_only():
-    g = make_grid(0.0, 1.0, 10, True, False, 1e-3)
+    g = make_grid(0.0, 1.0, 10, (1e-3, None))
     h = np.diff(g)
     assert h[0] <= 1e-3 and h[-1] == pytest.approx(0.1)
     assert np.all(np.diff(g) > 0)
