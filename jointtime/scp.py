@@ -78,7 +78,7 @@ class Options:
     tol: float = 1e-4
     max_iterations: int = 40
     check_points: int = 24
-    max_refinements: int = 4
+    max_refinements: int = 8
     active_threshold: float = 0.5
     refine_above: float = 1e-4
 
@@ -387,22 +387,26 @@ def solve(path: JointPath, limits: Limits, method: str, opts: Options, boundary)
         phases.append(phase)
         x_feasible = prob.ratio_at_points(x) <= 1 + 1e-6
         tol = opts.tol if phase == opts.objective else 10 * opts.tol  # (28) only warms up "time"
-        if not (x_feasible and prev is not None and abs(obj - prev) <= tol * max(abs(obj), 1e-12)):
-            prev = obj
+        converged = x_feasible and prev is not None and abs(obj - prev) <= tol * max(abs(obj), 1e-12)
+        prev = obj
+        if x_feasible and refinements < opts.max_refinements:
+            # check between the sample points as soon as the iterate is feasible,
+            # so that refinement and convergence proceed together
+            _, worst, where = prob.dense_check(prob.param.profile(x))
+            bad = np.flatnonzero(worst > 1 + refine_above)
+            if bad.size:
+                refinements += 1
+                prob.refine(bad, where[bad], worst[bad])
+                lin = prob.lk(x)
+                x_feasible = False
+                continue
+        if not converged:
             continue
         if phase != opts.objective:  # (28) converged: polish the traversal time
             phase, prev = opts.objective, None
             continue
-        # converged on the current sample points: check between them
-        _, worst, where = prob.dense_check(prob.param.profile(x))
-        bad = np.flatnonzero(worst > 1 + refine_above)
-        if bad.size == 0 or refinements >= opts.max_refinements:
-            status = "converged"
-            break
-        refinements += 1
-        prob.refine(bad, where[bad], worst[bad])
-        lin = prob.lk(x)
-        x_feasible, prev = False, obj  # new points move the optimum only slightly
+        status = "converged"
+        break
     else:
         if not x_feasible:
             raise SolverError(f"SCP found no feasible iterate in {opts.max_iterations} iterations")
