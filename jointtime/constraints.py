@@ -62,6 +62,62 @@ class Points:
     def __len__(self) -> int:
         return len(self.u)
 
+    @property
+    def pattern(self):
+        """``(cols, Lv, Kv, nnz)``: each point's ``L`` row pattern (a superset of its ``K``
+        row's) padded to a common width, with ``L`` and ``K`` values on it."""
+        if "_pattern" not in self.__dict__:
+            L, K = self.L, self.K
+            nnz = np.diff(L.indptr)
+            w = max(int(nnz.max(initial=0)), 1)
+            cols = np.zeros((len(self), w), dtype=np.int64)
+            valid = np.arange(w)[None, :] < nnz[:, None]
+            cols[valid] = L.indices
+            Lv = np.zeros((len(self), w))
+            Lv[valid] = L.data
+            Kv = np.asarray(K[np.arange(len(self))[:, None], cols].todense()) * valid
+            object.__setattr__(self, "_pattern", (cols, Lv, Kv, nnz))
+        return self.__dict__["_pattern"]
+
+
+@dataclass(frozen=True)
+class Rows:
+    """Linear rows ``(alpha L_p + beta K_p) x <= h`` on sample points ``p``.
+
+    Every row a constraint emits is a combination of the affine maps of ``l``
+    and ``k`` at one point, so rows are stored by their point and two
+    coefficients; :meth:`matrix` builds the sparse matrix of any subset.
+    ``score`` is each row's value at the current iterate relative to its bound.
+    """
+
+    point: np.ndarray
+    alpha: np.ndarray
+    beta: np.ndarray
+    h: np.ndarray
+    score: np.ndarray
+
+    @staticmethod
+    def concat(parts: list["Rows"]) -> "Rows":
+        return Rows(*(np.concatenate([getattr(r, f) for r in parts]) for f in
+                      ("point", "alpha", "beta", "h", "score")))
+
+    def __len__(self) -> int:
+        return len(self.h)
+
+    def values(self, pts: Points, x: np.ndarray) -> np.ndarray:
+        """``G x`` for every row (without building ``G``)."""
+        Lx, Kx = pts.L @ x, pts.K @ x
+        return self.alpha * Lx[self.point] + self.beta * Kx[self.point]
+
+    def matrix(self, pts: Points, select: np.ndarray, nx: int) -> sp.csr_matrix:
+        """CSR matrix of the rows ``select`` (index or boolean mask)."""
+        cols, Lv, Kv, nnz = pts.pattern
+        p = self.point[select]
+        data = self.alpha[select][:, None] * Lv[p] + self.beta[select][:, None] * Kv[p]
+        valid = np.arange(cols.shape[1])[None, :] < nnz[p][:, None]
+        indptr = np.r_[0, np.cumsum(nnz[p])]
+        return sp.csr_matrix((data[valid], cols[p][valid], indptr), shape=(len(p), nx))
+
 
 def velocity_limit_curve(dq: np.ndarray, vmax: np.ndarray) -> np.ndarray:
     """``log s(u) = min_j log(vmax_j / |q'_j(u)|)`` (eq. 20, per joint); +inf if unbounded."""
@@ -79,13 +135,15 @@ class JointVelocity:
     def __init__(self, vmax: np.ndarray):
         self.vmax = vmax
 
-    def rows(self, pts: Points, lin, slack=None):
-        """Rows ``L x <= log s + log margin - lc`` and each row's current ``|qdot| / v`` ratio."""
-        keep = np.isfinite(pts.l_max)
-        return pts.L[keep], (pts.l_max + np.log(pts.margin) - pts.lc)[keep], np.exp(lin[0] - pts.l_max)[keep]
+    def rows(self, pts: Points, lin, slack=None) -> Rows:
+        """Rows ``l <= log s + log margin`` (eq. 19), scored by the current ``|qdot| / v``."""
+        p = np.flatnonzero(np.isfinite(pts.l_max))
+        one = np.ones(len(p))
+        return Rows(p, one, 0 * one, (pts.l_max + np.log(pts.margin) - pts.lc)[p],
+                    np.exp(lin[0] - pts.l_max)[p])
 
-    def ratio(self, pts_dq: np.ndarray, ddq: np.ndarray, sd: np.ndarray, sdd: np.ndarray):
-        return (np.abs(pts_dq * sd[:, None]) / self.vmax).max(axis=1)
+    def ratio(self, dq: np.ndarray, ddq: np.ndarray, sd: np.ndarray, sdd: np.ndarray):
+        return (np.abs(dq * sd[:, None]) / self.vmax).max(axis=1)
 
 
 class JointAcceleration:
@@ -112,7 +170,6 @@ class JointAcceleration:
     def __init__(self, amax: np.ndarray):
         self.amax = amax
         self.joints = np.flatnonzero(np.isfinite(amax))
-        self._cache = None  # row blocks that depend on the sample points only
 
     def linearisation_point(self, pts: Points, lin, slack=None) -> tuple[np.ndarray, np.ndarray]:
         """``(J_up, J_lo)``, shape (P, n_joints): slack values for the two rows.
@@ -138,30 +195,22 @@ class JointAcceleration:
         J_lo = np.where(fixed, np.abs(g), np.maximum(J_lo, floor))
         return J_up, J_lo
 
-    def rows(self, pts: Points, lin, slack=None):
-        """All rows (eq. 30) and each row's current value ``+-qddot_j / a_j``, ordered (sign, joint, point)."""
+    def rows(self, pts: Points, lin, slack=None) -> Rows:
+        """The rows of eq. (30), two per point and joint, scored by the current ``+-qddot_j / a_j``."""
         J_up, J_lo = self.linearisation_point(pts, lin, slack)
         jj = self.joints
-        nj, P = len(jj), len(pts)
         a, b = pts.dq[:, jj], pts.ddq[:, jj]
         g0 = b + a * pts.kc[:, None]  # g = a K x + g0
         am = self.amax[jj][None, :] * pts.margin[:, None]
         with np.errstate(divide="ignore", invalid="ignore"):
-            coef = np.stack([a / J_up, -a / J_lo])  # (2, P, nj)
+            beta = np.stack([a / J_up, -a / J_lo])  # (2, P, nj)
             h = np.stack([1.0 + np.log(am / J_up) - 2.0 * pts.lc[:, None] - g0 / J_up,
                           1.0 + np.log(am / J_lo) - 2.0 * pts.lc[:, None] + g0 / J_lo])
         acc = (g0 + a * (lin[1] - pts.kc)[:, None]) * np.exp(2.0 * lin[0])[:, None] / self.amax[jj]
         score = np.stack([acc, -acc])
         keep = ((np.abs(a) + np.abs(b)) > _TINY)[None] & (np.stack([J_up, J_lo]) > 0)
-        # reorder to (sign, joint, point) so that one block is one joint's rows
-        coef, h, score, keep = (np.transpose(v, (0, 2, 1)).ravel() for v in (coef, h, score, keep))
-        if self._cache is None or self._cache[0] is not pts:
-            self._cache = (pts, sp.vstack([2.0 * pts.L] * (2 * nj), format="csr"),
-                           sp.vstack([pts.K] * (2 * nj), format="csr"))
-        _, L_rep, K_rep = self._cache
-        G = L_rep + sp.diags(np.where(keep, coef, 0.0)) @ K_rep
-        idx = np.flatnonzero(keep)
-        return G[idx], h[idx], score[idx]
+        point = np.broadcast_to(np.arange(len(pts))[None, :, None], keep.shape)
+        return Rows(point[keep], np.full(int(keep.sum()), 2.0), beta[keep], h[keep], score[keep])
 
     def ratio(self, dq: np.ndarray, ddq: np.ndarray, sd: np.ndarray, sdd: np.ndarray):
         acc = dq * sdd[:, None] + ddq * (sd**2)[:, None]

@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sp
 
-from .constraints import Points, kinematic_constraints, velocity_limit_curve
+from .constraints import Points, Rows, kinematic_constraints, velocity_limit_curve
 from .errors import InfeasibleError, SolverError
 from .limits import Limits
 from .path import JointPath
@@ -125,6 +125,8 @@ class _Problem:
         self.Lq, self.lcq, self.wq = self.param.time_quadrature()
         seg, tau = self._initial_samples()
         self.set_points(seg, tau, np.ones(len(seg)))
+        self._dense = None  # cached path derivatives at the dense check samples
+        self._paper = None
 
     def _initial_samples(self):
         p, n = self.param, self.opts.interior_points
@@ -170,11 +172,9 @@ class _Problem:
         margin = np.r_[self.pts.margin * factor[self.pts.seg], factor[cells]]
         self.set_points(np.r_[self.pts.seg, cells], np.r_[self.pts.tau, tau], margin)
 
-    def rows(self, lin, slack=None):
-        """All constraint rows ``G x <= h`` and each row's value at ``lin`` relative to its bound."""
-        blocks = [c.rows(self.pts, lin, slack) for c in self.constraints]
-        return (sp.vstack([b[0] for b in blocks], format="csr"),
-                np.concatenate([b[1] for b in blocks]), np.concatenate([b[2] for b in blocks]))
+    def rows(self, lin, slack=None) -> Rows:
+        """All constraint rows, linearised at ``lin``."""
+        return Rows.concat([c.rows(self.pts, lin, slack) for c in self.constraints])
 
     def lk(self, x):
         return self.pts.L @ x + self.pts.lc, self.pts.K @ x + self.pts.kc
@@ -196,11 +196,13 @@ class _Problem:
 
     def _paper_nodes(self):
         """Node indices and ``log s(u_i)`` entering eq. (28)."""
-        p = self.param
-        nodes = np.unique(p.anchor(np.arange(p.N)))
-        ls = velocity_limit_curve(self.path(p.u[nodes], 1), self.limits.velocity)
-        ok = np.isfinite(ls)
-        return nodes[ok], ls[ok]
+        if self._paper is None:
+            p = self.param
+            nodes = np.unique(p.anchor(np.arange(p.N)))
+            ls = velocity_limit_curve(self.path(p.u[nodes], 1), self.limits.velocity)
+            ok = np.isfinite(ls)
+            self._paper = nodes[ok], ls[ok]
+        return self._paper
 
     def objective_model(self, x, phase: str):
         """``(P, c)`` of the QP objective ``0.5 x'Px + c'x`` for ``phase`` "paper" or "time"."""
@@ -261,32 +263,38 @@ class _Problem:
             l0[-2] = l0[-1] - p.h[-1] * k0[-1]
         return l0
 
-    def _ratios(self, profile: ExponentialProfile, seg: np.ndarray, tau: np.ndarray):
+    def _ratios(self, profile: ExponentialProfile, seg, tau, dq=None, ddq=None):
         """True limit ratios of each constraint at points ``(seg, tau)``, shape (n_c, P)."""
         u = self.param.u[seg] + tau
         sd, sdd, _ = profile.derivatives(u, seg)
-        dq, ddq = self.path(u, 1), self.path(u, 2)
+        if dq is None:
+            dq, ddq = self.path(u, 1), self.path(u, 2)
         return np.array([c.ratio(dq, ddq, sd, sdd) for c in self.constraints])
 
     def dense_check(self, profile: ExponentialProfile):
         """Worst ratio of each constraint in each cell, and where the overall worst sits.
 
         Samples ``check_points`` per cell, then zooms in around the worst sample
-        (as many points again, within one sample spacing) so that a peak
-        between samples is located to ``h / check_points^2``.  Returns
+        (half as many points, within one sample spacing) so that a peak
+        between samples is located to a fraction of the spacing.  Returns
         ``(per_constraint (n_c, N), worst (N,), tau_of_worst (N,))``.
         """
         p, m = self.param, self.opts.check_points
         N = p.N
-        cells = np.repeat(np.arange(N), m)
         f = (np.arange(m) + 0.5) / m
-        tau = (p.h[:, None] * f).ravel()
-        r = self._ratios(profile, cells, tau).reshape(-1, N, m)
+        if self._dense is None:  # the first-level samples are fixed: evaluate the path once
+            cells = np.repeat(np.arange(N), m)
+            tau = (p.h[:, None] * f).ravel()
+            u = p.u[cells] + tau
+            self._dense = (cells, tau, self.path(u, 1), self.path(u, 2))
+        cells, tau, dq, ddq = self._dense
+        r = self._ratios(profile, cells, tau, dq, ddq).reshape(-1, N, m)
         j = r.max(axis=0).argmax(axis=1)
         centre = p.h * f[j]
-        zoom = (np.arange(m) + 0.5) / m * 2.0 - 1.0  # in (-1, 1) sample spacings
+        mz = max(m // 2, 2)
+        zoom = (np.arange(mz) + 0.5) / mz * 2.0 - 1.0  # in (-1, 1) sample spacings
         tau2 = np.clip(centre[:, None] + zoom[None, :] * p.h[:, None] / m, 0.0, p.h[:, None])
-        r2 = self._ratios(profile, cells, tau2.ravel()).reshape(-1, N, m)
+        r2 = self._ratios(profile, np.repeat(np.arange(N), mz), tau2.ravel()).reshape(-1, N, mz)
         per = np.maximum(r.max(axis=2), r2.max(axis=2))
         k = r2.max(axis=0).argmax(axis=1)
         best2 = r2.max(axis=0)[np.arange(N), k]
@@ -335,27 +343,28 @@ def solve(path: JointPath, limits: Limits, method: str, opts: Options, boundary)
     prev = None
     for it in range(opts.max_iterations):
         t0 = time.perf_counter()
-        G_all, h_all, score = prob.rows(lin, slack)
+        rows = prob.rows(lin, slack)
         # Working set: rows whose limit the iterate is far from stay out of the
         # QP; if the solution breaks one of them it joins and the QP is solved
         # again, so the result is the optimum of the full QP.
-        active = score >= opts.active_threshold if slack is None else np.ones(len(h_all), bool)
+        active = rows.score >= opts.active_threshold if slack is None else np.ones(len(rows), bool)
         slack = None
         t1 = time.perf_counter()
         P, c = prob.objective_model(x, phase)
         t_rows += t1 - t0
         t_model += time.perf_counter() - t1
         for _ in range(10):
-            res = qp.solve(P, c, prob.A, prob.b, G_all[active], h_all[active])
+            G = rows.matrix(prob.pts, active, prob.param.nx)
+            res = qp.solve(P, c, prob.A, prob.b, G, rows.h[active])
             if res.status != SOLVED:  # retry once from a fresh factorisation, more iterations
                 tried = res.status
                 qp = QPSolver(max_iter=2000)
-                res = qp.solve(P, c, prob.A, prob.b, G_all[active], h_all[active])
+                res = qp.solve(P, c, prob.A, prob.b, G, rows.h[active])
             qp_time += res.setup_time + res.solve_time
             qp_solves += 1
             if res.status != SOLVED:
                 break
-            broken = ~active & (G_all @ res.x > h_all + 1e-9)
+            broken = ~active & (rows.values(prob.pts, res.x) > rows.h + 1e-9)
             if not broken.any():
                 break
             active |= broken
