@@ -13,7 +13,10 @@ DUPLICATE_TOL = 1e-12
 
 def as_points(x, name: str = "u") -> np.ndarray:
     """Return ``x`` as a finite 1-D float array (a scalar becomes shape (1,))."""
-    arr = np.atleast_1d(np.asarray(x, dtype=float))
+    try:
+        arr = np.atleast_1d(np.asarray(x, dtype=float))
+    except (TypeError, ValueError) as e:
+        raise InvalidInputError(f"{name} must be a number or an array of numbers, got {x!r}") from e
     if arr.ndim != 1:
         raise InvalidInputError(f"{name} must be a scalar or a 1-D array, got shape {arr.shape}")
     if not np.isfinite(arr).all():
@@ -23,7 +26,8 @@ def as_points(x, name: str = "u") -> np.ndarray:
 
 def _merge_duplicates(w: np.ndarray) -> np.ndarray:
     """Drop waypoints within ``DUPLICATE_TOL`` of the last kept one; keep the last waypoint."""
-    steps = np.linalg.norm(np.diff(w, axis=0), axis=1)
+    with np.errstate(over="ignore", invalid="ignore"):
+        steps = np.linalg.norm(np.diff(w, axis=0), axis=1)
     if (steps > DUPLICATE_TOL).all():
         return w
     keep = [0]
@@ -107,7 +111,8 @@ class JointPath:
                 f"all {n} waypoints are identical (within {DUPLICATE_TOL} rad): the path has zero "
                 "length, so there is no motion to retime"
             )
-        steps = np.linalg.norm(np.diff(w, axis=0), axis=1)
+        with np.errstate(over="ignore", invalid="ignore"):
+            steps = np.linalg.norm(np.diff(w, axis=0), axis=1)
         if not np.isfinite(steps).all():
             raise InvalidInputError("waypoints are so large that the path length overflows")
         u = np.r_[0.0, np.cumsum(steps)]

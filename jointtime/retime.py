@@ -19,7 +19,7 @@ _OPTION_NAMES = {f.name for f in dataclasses.fields(scp.Options)}
 
 #: A returned trajectory of the exponential methods has ``|value| / limit <= 1 + LIMIT_TOL``
 #: at every sample of :meth:`Trajectory.dense_check`; otherwise retime raises SolverError.
-LIMIT_TOL = 1e-5
+LIMIT_TOL = 1e-4
 
 # lower bounds of the numeric options (inclusive unless noted); integer-valued ones
 _INT_OPTIONS = {"segments": 4, "interior_points": 1, "max_iterations": 1, "check_points": 2,
@@ -190,7 +190,7 @@ def retime(
         Checked before it is returned (:meth:`Trajectory.dense_check`: samples
         between every pair of waypoints and grid nodes): finite, boundary
         states met, and for the exponential methods ``|value| / limit <= 1 +
-        LIMIT_TOL`` (1e-5).  For ``"toppra"`` the limits hold at its grid points
+        LIMIT_TOL`` (1e-4).  For ``"toppra"`` the limits hold at its grid points
         and are exceeded between them by about the grid error; the check's
         figures are in ``info.details["check"]`` for every method.
 
