@@ -39,7 +39,8 @@ class Points:
     ``seg``/``tau`` locate each point (segment index, offset into the segment);
     ``dq``/``ddq`` are ``q'(u), q''(u)`` there, shape (P, dof); ``L, lc, K, kc``
     are the affine maps ``l = L x + lc`` and ``k = K x + kc``.  ``l_max`` is the
-    velocity-limit curve ``log s(u)`` (eq. 20), +inf where unbounded.
+    velocity-limit curve ``log s(u)`` (eq. 20), +inf where unbounded; ``l_cap``
+    is ``l_max`` capped by a speed the motion can never reach (finite everywhere).
     ``margin`` (<= 1) multiplies every bound at a point: the refinement lowers
     it in cells whose limits are exceeded between the points.  ``pinned``
     marks points whose ``k`` the equalities fix (inside a rest ramp, at a
@@ -56,6 +57,7 @@ class Points:
     K: sp.csr_matrix
     kc: np.ndarray
     l_max: np.ndarray
+    l_cap: np.ndarray
     margin: np.ndarray
     pinned: np.ndarray
 
@@ -180,8 +182,7 @@ class JointAcceleration:
         """
         joints = self.joints
         a = self.amax[joints]
-        l_cap = np.where(np.isfinite(pts.l_max), pts.l_max, 20.0)
-        floor = a[None, :] * np.exp(-2.0 * l_cap)[:, None]
+        floor = a[None, :] * np.exp(-2.0 * pts.l_cap)[:, None]
         g = pts.ddq[:, joints] + pts.dq[:, joints] * lin[1][:, None]
         # an iterate that breaks the limit (the first guess may) is linearised
         # at the bound at its own speed instead: the tangent at the speed it has

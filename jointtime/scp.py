@@ -102,6 +102,32 @@ class ScpInfo:
     timings: dict = field(default_factory=dict)
 
 
+class _UnitPath:
+    """``path`` reparametrised to ``v = (u - u0) / L`` in [0, 1].
+
+    The SCP works on this so that its numbers (``k ~ 1 / cell length``, ``log
+    udot``) look alike for a 1e-6 rad and a 40 rad motion; ``l`` shifts by
+    ``log L`` and ``k`` scales by ``L`` (see :func:`_to_path_units`).
+    """
+
+    interval = (0.0, 1.0)
+    length = 1.0
+
+    def __init__(self, path: JointPath):
+        self.base = path
+        self.u0, self.L = path.interval[0], path.length
+        self.dof = path.dof
+
+    def __call__(self, v, order: int = 0) -> np.ndarray:
+        return self.base(self.u0 + self.L * np.asarray(v, dtype=float), order) * self.L**order
+
+
+def _to_path_units(p: ExponentialProfile, unit: _UnitPath, shift: float = 0.0) -> ExponentialProfile:
+    """The profile in the original path parameter (``l + log L``, ``k / L``), ``l`` shifted by ``shift``."""
+    L = unit.L
+    return ExponentialProfile(unit.u0 + L * p.u, p.kind, p.la + np.log(L) + shift, p.ka / L, p.kb / L, p.beta)
+
+
 class _Problem:
     """One method on one grid: sample points, equalities, objective pieces."""
 
@@ -123,10 +149,26 @@ class _Problem:
         self.constraints = kinematic_constraints(limits)
         self.A, self.b = self.param.equalities(sd0, sdd0, sdf, sddf)
         self.Lq, self.lcq, self.wq = self.param.time_quadrature()
+        self.l_reach = self._reachable_speed()
         seg, tau = self._initial_samples()
         self.set_points(seg, tau, np.ones(len(seg)))
         self._dense = None  # cached path derivatives at the dense check samples
         self._paper = None
+
+    def _reachable_speed(self) -> float:
+        """``log`` of a path speed the motion cannot exceed, times e (a finite cap where
+        ``s(u)`` is unbounded): ``udot^2 <= udot_0^2 + udot_f^2 + 2 alpha L`` with ``alpha``
+        the largest path acceleration the joint limits allow anywhere on the grid."""
+        dq = self.path(self.param.u, 1)
+        lmax = velocity_limit_curve(dq, self.limits.velocity)
+        with np.errstate(divide="ignore"):
+            alpha = np.min(self.limits.acceleration / np.abs(dq), axis=1)
+        alpha = alpha[np.isfinite(alpha)]
+        sd0, _, sdf, _ = self.boundary
+        if alpha.size:
+            return 0.5 * float(np.log(sd0**2 + sdf**2 + 2.0 * alpha.max() * self.path.length)) + 1.0
+        finite = lmax[np.isfinite(lmax)]
+        return float(finite.max()) + 1.0 if finite.size else 20.0
 
     def _initial_samples(self):
         p, n = self.param, self.opts.interior_points
@@ -157,7 +199,8 @@ class _Problem:
             pinned |= (seg == 0) & (tau == 0)
         if p.kind[-1] == EXP:
             pinned |= (seg == p.N - 1) & (tau == p.h[-1])
-        self.pts = Points(seg, tau, u, dq, ddq, L, lc, K, kc, lmax, margin, pinned)
+        self.pts = Points(seg, tau, u, dq, ddq, L, lc, K, kc, lmax, np.minimum(lmax, self.l_reach),
+                          margin, pinned)
 
     def refine(self, cells, tau, worst):
         """Add a sample point at ``tau`` in each of ``cells`` and tighten the cells' bounds.
@@ -200,8 +243,7 @@ class _Problem:
             p = self.param
             nodes = np.unique(p.anchor(np.arange(p.N)))
             ls = velocity_limit_curve(self.path(p.u[nodes], 1), self.limits.velocity)
-            ok = np.isfinite(ls)
-            self._paper = nodes[ok], ls[ok]
+            self._paper = nodes, np.minimum(ls, self.l_reach)
         return self._paper
 
     def objective_model(self, x, phase: str):
@@ -233,7 +275,7 @@ class _Problem:
         u0, uf = self.path.interval
         dq = self.path(p.u, 1)
         l0 = velocity_limit_curve(dq, self.limits.velocity)
-        l0 = np.where(np.isfinite(l0), l0, 20.0)
+        l0 = np.minimum(l0, self.l_reach)
         k0 = np.gradient(l0, p.u)
         sd0, _, sdf, _ = self.boundary
         for sd, dist, node, sign in ((sd0, p.u - u0, 0, 1.0), (sdf, uf - p.u, -1, -1.0)):
@@ -319,10 +361,15 @@ def _check_boundary(path: JointPath, limits: Limits, boundary):
 
 
 def solve(path: JointPath, limits: Limits, method: str, opts: Options, boundary) -> tuple:
-    """Run the SCP; returns ``(profile, ScpInfo)``."""
+    """Run the SCP; returns ``(profile, ScpInfo)``.
+
+    ``boundary = (udot_0, uddot_0, udot_f, uddot_f)`` in the path's parameter.
+    """
     t_start = time.perf_counter()
     _check_boundary(path, limits, boundary)
-    prob = _Problem(path, limits, method, opts, boundary)
+    unit = _UnitPath(path)
+    boundary = tuple(b / unit.L for b in boundary)  # udot and uddot both scale by 1 / L
+    prob = _Problem(unit, limits, method, opts, boundary)
     qp = QPSolver()
     x = prob.initial_x(boundary)
     x_feasible = False
@@ -353,23 +400,27 @@ def solve(path: JointPath, limits: Limits, method: str, opts: Options, boundary)
         P, c = prob.objective_model(x, phase)
         t_rows += t1 - t0
         t_model += time.perf_counter() - t1
-        for _ in range(10):
+        tried = []
+        for _ in range(12):
             G = rows.matrix(prob.pts, active, prob.param.nx)
             res = qp.solve(P, c, prob.A, prob.b, G, rows.h[active])
-            if res.status != SOLVED:  # retry once from a fresh factorisation, more iterations
-                tried = res.status
-                qp = QPSolver(max_iter=2000)
-                res = qp.solve(P, c, prob.A, prob.b, G, rows.h[active])
             qp_time += res.setup_time + res.solve_time
             qp_solves += 1
             if res.status != SOLVED:
+                tried.append(f"{res.status} ({qp.size})")
+                if not active.all():  # a left-out row may be what bounds the QP
+                    active[:] = True
+                    continue
+                if len(tried) < 3:  # once more from a fresh factorisation, more iterations
+                    qp = QPSolver(max_iter=2000)
+                    continue
                 break
             broken = ~active & (rows.values(prob.pts, res.x) > rows.h + 1e-9)
             if not broken.any():
                 break
             active |= broken
         if res.status != SOLVED:
-            what = f"PIQP returned {tried}, then {res.status} with 2000 iterations ({qp.size})"
+            what = "PIQP returned " + ", then ".join(tried) + " (all rows, then a fresh solver with 2000 iterations)"
             if it == 0 and res.status == "PIQP_PRIMAL_INFEASIBLE":
                 raise InfeasibleError(
                     "no velocity profile meets the limits and the boundary states: first QP "
@@ -422,7 +473,7 @@ def solve(path: JointPath, limits: Limits, method: str, opts: Options, boundary)
     profile = prob.param.profile(x)
     per_kind, worst, _ = prob.dense_check(profile)
     worst_ratio = float(worst.max())
-    scale = 1.0
+    shift = 0.0
     if worst_ratio > 1.0:
         if not can_scale:
             if worst_ratio > 1 + 1e-6:
@@ -433,11 +484,10 @@ def solve(path: JointPath, limits: Limits, method: str, opts: Options, boundary)
         else:
             # udot -> c udot scales a limit of order m (velocity 1, acceleration 2) by c^m
             # and keeps k: a provable fix that leaves rest-to-rest boundaries intact
-            scale = min(float(r.max()) ** (-1.0 / c.order) for c, r in zip(prob.constraints, per_kind))
-            scale = min(scale, 1.0) * (1 - 1e-12)
-            profile = ExponentialProfile(
-                profile.u, profile.kind, profile.la + np.log(scale), profile.ka, profile.kb, profile.beta
-            )
+            scale = min(float(r.max()) ** (-1.0 / c.order)
+                        for c, r in zip(prob.constraints, per_kind) if r.max() > 1.0)
+            shift = float(np.log(scale * (1 - 1e-12)))
+    profile = _to_path_units(profile, unit, shift)
     info = ScpInfo(
         status=status,
         iterations=len(history),
@@ -449,7 +499,7 @@ def solve(path: JointPath, limits: Limits, method: str, opts: Options, boundary)
         solve_time=time.perf_counter() - t_start,
         qp_time=qp_time,
         worst_ratio_before_scaling=worst_ratio,
-        scaled_by=scale,
+        scaled_by=float(np.exp(shift)),
         timings={"rows": t_rows, "objective": t_model, "qp": qp_time, "qp_solves": qp_solves},
         phases=tuple(phases),
     )
