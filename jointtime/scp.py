@@ -276,6 +276,12 @@ class _Problem:
         dq = self.path(p.u, 1)
         l0 = velocity_limit_curve(dq, self.limits.velocity)
         l0 = np.minimum(l0, self.l_reach)
+        # ... and by the speed at which the path's curvature alone uses the
+        # acceleration limits (k = 0), so the first linearisation is near the mark
+        ddq = self.path(p.u, 2)
+        with np.errstate(divide="ignore"):
+            l_curv = 0.5 * np.log(np.min(self.limits.acceleration / np.abs(ddq), axis=1))
+        l0 = np.minimum(l0, l_curv)
         k0 = np.gradient(l0, p.u)
         sd0, _, sdf, _ = self.boundary
         for sd, dist, node, sign in ((sd0, p.u - u0, 0, 1.0), (sdf, uf - p.u, -1, -1.0)):
@@ -415,10 +421,13 @@ def solve(path: JointPath, limits: Limits, method: str, opts: Options, boundary)
                     qp = QPSolver(max_iter=2000)
                     continue
                 break
-            broken = ~active & (rows.values(prob.pts, res.x) > rows.h + 1e-9)
-            if not broken.any():
+            value = rows.values(prob.pts, res.x)
+            if not (~active & (value > rows.h + 1e-9)).any():
                 break
-            active |= broken
+            # rows are in log form (value - h ~ log of the limit ratio near the
+            # tangent): with the broken ones also take those within 5 % of their
+            # bound, which would likely break at the next solve
+            active |= value > rows.h - 0.05
         if res.status != SOLVED:
             what = "PIQP returned " + ", then ".join(tried) + " (all rows, then a fresh solver with 2000 iterations)"
             if it == 0 and res.status == "PIQP_PRIMAL_INFEASIBLE":
