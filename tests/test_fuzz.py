@@ -30,8 +30,10 @@ from __future__ import annotations
 
 import collections
 import functools
+import hashlib
 import re
 import time
+import traceback
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -252,6 +254,7 @@ class Outcome:
     duration: float = float("nan")
     ratio: float = float("nan")  # worst limit ratio of a returned trajectory
     nan: bool = False
+    digest: str = ""  # of the returned time law (or of the error), for determinism across runs
 
     @property
     def ok(self) -> bool:
@@ -308,21 +311,29 @@ def toppra_finds_motion(path: JointPath, limits: Limits, bd: dict, factor: float
     return True
 
 
-def check_trajectory(case: Case, path: JointPath, traj, samples: int) -> list[str]:
-    """Independent checks of a returned trajectory; returns the failed ones."""
+def check_trajectory(case: Case, path: JointPath, traj, samples: int) -> tuple[list[str], float]:
+    """Independent checks of a returned trajectory; returns the failed ones and the worst limit ratio."""
     fails = []
     T = traj.duration
     if not (np.isfinite(T) and T > 0):
-        return [f"duration {T!r}"]
+        return [f"duration {T!r}"], float("nan")
     nodes = np.asarray(traj.law.t_nodes, dtype=float)
     eps = 1e-9 * T
     t = np.unique(np.clip(np.r_[np.linspace(0.0, T, samples), nodes, nodes - eps, nodes + eps], 0.0, T))
+    # the time law once (its inversion is the expensive part), then eq. (2) by hand ...
     s, sd, sdd, _ = traj.path_state(t)
-    q, qd, qdd = traj(t, 0), traj(t, 1), traj(t, 2)
+    d1, d2 = path(s, 1), path(s, 2)
+    q, qd, qdd = path(s), d1 * sd[:, None], d2 * (sd**2)[:, None] + d1 * sdd[:, None]
     if not all(np.isfinite(a).all() for a in (s, sd, sdd, q, qd, qdd)):
-        return ["non-finite values"]
+        return ["non-finite values"], float("nan")
+    # ... and the public evaluation must agree with it
+    sub = np.linspace(0, len(t) - 1, 101).astype(int)
+    for order, mine in enumerate((q, qd, qdd)):
+        theirs = traj(t[sub], order)
+        if not np.allclose(theirs, mine[sub], rtol=1e-12, atol=1e-12 * max(1.0, np.abs(mine).max())):
+            fails.append(f"traj(t, {order}) disagrees with path(s(t)) and eq. (2)")
     lim = traj.limits
-    ratio = max((np.abs(qd) / lim.velocity).max(), (np.abs(qdd) / lim.acceleration).max())
+    ratio = float(max((np.abs(qd) / lim.velocity).max(), (np.abs(qdd) / lim.acceleration).max()))
     if ratio > 1 + TOL["limit"]:
         fails.append(f"limit ratio {ratio:.8f}")
     # on the path, monotone, from the first waypoint to the last
@@ -365,7 +376,7 @@ def check_trajectory(case: Case, path: JointPath, traj, samples: int) -> list[st
         for i, k in ((0, "start_velocity"), (-1, "end_velocity")):
             if bd.get(k, 0.0) == 0 and (np.abs(qdd[i]) / lim.acceleration).max() > TOL["rest_acceleration"]:
                 fails.append("acceleration at a resting end")
-    return fails
+    return fails, ratio
 
 
 def run_case(case: Case, samples: int = 2001, oracle: bool = True) -> Outcome:
@@ -402,19 +413,22 @@ def run_case(case: Case, samples: int = 2001, oracle: bool = True) -> Outcome:
     except JointtimeError as e:  # the base class itself: not meaningful to a caller
         return Outcome("wrong_reason", f"bare {type(e).__name__}", str(e), time.perf_counter() - t0)
     except Exception as e:  # noqa: BLE001 -- an untyped exception is exactly what we count
-        return Outcome("crash", f"{type(e).__name__}", f"{type(e).__name__}: {e}", time.perf_counter() - t0)
+        return Outcome("crash", f"{type(e).__name__}", traceback.format_exc(), time.perf_counter() - t0)
     dt = time.perf_counter() - t0
     if case.invalid:
         return Outcome("wrong_reason", f"accepted invalid input ({case.invalid})", "", dt, traj.duration)
     try:
-        fails = check_trajectory(case, path, traj, samples)
+        fails, ratio = check_trajectory(case, path, traj, samples)
     except Exception as e:  # noqa: BLE001 -- evaluating a returned trajectory must not fail
-        return Outcome("crash", f"evaluation: {type(e).__name__}", f"{type(e).__name__}: {e}", dt)
-    ratio = max(traj.dense_check().worst, max(traj.limit_ratio(samples).values()))
+        return Outcome("crash", f"evaluation: {type(e).__name__}", traceback.format_exc(), dt)
+    ratio = max(ratio, traj.dense_check().worst)  # the time sampling and the library's own
     nan = any("non-finite" in f for f in fails)
+    law = traj.law
+    digest = hashlib.sha256(b"".join(np.asarray(a, dtype=float).tobytes()
+                                     for a in (law.u, law.la, law.ka, law.kb))).hexdigest()[:16]
     if fails:
-        return Outcome("invalid_trajectory", fails[0], "; ".join(fails), dt, traj.duration, ratio, nan)
-    return Outcome("valid", "", "", dt, traj.duration, ratio)
+        return Outcome("invalid_trajectory", fails[0], "; ".join(fails), dt, traj.duration, ratio, nan, digest)
+    return Outcome("valid", "", "", dt, traj.duration, ratio, digest=digest)
 
 
 def summarize(outcomes: dict[int, Outcome]) -> str:
