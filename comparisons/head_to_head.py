@@ -21,7 +21,7 @@ import numpy as np
 
 import common
 import jointtime
-from jointtime.metrics import summary
+from jointtime.metrics import acceleration_change, summary
 
 LIMIT_TOL = 1e-6  # "limits held": worst ratio <= 1 + this
 
@@ -43,6 +43,9 @@ def run(n_paths: int, seed: int):
                 continue
             s = summary(out)
             s.update(ok=True, wall=wall, iterations=out.info.iterations, status=out.info.status)
+            jerk = rob.sources.get("jerk_values")
+            if jerk is not None:  # published jerk limits (Panda): not enforced by any method
+                s["jerk_ratio"] = float((acceleration_change(out, 1e-4) / 1e-4 / np.asarray(jerk)).max())
             row[m] = s
         ref = row["toppra"]
         for m in common.METHODS:
@@ -100,6 +103,15 @@ def robot_table(rows):
                             "disc. worst", "cont. solve [ms]", "disc. solve [ms]", "toppra solve [ms]"], out)
 
 
+def jerk_table(rows):
+    out = []
+    for m in common.METHODS:
+        j = _vals(rows, m, "jerk_ratio")
+        if j.size:
+            out.append([m, str(j.size), f"{np.median(j):.2f}", f"{j.max():.2f}", f"{int((j > 1).sum())}/{j.size}"])
+    return common.md_table(["method", "paths", "peak jerk / limit median", "worst", "paths above the limit"], out)
+
+
 def main(argv=None) -> int:
     def extra(p):
         p.add_argument("--paths", type=int, default=None, help="number of paths (default 150, quick 6)")
@@ -125,6 +137,10 @@ def main(argv=None) -> int:
         "wall time of `retime()`.", "",
         "## All paths", "", method_table(rows), "",
         "## Per robot", "", robot_table(rows), "",
+        "## Jerk against the Panda's published jerk limits (not enforced by any method)", "",
+        "Peak finite-difference jerk (0.1 ms) per joint over the Panda's jerk limits (libfranka, "
+        "`robots/panda.toml`); the other arms publish none.", "",
+        jerk_table(rows), "",
     ]
     for m, r in worst.items():
         if r is not None:

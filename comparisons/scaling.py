@@ -67,23 +67,22 @@ def dof_sweep(n_paths: int, dofs, seed: int):
     rows = []
     cases = [(f"synthetic {d}", d, lambda d=d, k=0: synthetic_case(d, k, seed)) for d in dofs]
     cases += [("ur5", 6, None), ("panda", 7, None)]
-    for label, dof, make in cases:
-        for k in range(n_paths):
+    # paths outer, joint counts inner: a change of background load hits every joint count
+    for k in range(n_paths):
+        for label, dof, make in cases:
             if make is None:
                 rob = common.robot(label)
                 rng = np.random.default_rng([seed, dof, k])
                 limits, path = rob.limits, jointtime.JointPath.from_waypoints(rob.random_waypoints(5, rng))
             else:
                 limits, path = synthetic_case(dof, k, seed)
-            order = ("continuous", "toppra") if k % 2 == 0 else ("toppra", "continuous")
+            order = ("continuous", "toppra") if (k + dof) % 2 == 0 else ("toppra", "continuous")
             for m in order:
                 tr, wall = common.timed(jointtime.retime, path, limits, m)
                 ok = not isinstance(tr, Exception)
                 rows.append(dict(case=label, dof=dof, path=k, method=m, ok=ok, solve=wall,
                                  duration=tr.duration if ok else None, error=None if ok else str(tr)))
-        sub = [r for r in rows if r["case"] == label]
-        print(f"{label:13s} ours {np.median([r['solve'] for r in sub if r['method'] == 'continuous']):.3f} s  "
-              f"toppra {np.median([r['solve'] for r in sub if r['method'] == 'toppra']):.3f} s", flush=True)
+        print(f"joint sweep: path {k + 1}/{n_paths} done", flush=True)
     return rows
 
 
@@ -169,6 +168,12 @@ def main(argv=None) -> int:
           common.md_table(["n", "ours: nodes", "ours [ms]", "toppra [ms]", "time ratio", "ours: T/T_ref",
                            "toppra: T/T_ref", "ours: SCP its", "ours solved"], table), "",
           f"**{headline}.**", ""]
+    slow = [r for r in grid_rows if r["method"] == "continuous" and r["solve"] > args.cap]
+    if slow:
+        md += ["Solves above the cap: " + ", ".join(
+            f"path {r['path']} ({r['robot']}) n={r['n']}: {r['solve']:.1f} s" + ("" if r["ok"] else f" and failed "
+                                                                                f"({r['error']})")
+            for r in slow) + ".", ""]
     if capped:
         md += [f"Capped (a smaller grid already took more than {args.cap:g} s): "
                + ", ".join(f"path {i} ({rb}) n={n}" for i, rb, n in capped), ""]

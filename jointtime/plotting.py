@@ -160,14 +160,14 @@ def figure_scaling(grid: dict, dof: dict, filename: Path) -> Path:
         c, ls = STYLE.get(name, ("C3", "-"))
         axes[0].loglog(n, t, "o", color=c, ls=ls, label=name)
         axes[1].semilogx(n, d, "o", color=c, ls=ls, label=name)
-    axes[0].set_xlabel("grid points (segments for ours, grid_points for toppra)")
+    axes[0].set_xlabel("grid nodes (ours: segments + ramp refinement)")
     axes[0].set_ylabel("median solve time [s]")
-    axes[1].set_xlabel("grid points")
+    axes[1].set_xlabel("grid nodes")
     axes[1].set_ylabel("median duration / toppra at the finest grid")
     for name, (n, t) in dof.items():
         c, ls = STYLE.get(name, ("C3", "-"))
         axes[2].semilogy(n, t, "o", color=c, ls=ls, label=name)
-    axes[2].set_xlabel("joints (synthetic limits; 6 = UR5, 7 = Panda also shown in the table)")
+    axes[2].set_xlabel("joints (synthetic arms)")
     axes[2].set_ylabel("median solve time [s]")
     for ax in axes:
         ax.grid(True, which="both", lw=0.3)
