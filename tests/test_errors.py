@@ -149,8 +149,6 @@ def test_every_moving_joint_unbounded_is_an_error():
         retime(_line(), Limits(v, a))
 
 
-@pytest.mark.xfail(strict=True, reason="library bug (scp.py): with every velocity limit infinite the "
-                   "SCP returns a motion ~20x slower than bang-bang (see the reliability report)")
 def test_only_acceleration_limits():
     """Velocity unbounded on every joint: an acceleration-limited motion, near the bang-bang time."""
     path = _line(1.0)
@@ -160,8 +158,6 @@ def test_only_acceleration_limits():
     assert bang_bang <= traj.duration <= 1.1 * bang_bang
 
 
-@pytest.mark.xfail(strict=True, reason="library bug (scp.py/constraints.py): with every acceleration "
-                   "limit infinite the SCP crashes (untyped ValueError, see the reliability report)")
 def test_only_velocity_limits():
     """Acceleration unbounded on every joint: a velocity-limited motion, near length / vmax."""
     path = _line(1.0)
@@ -246,8 +242,6 @@ def test_path_that_stops_and_reverses(w):
     assert np.all(np.diff(traj.path_parameter(t)) >= 0)  # forwards along the path: the reversal is in q
 
 
-@pytest.mark.xfail(strict=True, reason="library bug (scp.py): tiny motions come out 20-30x slower than "
-                   "TOPP-RA, or fail with PIQP_DUAL_INFEASIBLE (see the reliability report)")
 @pytest.mark.parametrize("size", [1e-6, 1e-4])
 def test_tiny_motion(size):
     """1e-6 rad: valid and as fast as the limits allow (the duration scales like sqrt(length))."""
@@ -432,7 +426,7 @@ def test_piqp_statuses_map_to_names():
 
 
 @pytest.mark.parametrize("status", STATUSES)
-@pytest.mark.parametrize("from_call", [1, 6])
+@pytest.mark.parametrize("from_call", [1, 3])
 def test_every_piqp_failure_is_typed_or_the_result_still_valid(monkeypatch, status, from_call):
     """Inject a PIQP failure from the n-th QP solve on: a typed error, or a checked trajectory."""
     real = qp_module.QPSolver.solve
@@ -457,6 +451,7 @@ def test_every_piqp_failure_is_typed_or_the_result_still_valid(monkeypatch, stat
     else:
         assert from_call > 1 and status in traj.info.status  # stopped early, said so
         _assert_valid(traj)
+    assert calls["n"] >= from_call  # the failure was injected
 
 
 def test_transient_piqp_failure_is_retried(monkeypatch):
