@@ -519,3 +519,23 @@ def test_stress_10000_cases():
     print("\n" + summarize(outcomes))
     bad = {s: o for s, o in outcomes.items() if not o.ok and o.reason not in KNOWN_BUGS}
     assert not bad, "\n".join(f"seed {s}: {o.kind}: {o.reason}: {o.detail}" for s, o in list(bad.items())[:20])
+
+
+@pytest.mark.stress
+def test_10000_waypoints_on_the_panda():
+    """A planner's dense output (random walk, 0.01 rad steps): valid, within 2 minutes and 2 GB."""
+    import resource
+
+    rng = np.random.default_rng(0)
+    rb = robot("panda")
+    w = rb.random_waypoints(1, rng) + np.cumsum(rng.normal(scale=0.01, size=(10_000, 7)), axis=0)
+    t0 = time.perf_counter()
+    path = JointPath.from_waypoints(w)
+    traj = retime(path, rb.limits)
+    elapsed = time.perf_counter() - t0
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e6  # [GB] (Linux reports kB)
+    print(f"\n10,000 waypoints: {elapsed:.1f} s, max RSS {rss:.2f} GB, status {traj.info.status!r}")
+    case = Case(0, "panda", "walk", w, rb.limits.velocity, rb.limits.acceleration)
+    fails, ratio = check_trajectory(case, path, traj, 200_001)
+    assert not fails and ratio <= 1 + TOL["limit"]
+    assert elapsed < 120 and rss < 2.0
