@@ -79,6 +79,7 @@ def run(n_paths: int, seed: int):
                 wall = time.perf_counter() - t0
                 d = tr.info.details
                 row[c] = {"time": wall, "duration": tr.duration, "iterations": tr.info.iterations,
+                          "info_time": tr.info.solve_time,
                           "scp": d.get("solve_time"), "qp_time": d.get("qp_time"),
                           "timings": dict(d.get("timings", {})), "grid_points": d.get("grid_points"),
                           "sample_points": d.get("sample_points"), "refinements": d.get("refinements")}
@@ -86,7 +87,7 @@ def run(n_paths: int, seed: int):
                 t0 = time.perf_counter()
                 tr = jointtime.retime(path, rob.limits, "toppra")
                 row[c] = {"time": time.perf_counter() - t0, "duration": tr.duration,
-                          "toppra_time": tr.info.details.get("toppra_time")}
+                          "toppra_time": tr.info.details.get("toppra_time"), "info_time": tr.info.solve_time}
             else:
                 ss = chord if c == "toppra" else np.linspace(0.0, 1.0, len(W))
                 dur, wall, grid, t_interp = toppra_own(W, rob.limits, ss)
@@ -151,6 +152,17 @@ def main(argv=None) -> int:
                   + f"; grid points: median {np.median([r['ours']['grid_points'] for r in rows]):.0f}; "
                   f"sample points: median {np.median([r['ours']['sample_points'] for r in rows]):.0f}; "
                   f"time per SCP iteration: median {1e3 * np.median(scp / its):.1f} ms.")
+    t1000 = np.array([r["toppra-1000"]["toppra_time"] or np.nan for r in rows])
+    i1000 = np.array([r["toppra-1000"]["info_time"] for r in rows])
+    iours = np.array([r["ours"]["info_time"] for r in rows])
+    inner = (f"Inside `retime(method=\"toppra\")` (median): TOPP-RA's own `compute_parameterization` "
+             f"{1e3 * np.nanmedian(t1000):.1f} ms, `info.solve_time` {1e3 * np.median(i1000):.1f} ms, the whole "
+             f"call {1e3 * np.median(t['toppra-1000']):.1f} ms: the rest is our wrapper's path evaluation and the "
+             f"final dense check of the returned trajectory, which `info.solve_time` leaves out. Ours: "
+             f"`info.solve_time` {1e3 * np.median(iours):.1f} ms of {1e3 * np.median(total):.1f} ms. Ratio of "
+             f"`info.solve_time`s, ours/toppra-1000: {np.median(iours / i1000):.1f}x; ours (whole call) / "
+             f"TOPP-RA's own solve at 1000 points: {np.nanmedian(total / t1000):.1f}x.")
+    print("  " + inner)
     pb = np.median([r["path_build"] for r in rows])
     ib = np.median([r["toppra"]["interp_build"] for r in rows])
     summary_line = (f"median time ratio ours/toppra(own defaults) = {np.median(ratio['toppra']):.1f}x, "
@@ -174,7 +186,7 @@ def main(argv=None) -> int:
           "quintic path, our constant-acceleration evaluation).", "",
           common.md_table(["call", "median [ms]", "90th pct [ms]", "ours / this (median)", "ours / this (range)",
                            "grid points (median)", "failures"], table), "",
-          f"**{summary_line}.**", "",
+          f"**{summary_line}.**", "", inner, "",
           "Our duration relative to each: " + ", ".join(f"{c} {v:.4f}" for c, v in dur_rel.items()) +
           " (the `toppra` and `toppra-01` rows follow toppra's own cubic spline through the waypoints, "
           "a different geometry from our quintic, so only `toppra-1000` compares durations on one path).", "",

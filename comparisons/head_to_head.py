@@ -26,6 +26,14 @@ from jointtime.metrics import acceleration_change, summary
 LIMIT_TOL = 1e-6  # "limits held": worst ratio <= 1 + this
 
 
+def _defaults() -> str:
+    from jointtime.scp import Options
+
+    d = Options()
+    return (f"segments={d.segments} (or one per waypoint gap if more), interior_points={d.interior_points}, "
+            f"ramp_fraction={d.ramp_fraction:g}")
+
+
 def run(n_paths: int, seed: int):
     rows = []
     for i in range(n_paths):
@@ -70,7 +78,7 @@ def method_table(rows):
         held = sum(1 for r in ok if max(r[m]["velocity_ratio"], r[m]["acceleration_ratio"]) <= 1 + LIMIT_TOL)
         ratio, vr, ar = _vals(rows, m, "ratio"), _vals(rows, m, "velocity_ratio"), _vals(rows, m, "acceleration_ratio")
         dacc, jerk = _vals(rows, m, "acc_change_1ms"), _vals(rows, m, "peak_jerk")
-        end, st = _vals(rows, m, "end_acceleration"), _vals(rows, m, "solve_time")
+        end, st, wall = _vals(rows, m, "end_acceleration"), _vals(rows, m, "solve_time"), _vals(rows, m, "wall")
         out.append([
             m, f"{len(ok)}/{n}", f"{held}/{len(ok)}",
             f"{np.median(ratio):.4f}", f"{ratio.max():.4f}",
@@ -78,12 +86,13 @@ def method_table(rows):
             f"{np.median(dacc):.3f} / {dacc.max():.3f}",
             f"{np.median(jerk):.3g} / {jerk.max():.3g}",
             f"{np.median(end):.2g} / {end.max():.2g}",
-            f"{1e3 * np.median(st):.0f}",
+            f"{1e3 * np.median(wall):.0f}", f"{1e3 * np.median(st):.0f}",
         ])
     return common.md_table(
         ["method", "solved", f"limits held (≤1+{LIMIT_TOL:g})", "T/toppra median", "T/toppra worst",
          "worst vel ratio", "worst acc ratio", "dacc/1ms / limit (median / max)",
-         "peak jerk [rad/s^3] (median / max)", "end acc / limit (median / max)", "solve [ms] median"], out)
+         "peak jerk [rad/s^3] (median / max)", "end acc / limit (median / max)", "retime() wall [ms] median",
+         "info.solve_time [ms] median"], out)
 
 
 def robot_table(rows):
@@ -97,10 +106,10 @@ def robot_table(rows):
             ratio = _vals(sub, m, "ratio")
             cells += [f"{np.median(ratio):.4f}", f"{ratio.max():.4f}"]
         for m in common.METHODS:
-            cells.append(f"{1e3 * np.median(_vals(sub, m, 'solve_time')):.0f}")
+            cells.append(f"{1e3 * np.median(_vals(sub, m, 'wall')):.0f}")
         out.append(cells)
     return common.md_table(["robot", "paths", "cont. T/toppra median", "cont. worst", "disc. T/toppra median",
-                            "disc. worst", "cont. solve [ms]", "disc. solve [ms]", "toppra solve [ms]"], out)
+                            "disc. worst", "cont. wall [ms]", "disc. wall [ms]", "toppra wall [ms]"], out)
 
 
 def jerk_table(rows):
@@ -128,13 +137,14 @@ def main(argv=None) -> int:
         common.provenance("head_to_head.py", args.argv), "",
         f"{n} paths, robots {', '.join(common.ROBOTS)} in turn, 2..8 uniform random waypoints in the joint "
         f"ranges (shrunk by 5%, capped at ±pi), path `i` from `np.random.default_rng([{args.seed}, i])`. "
-        "Every method runs with its defaults (ours: 100 segments, 3 interior points, ramp_fraction 1e-3; "
-        "toppra: 1000 grid points). T/toppra is the duration divided by TOPP-RA's on the same path. "
+        f"Every method runs with its defaults (ours: {_defaults()}; toppra: 1000 grid points). T/toppra is the duration divided by TOPP-RA's on the same path. "
         "Ratios are worst |value|/limit at 20001 instants. dacc/1ms is the largest change of a joint "
         "acceleration over 1 ms divided by its limit: a jump shows up in full, a continuous acceleration "
         "gives a small number. Peak jerk is a finite difference over 0.1 ms (a jump of size a gives "
-        "~a/1e-4). End acc is |qddot|/limit at t = 0 and T (worst joint, worst end). Solve time is the "
-        "wall time of `retime()`.", "",
+        "~a/1e-4). End acc is |qddot|/limit at t = 0 and T (worst joint, worst end). `retime() wall` is "
+        "the wall-clock time of the call; `info.solve_time` is what the library reports, which stops before "
+        "the final dense check of the returned trajectory (for toppra that check costs about as much as "
+        "TOPP-RA itself).", "",
         "## All paths", "", method_table(rows), "",
         "## Per robot", "", robot_table(rows), "",
         "## Jerk against the Panda's published jerk limits (not enforced by any method)", "",
