@@ -14,6 +14,7 @@ safeguard scales the whole motion down if a residual excess remains.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass, field
 
@@ -140,7 +141,9 @@ class _Problem:
             if sd == 0:
                 return opts.ramp_fraction * L
             k = abs(sdd) / sd**2
-            return 0.5 / k if k > 0 else None
+            # cells shorter than the profile's own length scale 1/k: with k pinned
+            # over the first cell ("discontinuous") the acceleration grows by e^(2 k h)
+            return 0.05 / k if k > 0 else None
 
         grid = make_grid(u0, uf, opts.segments, (end_cell(sd0, sdd0), end_cell(sdf, sddf)), opts.grading)
         self.path, self.limits, self.opts = path, limits, opts
@@ -290,11 +293,12 @@ class _Problem:
             if not np.isfinite(alpha):
                 continue
             sq = sd**2 + 2.0 * alpha * dist
-            with np.errstate(divide="ignore"):
+            with np.errstate(divide="ignore", over="ignore"):
                 l_acc = 0.5 * np.log(sq)
+                k_acc = sign * alpha / np.maximum(sq, 1e-300)
             use = l_acc < l0
             l0 = np.where(use, l_acc, l0)
-            k0 = np.where(use, sign * alpha / np.maximum(sq, 1e-300), k0)
+            k0 = np.where(use, k_acc, k0)
         l0 = np.where(np.isfinite(l0), l0, 0.0)
         # moving ends: start exactly on the boundary state, so that the rows at
         # the (pinned) boundary nodes are linearised at their true |g|
@@ -366,6 +370,51 @@ def _check_boundary(path: JointPath, limits: Limits, boundary):
                 )
 
 
+def _no_motion(path: JointPath, limits: Limits, boundary, what: str):
+    """Raise the right error when the SCP finds no feasible profile.
+
+    The SCP's failure alone proves nothing (its rows are inner approximations
+    on a finite grid), so TOPP-RA's reachability analysis decides: if it finds
+    no motion either the problem is infeasible; if it does, our grid was too
+    coarse for it (TOPP-RA cannot impose boundary accelerations, so those are
+    left out of its check).
+    """
+    from .baselines import toppra_profile
+
+    try:
+        toppra_profile(path, limits, 1000, boundary[0], boundary[2])
+    except InfeasibleError as e:
+        raise InfeasibleError(
+            "no velocity profile meets the limits and the boundary states (confirmed by "
+            f"TOPP-RA's reachability analysis: {e}); {what}"
+        ) from None
+    raise SolverError(
+        f"no feasible profile found although TOPP-RA finds a motion for the boundary speeds: {what}; "
+        "a finer grid (option segments) or a smaller boundary acceleration may help"
+    )
+
+
+#: Price of breaking the linearised rows by one (log) unit in elastic mode.
+ELASTIC_WEIGHT = 1e3
+
+
+def _solve_elastic(qp: QPSolver, P, c, A, b, G, h):
+    """Phase-1 QP: ``min 0.5 x'Px + c'x + W s  s.t.  A x = b,  G x - s <= h,  s >= 0``.
+
+    One slack ``s`` shared by all rows (the largest violation) keeps the QP
+    small and well conditioned; it is always feasible.  Returns ``(result, x, s)``.
+    """
+    m, nx = G.shape
+    Pe = sp.block_diag([P, sp.csr_matrix((1, 1))], format="csc")
+    ce = np.r_[c, ELASTIC_WEIGHT]
+    Ae = sp.hstack([A, sp.csr_matrix((A.shape[0], 1))], format="csr")
+    Ge = sp.vstack([sp.hstack([G, -np.ones((m, 1))]), sp.csr_matrix(([-1.0], ([0], [nx])), shape=(1, nx + 1))],
+                   format="csr")
+    res = qp.solve(Pe, ce, Ae, b, Ge, np.r_[h, 0.0])
+    sigma = float(res.x[nx]) if res.status == SOLVED else np.inf
+    return res, res.x[:nx], sigma
+
+
 def solve(path: JointPath, limits: Limits, method: str, opts: Options, boundary) -> tuple:
     """Run the SCP; returns ``(profile, ScpInfo)``.
 
@@ -374,6 +423,7 @@ def solve(path: JointPath, limits: Limits, method: str, opts: Options, boundary)
     t_start = time.perf_counter()
     _check_boundary(path, limits, boundary)
     unit = _UnitPath(path)
+    boundary_in = boundary
     boundary = tuple(b / unit.L for b in boundary)  # udot and uddot both scale by 1 / L
     prob = _Problem(unit, limits, method, opts, boundary)
     qp = QPSolver()
@@ -390,7 +440,8 @@ def solve(path: JointPath, limits: Limits, method: str, opts: Options, boundary)
     refine_above = opts.refine_above if can_scale else 1e-7
     history, durations, phases = [], [], []
     qp_time = t_rows = t_model = 0.0
-    qp_solves = 0
+    qp_solves = elastic_iterations = 0
+    elastic = False
     refinements = 0
     status = "max_iterations"
     prev = None
@@ -408,8 +459,13 @@ def solve(path: JointPath, limits: Limits, method: str, opts: Options, boundary)
         t_model += time.perf_counter() - t1
         tried = []
         for _ in range(12):
-            G = rows.matrix(prob.pts, active, prob.param.nx)
-            res = qp.solve(P, c, prob.A, prob.b, G, rows.h[active])
+            if elastic:
+                active[:] = True
+                res, x_el, sigma = _solve_elastic(qp, P, c, prob.A, prob.b,
+                                                  rows.matrix(prob.pts, active, prob.param.nx), rows.h)
+            else:
+                G = rows.matrix(prob.pts, active, prob.param.nx)
+                res = qp.solve(P, c, prob.A, prob.b, G, rows.h[active])
             qp_time += res.setup_time + res.solve_time
             qp_solves += 1
             if res.status != SOLVED:
@@ -417,9 +473,24 @@ def solve(path: JointPath, limits: Limits, method: str, opts: Options, boundary)
                 if not active.all():  # a left-out row may be what bounds the QP
                     active[:] = True
                     continue
-                if len(tried) < 3:  # once more from a fresh factorisation, more iterations
+                if res.status == "PIQP_PRIMAL_INFEASIBLE" and not x_feasible and not elastic:
+                    # the linearisation (an inner approximation) around an infeasible
+                    # iterate can be empty although motions exist: elastic mode lets
+                    # rows be broken at a high price until re-linearising repairs them
+                    elastic = True
+                    continue
+                if len(tried) < 4:  # once more from a fresh factorisation, more iterations
                     qp = QPSolver(max_iter=2000)
                     continue
+                break
+            if elastic:
+                res = dataclasses.replace(res, x=x_el)
+                elastic_iterations += 1
+                elastic = sigma > 1e-7
+                if elastic and elastic_iterations >= 12:
+                    _no_motion(path, limits, boundary_in, f"{elastic_iterations} elastic SCP "
+                               f"iterations still break a linearised limit by {sigma:.3g} (log units) "
+                               f"on a grid of {prob.param.N} cells")
                 break
             value = rows.values(prob.pts, res.x)
             if not (~active & (value > rows.h + 1e-9)).any():
@@ -429,12 +500,10 @@ def solve(path: JointPath, limits: Limits, method: str, opts: Options, boundary)
             # bound, which would likely break at the next solve
             active |= value > rows.h - 0.05
         if res.status != SOLVED:
-            what = "PIQP returned " + ", then ".join(tried) + " (all rows, then a fresh solver with 2000 iterations)"
-            if it == 0 and res.status == "PIQP_PRIMAL_INFEASIBLE":
-                raise InfeasibleError(
-                    "no velocity profile meets the limits and the boundary states: first QP "
-                    f"infeasible. {what}"
-                )
+            what = "PIQP returned " + ", then ".join(tried) + " (all rows, elastic, fresh solver)"
+            if elastic and res.status != "PIQP_PRIMAL_INFEASIBLE":  # (the phase-1 QP is always feasible)
+                _no_motion(path, limits, boundary_in, f"the elastic (phase-1) QP failed after "
+                           f"{elastic_iterations} iterations on a grid of {prob.param.N} cells: {what}")
             if not x_feasible:
                 raise SolverError(f"SCP iteration {it + 1}: {what}")
             status = f"stopped early: {what}"  # keep the last feasible iterate
@@ -509,7 +578,8 @@ def solve(path: JointPath, limits: Limits, method: str, opts: Options, boundary)
         qp_time=qp_time,
         worst_ratio_before_scaling=worst_ratio,
         scaled_by=float(np.exp(shift)),
-        timings={"rows": t_rows, "objective": t_model, "qp": qp_time, "qp_solves": qp_solves},
+        timings={"rows": t_rows, "objective": t_model, "qp": qp_time, "qp_solves": qp_solves,
+                 "elastic_iterations": elastic_iterations},
         phases=tuple(phases),
     )
     return profile, info
