@@ -135,8 +135,11 @@ def _verify(traj: Trajectory, bc, check_limits: bool) -> dict:
         pairs = [("velocity", sd[i], want_sd)]
         if method == "continuous" or (method == "discontinuous" and want_sd > 0):
             pairs.append(("acceleration", sdd[i], want_sdd))
+        # the QP imposes log udot and k = uddot / udot^2 to its tolerance: relative
+        # for udot; for uddot relative to udot^2 / length, the scale of k
+        scale = {"velocity": abs(want_sd), "acceleration": abs(want_sdd) + want_sd**2 / traj.path.length}
         for name, got, want in pairs:
-            if not abs(got - want) <= 1e-6 * max(abs(want), abs(got)) + 1e-12:
+            if not abs(got - want) <= 1e-6 * scale[name] + 1e-12:
                 raise SolverError(f"{method}: {where} path {name} is {got!r}, asked for {want!r}")
     return {"velocity": check.velocity, "acceleration": check.acceleration, "samples": check.samples}
 

@@ -354,7 +354,8 @@ def check_trajectory(case: Case, path: JointPath, traj, samples: int) -> tuple[l
             continue  # the other methods do not impose path accelerations at rest
         speed = want[i - i % 2]
         # at rest both are exactly zero; a moving end meets them to the QP's precision
-        tol = 0.0 if speed == 0 else 1e-7 * (abs(want[i]) + (speed**2 if i % 2 else speed))
+        # (relative for the speed; for the acceleration relative to speed^2 / length)
+        tol = 0.0 if speed == 0 else 1e-6 * (abs(want[i]) + speed**2 / path.length if i % 2 else speed)
         if not abs(got[i] - want[i]) <= tol:
             fails.append(f"{name} {got[i]!r} instead of {want[i]!r}")
     if case.method == "continuous":
