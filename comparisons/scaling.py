@@ -54,7 +54,8 @@ def grid_sweep(n_paths: int, sizes, cap: float, seed: int):
                     continue
                 nodes = tr.info.details.get("grid_points", n)
                 rows.append(dict(path=i, robot=rob.name, method=m, n=n, ok=True, solve=wall,
-                                 duration=tr.duration, nodes=nodes, iterations=tr.info.iterations))
+                                 duration=tr.duration, nodes=nodes, iterations=tr.info.iterations,
+                                 inner=tr.info.details.get("toppra_time", wall)))
                 if m == "continuous" and wall > cap:
                     stop = True
             last = {r["method"]: r for r in rows[-2:]}
@@ -81,7 +82,8 @@ def dof_sweep(n_paths: int, dofs, seed: int):
                 tr, wall = common.timed(jointtime.retime, path, limits, m)
                 ok = not isinstance(tr, Exception)
                 rows.append(dict(case=label, dof=dof, path=k, method=m, ok=ok, solve=wall,
-                                 duration=tr.duration if ok else None, error=None if ok else str(tr)))
+                                 duration=tr.duration if ok else None, error=None if ok else str(tr),
+                                 inner=tr.info.details.get("toppra_time", wall) if ok else None))
         print(f"joint sweep: path {k + 1}/{n_paths} done", flush=True)
     return rows
 
@@ -102,7 +104,7 @@ def main(argv=None) -> int:
     finest = max(sizes)
     ref = {r["path"]: r["duration"] for r in grid_rows if r["method"] == "toppra" and r["n"] == finest and r["ok"]}
     table, plot = [], {"continuous": ([], [], []), "toppra": ([], [], [])}
-    ratios = {}
+    ratios, inner_ratios = {}, {}
     for n in sizes:
         cell = {}
         for m in ("continuous", "toppra"):
@@ -112,28 +114,32 @@ def main(argv=None) -> int:
                 plot[m][0].append(np.median([r["nodes"] for r in sub]))
                 plot[m][1].append(np.median([r["solve"] for r in sub]))
                 plot[m][2].append(np.median([r["duration"] / ref[r["path"]] for r in sub if r["path"] in ref]))
-        pair = {(r["path"]): r["solve"] for r in cell["toppra"]}
-        rr = [r["solve"] / pair[r["path"]] for r in cell["continuous"] if r["path"] in pair]
+        pair = {r["path"]: r for r in cell["toppra"]}
+        rr = [r["solve"] / pair[r["path"]]["solve"] for r in cell["continuous"] if r["path"] in pair]
+        ri = [r["solve"] / pair[r["path"]]["inner"] for r in cell["continuous"] if r["path"] in pair]
         ratios[n] = float(np.median(rr)) if rr else float("nan")
+        inner_ratios[n] = float(np.median(ri)) if ri else float("nan")
         c, t = cell["continuous"], cell["toppra"]
         table.append([
             str(n), f"{np.median([r['nodes'] for r in c]):.0f}" if c else "–",
             f"{1e3 * np.median([r['solve'] for r in c]):.0f}" if c else "capped",
             f"{1e3 * np.median([r['solve'] for r in t]):.1f}" if t else "–",
-            common.fmt(ratios[n], ".1f"),
+            f"{1e3 * np.median([r['inner'] for r in t]):.1f}" if t else "–",
+            common.fmt(ratios[n], ".1f"), common.fmt(inner_ratios[n], ".1f"),
             f"{np.median([r['duration'] / ref[r['path']] for r in c if r['path'] in ref]):.4f}" if c else "–",
             f"{np.median([r['duration'] / ref[r['path']] for r in t if r['path'] in ref]):.4f}" if t else "–",
             f"{np.median([r['iterations'] for r in c]):.0f}" if c else "–",
             f"{len(c)}/{n_grid}",
         ])
     # --- dof table
-    dtable, dplot = [], {"continuous": ([], []), "toppra": ([], [])}
+    dtable, dplot = [], {"continuous": ([], []), "toppra": ([], []), "TOPP-RA own solve": ([], [])}
     for label in dict.fromkeys(r["case"] for r in dof_rows):
         sub = [r for r in dof_rows if r["case"] == label and r["ok"]]
         by = {m: {r["path"]: r for r in sub if r["method"] == m} for m in ("continuous", "toppra")}
         common_paths = sorted(set(by["continuous"]) & set(by["toppra"]))
         tc = [by["continuous"][k]["solve"] for k in common_paths]
         tt = [by["toppra"][k]["solve"] for k in common_paths]
+        ti = [by["toppra"][k]["inner"] for k in common_paths]
         dr = [by["continuous"][k]["duration"] / by["toppra"][k]["duration"] for k in common_paths]
         dof = sub[0]["dof"] if sub else None
         if label.startswith("synthetic") and common_paths:
@@ -141,9 +147,13 @@ def main(argv=None) -> int:
             dplot["continuous"][1].append(np.median(tc))
             dplot["toppra"][0].append(dof)
             dplot["toppra"][1].append(np.median(tt))
+            dplot["TOPP-RA own solve"][0].append(dof)
+            dplot["TOPP-RA own solve"][1].append(np.median(ti))
         dtable.append([label, str(dof), f"{1e3 * np.median(tc):.0f}" if tc else "–",
                        f"{1e3 * np.median(tt):.1f}" if tt else "–",
+                       f"{1e3 * np.median(ti):.1f}" if ti else "–",
                        f"{np.median(np.array(tc) / np.array(tt)):.1f}" if tc else "–",
+                       f"{np.median(np.array(tc) / np.array(ti)):.1f}" if tc else "–",
                        f"{np.median(dr):.4f}" if dr else "–",
                        f"{len(common_paths)}/{n_dof}"])
 
@@ -153,8 +163,10 @@ def main(argv=None) -> int:
                        {m: tuple(np.array(v) for v in dplot[m]) for m in dplot}, args.out / "scaling.png")
     r100, r1000 = ratios.get(100, float("nan")), ratios.get(1000, float("nan"))
     x = lambda r: "n/a" if not np.isfinite(r) else f"{r:.1f}x"  # noqa: E731
+    i100, i1000 = inner_ratios.get(100, float("nan")), inner_ratios.get(1000, float("nan"))
     headline = (f"median solve-time ratio ours/toppra at the same grid size: {x(r100)} at 100, "
-                f"{x(r1000)} at 1000 grid points" + (" (1000 not run with --quick)" if 1000 not in sizes else ""))
+                f"{x(r1000)} at 1000 grid points (against TOPP-RA's own solve, without our wrapper's final check: "
+                f"{x(i100)} and {x(i1000)})" + (" (1000 not run with --quick)" if 1000 not in sizes else ""))
     print(headline)
     failures = [r for r in grid_rows + dof_rows if not r["ok"]]
     md = ["# Scaling with grid size and joint count", "", common.provenance("scaling.py", args.argv), "",
@@ -162,10 +174,13 @@ def main(argv=None) -> int:
           f"## Grid size ({n_grid} seeded paths: panda, ur5, talos_arm in turn, "
           f"`np.random.default_rng([{args.seed}, i])`)", "",
           f"`n` is `segments` for ours and `grid_points` for TOPP-RA; ours has `nodes` grid nodes (the extra "
-          f"ones refine the rest ramps). Times are medians of wall-clock `retime()` calls; the ratio is the "
-          f"median over paths of ours/toppra on the same path and `n`. Durations are relative to TOPP-RA at "
+          f"ones refine the rest ramps). Times are medians of wall-clock `retime()` calls; `TOPP-RA own` is "
+          f"toppra's `compute_parameterization` alone (`info.details['toppra_time']`), without our wrapper's "
+          f"final dense check of the returned trajectory; the ratios are medians over paths of ours/that on "
+          f"the same path and `n`. Durations are relative to TOPP-RA at "
           f"n = {finest} on the same path.", "",
-          common.md_table(["n", "ours: nodes", "ours [ms]", "toppra [ms]", "time ratio", "ours: T/T_ref",
+          common.md_table(["n", "ours: nodes", "ours [ms]", "toppra [ms]", "TOPP-RA own [ms]", "time ratio",
+                           "ratio to TOPP-RA own", "ours: T/T_ref",
                            "toppra: T/T_ref", "ours: SCP its", "ours solved"], table), "",
           f"**{headline}.**", ""]
     slow = [r for r in grid_rows if r["method"] == "continuous" and r["solve"] > args.cap]
@@ -182,7 +197,8 @@ def main(argv=None) -> int:
     md += [f"## Joint count ({n_dof} paths per row, defaults of each method)", "",
            "Synthetic rows: per-joint limits drawn in [1.5, 3] rad/s and [5, 15] rad/s^2, 5 waypoints uniform in "
            "[-2, 2] rad per joint; ur5 and panda: their own limits, 5 random waypoints.", "",
-           common.md_table(["case", "joints", "ours [ms]", "toppra [ms]", "time ratio", "T ours / T toppra",
+           common.md_table(["case", "joints", "ours [ms]", "toppra [ms]", "TOPP-RA own [ms]", "time ratio",
+                            "ratio to TOPP-RA own", "T ours / T toppra",
                             "both solved"], dtable), ""]
     md += ["## Failures", ""] + ([f"- {r}" for r in failures] or ["none"])
     common.write_text(args.out / "scaling.md", "\n".join(md))

@@ -165,7 +165,7 @@ def figure_scaling(grid: dict, dof: dict, filename: Path) -> Path:
     axes[1].set_xlabel("grid nodes")
     axes[1].set_ylabel("median duration / toppra at the finest grid")
     for name, (n, t) in dof.items():
-        c, ls = STYLE.get(name, ("C3", "-"))
+        c, ls = STYLE.get(name, ("C2", "-."))
         axes[2].semilogy(n, t, "o", color=c, ls=ls, label=name)
     axes[2].set_xlabel("joints (synthetic arms)")
     axes[2].set_ylabel("median solve time [s]")
