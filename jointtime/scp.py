@@ -415,6 +415,66 @@ def _solve_elastic(qp: QPSolver, P, c, A, b, G, h):
     return res, res.x[:nx], sigma
 
 
+@dataclass
+class _QPState:
+    """The QP side of the SCP: the solver, whether it is in elastic mode, counters."""
+
+    qp: QPSolver
+    elastic: bool = False
+    elastic_iterations: int = 0
+    qp_solves: int = 0
+    qp_time: float = 0.0
+
+
+def _solve_linearised(st: _QPState, prob: "_Problem", rows: Rows, active, P, c, x_feasible, no_motion):
+    """One SCP iteration's QP, with the working set and the fall-backs.
+
+    Solves with the ``active`` rows, adding rows the solution breaks (and those
+    within 5 % of their bound) until none is broken.  When PIQP does not
+    solve: all rows; elastic mode if the iterate is infeasible (the
+    linearisation around it, an inner approximation, can be empty although
+    motions exist); a fresh solver with more iterations.  Returns ``(result,
+    statuses tried)``; in elastic mode ``result.x`` is the ``x`` part.
+    """
+    tried = []
+    for _ in range(12):
+        if st.elastic:  # all rows: the slack must see every broken one
+            active[:] = True
+        G = rows.matrix(prob.pts, active, prob.param.nx)
+        if st.elastic:
+            res, x_el, sigma = _solve_elastic(st.qp, P, c, prob.A, prob.b, G, rows.h[active])
+        else:
+            res = st.qp.solve(P, c, prob.A, prob.b, G, rows.h[active])
+        st.qp_time += res.setup_time + res.solve_time
+        st.qp_solves += 1
+        if res.status != SOLVED:
+            tried.append(f"{res.status} ({st.qp.size})")
+            if not active.all():  # a left-out row may be what bounds the QP
+                active[:] = True
+            elif res.status == "PIQP_PRIMAL_INFEASIBLE" and not x_feasible and not st.elastic:
+                st.elastic = True
+            elif len(tried) < 4:  # once more from a fresh factorisation, more iterations
+                st.qp = QPSolver(max_iter=2000)
+            else:
+                return res, tried
+            continue
+        if st.elastic:
+            st.elastic_iterations += 1
+            st.elastic = sigma > 1e-7  # leave elastic mode once no row needs the slack
+            if st.elastic and st.elastic_iterations >= 12:
+                no_motion(f"{st.elastic_iterations} elastic SCP iterations still break a "
+                          f"linearised limit by {sigma:.3g} (log units)")
+            return dataclasses.replace(res, x=x_el), tried
+        value = rows.values(prob.pts, res.x)
+        if not (~active & (value > rows.h + 1e-9)).any():
+            return res, tried
+        # rows are in log form (value - h ~ log of the limit ratio near the
+        # tangent): with the broken ones also take those within 5 % of their
+        # bound, which would likely break at the next solve
+        active |= value > rows.h - 0.05
+    return res, tried
+
+
 def solve(path: JointPath, limits: Limits, method: str, opts: Options, boundary) -> tuple:
     """Run the SCP; returns ``(profile, ScpInfo)``.
 
@@ -426,7 +486,6 @@ def solve(path: JointPath, limits: Limits, method: str, opts: Options, boundary)
     boundary_in = boundary
     boundary = tuple(b / unit.L for b in boundary)  # udot and uddot both scale by 1 / L
     prob = _Problem(unit, limits, method, opts, boundary)
-    qp = QPSolver()
     x = prob.initial_x(boundary)
     x_feasible = False
     lin = prob.lk(x)
@@ -439,9 +498,12 @@ def solve(path: JointPath, limits: Limits, method: str, opts: Options, boundary)
     can_scale = boundary[0] == 0 and boundary[2] == 0
     refine_above = opts.refine_above if can_scale else 1e-7
     history, durations, phases = [], [], []
-    qp_time = t_rows = t_model = 0.0
-    qp_solves = elastic_iterations = 0
-    elastic = False
+    t_rows = t_model = 0.0
+    st = _QPState(QPSolver())
+
+    def no_motion(what: str):
+        _no_motion(path, limits, boundary_in, f"{what} on a grid of {prob.param.N} cells")
+
     refinements = 0
     status = "max_iterations"
     prev = None
@@ -457,53 +519,11 @@ def solve(path: JointPath, limits: Limits, method: str, opts: Options, boundary)
         P, c = prob.objective_model(x, phase)
         t_rows += t1 - t0
         t_model += time.perf_counter() - t1
-        tried = []
-        for _ in range(12):
-            if elastic:
-                active[:] = True
-                res, x_el, sigma = _solve_elastic(qp, P, c, prob.A, prob.b,
-                                                  rows.matrix(prob.pts, active, prob.param.nx), rows.h)
-            else:
-                G = rows.matrix(prob.pts, active, prob.param.nx)
-                res = qp.solve(P, c, prob.A, prob.b, G, rows.h[active])
-            qp_time += res.setup_time + res.solve_time
-            qp_solves += 1
-            if res.status != SOLVED:
-                tried.append(f"{res.status} ({qp.size})")
-                if not active.all():  # a left-out row may be what bounds the QP
-                    active[:] = True
-                    continue
-                if res.status == "PIQP_PRIMAL_INFEASIBLE" and not x_feasible and not elastic:
-                    # the linearisation (an inner approximation) around an infeasible
-                    # iterate can be empty although motions exist: elastic mode lets
-                    # rows be broken at a high price until re-linearising repairs them
-                    elastic = True
-                    continue
-                if len(tried) < 4:  # once more from a fresh factorisation, more iterations
-                    qp = QPSolver(max_iter=2000)
-                    continue
-                break
-            if elastic:
-                res = dataclasses.replace(res, x=x_el)
-                elastic_iterations += 1
-                elastic = sigma > 1e-7
-                if elastic and elastic_iterations >= 12:
-                    _no_motion(path, limits, boundary_in, f"{elastic_iterations} elastic SCP "
-                               f"iterations still break a linearised limit by {sigma:.3g} (log units) "
-                               f"on a grid of {prob.param.N} cells")
-                break
-            value = rows.values(prob.pts, res.x)
-            if not (~active & (value > rows.h + 1e-9)).any():
-                break
-            # rows are in log form (value - h ~ log of the limit ratio near the
-            # tangent): with the broken ones also take those within 5 % of their
-            # bound, which would likely break at the next solve
-            active |= value > rows.h - 0.05
+        res, tried = _solve_linearised(st, prob, rows, active, P, c, x_feasible, no_motion)
         if res.status != SOLVED:
             what = "PIQP returned " + ", then ".join(tried) + " (all rows, elastic, fresh solver)"
-            if elastic and res.status != "PIQP_PRIMAL_INFEASIBLE":  # (the phase-1 QP is always feasible)
-                _no_motion(path, limits, boundary_in, f"the elastic (phase-1) QP failed after "
-                           f"{elastic_iterations} iterations on a grid of {prob.param.N} cells: {what}")
+            if st.elastic and res.status != "PIQP_PRIMAL_INFEASIBLE":  # (the phase-1 QP is always feasible)
+                no_motion(f"the elastic (phase-1) QP failed after {st.elastic_iterations} iterations: {what}")
             if not x_feasible:
                 raise SolverError(f"SCP iteration {it + 1}: {what}")
             status = f"stopped early: {what}"  # keep the last feasible iterate
@@ -575,11 +595,11 @@ def solve(path: JointPath, limits: Limits, method: str, opts: Options, boundary)
         sample_points=len(prob.pts),
         grid_points=prob.param.N + 1,
         solve_time=time.perf_counter() - t_start,
-        qp_time=qp_time,
+        qp_time=st.qp_time,
         worst_ratio_before_scaling=worst_ratio,
         scaled_by=float(np.exp(shift)),
-        timings={"rows": t_rows, "objective": t_model, "qp": qp_time, "qp_solves": qp_solves,
-                 "elastic_iterations": elastic_iterations},
+        timings={"rows": t_rows, "objective": t_model, "qp": st.qp_time, "qp_solves": st.qp_solves,
+                 "elastic_iterations": st.elastic_iterations},
         phases=tuple(phases),
     )
     return profile, info
