@@ -8,7 +8,6 @@ import time
 import numpy as np
 
 from . import scp
-from .baselines import toppra_profile
 from .errors import InfeasibleError, InvalidInputError, SolverError
 from .limits import Limits
 from .path import JointPath
@@ -239,6 +238,8 @@ def retime(
             raise InvalidInputError(f"grid_points must be >= 2, got {grid_points}")
         bc = [bc[0], 0.0, bc[2], 0.0]  # toppra cannot impose path accelerations
         scp._check_boundary(path, limits, bc)
+        from .baselines import toppra_profile  # lazily: toppra imports matplotlib when present
+
         law, details = toppra_profile(path, limits, int(grid_points), bc[0], bc[2])
         info = TrajectoryInfo("toppra", "solved", 0, (), time.perf_counter() - t0, (), details)
         traj = Trajectory(path, law, limits, info)

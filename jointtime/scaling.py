@@ -182,9 +182,9 @@ class ExponentialProfile:
             hi = np.where(F > 0, tau, hi)
             step = F * np.exp(self._l_exp(seg, tau))
             new = tau - step
-            bad = (new <= lo) | (new >= hi)
+            bad = (new < lo) | (new > hi)  # Newton left the bracket: bisect
             new = np.where(bad, 0.5 * (lo + hi), new)
-            if np.all(np.abs(new - tau) <= 1e-15 * h + 1e-300):
+            if np.all(np.abs(new - tau) <= 4e-16 * (h + self.u[seg])):  # double precision reached
                 return new
             tau = new
         return tau

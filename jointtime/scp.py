@@ -50,8 +50,11 @@ class Options:
         Newton model per iteration with a line search); ``"paper"``: eq. (28),
         squared log-distance to the velocity limit curve.
     initial_slack : None, float or array
-        ``J^0`` of eq. (29) for the first iteration; ``None`` uses the path
-        curvature ``|q''|`` (the acceleration at constant path speed).
+        ``J^0`` of eq. (29) for the first iteration; ``None`` linearises around
+        the first guess instead.  Like every slack value it is floored at
+        ``a / s(u)^2``, the bound at the velocity limit (a tangent above the
+        velocity limit is never useful), so guesses below that floor give
+        identical runs.
     tol : float
         Relative change of the objective that ends the SCP.
     max_iterations : int
