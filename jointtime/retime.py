@@ -182,9 +182,9 @@ def retime(
     **options
         Options of the exponential methods, see :class:`jointtime.scp.Options`
         (``segments``, ``ramp_fraction``, ``objective``, ``initial_slack``, ...).
-        ``segments`` defaults to the larger of ``Options.segments`` and the
-        number of waypoint gaps, so that long waypoint lists get a grid that
-        resolves them.
+        ``segments`` defaults to the larger of ``Options.segments`` and twice
+        the number of waypoint gaps, so that long waypoint lists get a grid
+        that resolves them.
 
     Returns
     -------
@@ -246,23 +246,26 @@ def retime(
         # constant acceleration between grid points exceeds the limits there by
         # about the grid error (the baseline's known flaw): recorded, not raised
         details["check"] = _verify(traj, bc, check_limits=False)
+        traj.info = dataclasses.replace(info, solve_time=time.perf_counter() - t0)
         return traj
 
     unknown = set(options) - _OPTION_NAMES
     if unknown:
         raise InvalidInputError(f"unknown options {sorted(unknown)}; valid: {sorted(_OPTION_NAMES)}")
     if "segments" not in options:
-        # one cell per waypoint gap at least: a coarser grid cannot follow the
-        # path's curvature, and its checks would miss peaks between waypoints
-        options["segments"] = max(scp.Options().segments, len(path.knots_u) - 1)
+        # two cells per waypoint gap at least: a coarser grid cannot follow the
+        # path's curvature (measured on a 1000-waypoint random walk on the Panda:
+        # 1 cell per gap 1.09x TOPP-RA at 8000 points in 1.1 s, 2 cells 1.04x in
+        # 2.3 s, 4 cells 1.0001x in 5.7 s)
+        options["segments"] = max(scp.Options().segments, 2 * (len(path.knots_u) - 1))
     opts = scp.Options(**options)
     _check_options(opts, limits)
     if opts.objective not in scp.OBJECTIVES:
         raise InvalidInputError(f"objective must be one of {scp.OBJECTIVES}, got {opts.objective!r}")
     if int(opts.segments) < 4:
         raise InvalidInputError(f"segments must be >= 4, got {opts.segments}")
-    if not 0 < opts.ramp_fraction < 0.25:
-        raise InvalidInputError(f"ramp_fraction must be in (0, 0.25), got {opts.ramp_fraction}")
+    if not 1e-5 <= opts.ramp_fraction < 0.25:  # below 1e-5 the QP becomes ill-conditioned
+        raise InvalidInputError(f"ramp_fraction must be in [1e-5, 0.25), got {opts.ramp_fraction}")
     if not 1.0 < opts.grading <= 4.0:
         raise InvalidInputError(f"grading must be in (1, 4], got {opts.grading}")
     scp._check_boundary(path, limits, bc)
@@ -275,4 +278,5 @@ def retime(
     )
     traj = Trajectory(path, profile, limits, info)
     details["check"] = _verify(traj, bc, check_limits=True)
+    traj.info = dataclasses.replace(info, solve_time=time.perf_counter() - t0)  # checks included
     return traj
