@@ -158,7 +158,7 @@ def main(argv=None) -> int:
     inner = (f"Inside `retime(method=\"toppra\")` (median): TOPP-RA's own `compute_parameterization` "
              f"{1e3 * np.nanmedian(t1000):.1f} ms, `info.solve_time` {1e3 * np.median(i1000):.1f} ms, the whole "
              f"call {1e3 * np.median(t['toppra-1000']):.1f} ms: the rest is our wrapper's path evaluation and the "
-             f"final dense check of the returned trajectory, which `info.solve_time` leaves out. Ours: "
+             f"final dense check of the returned trajectory (both inside `info.solve_time`). Ours: "
              f"`info.solve_time` {1e3 * np.median(iours):.1f} ms of {1e3 * np.median(total):.1f} ms. Ratio of "
              f"`info.solve_time`s, ours/toppra-1000: {np.median(iours / i1000):.1f}x; ours (whole call) / "
              f"TOPP-RA's own solve at 1000 points: {np.nanmedian(total / t1000):.1f}x.")

@@ -30,7 +30,7 @@ def _defaults() -> str:
     from jointtime.scp import Options
 
     d = Options()
-    return (f"segments={d.segments} (or one per waypoint gap if more), interior_points={d.interior_points}, "
+    return (f"segments={d.segments} (or two per waypoint gap if more), interior_points={d.interior_points}, "
             f"ramp_fraction={d.ramp_fraction:g}")
 
 
@@ -142,8 +142,8 @@ def main(argv=None) -> int:
         "acceleration over 1 ms divided by its limit: a jump shows up in full, a continuous acceleration "
         "gives a small number. Peak jerk is a finite difference over 0.1 ms (a jump of size a gives "
         "~a/1e-4). End acc is |qddot|/limit at t = 0 and T (worst joint, worst end). `retime() wall` is "
-        "the wall-clock time of the call; `info.solve_time` is what the library reports, which stops before "
-        "the final dense check of the returned trajectory (for toppra that check costs about as much as "
+        "the wall-clock time of the call; `info.solve_time` is what the library reports (the final dense "
+        "check of the returned trajectory included; for toppra that check costs about as much as "
         "TOPP-RA itself).", "",
         "## All paths", "", method_table(rows), "",
         "## Per robot", "", robot_table(rows), "",
