@@ -212,6 +212,15 @@ class ConstantAccelerationProfile:
     def duration(self) -> float:
         return float(self.t_nodes[-1])
 
+    def derivatives(self, u: np.ndarray, seg: np.ndarray | None = None):
+        """``(udot, uddot, udddot)`` at path positions ``u`` (segments ``seg`` if given)."""
+        u = np.asarray(u, dtype=float)
+        if seg is None:
+            seg = np.clip(np.searchsorted(self.u, u, side="right") - 1, 0, len(self.acc) - 1)
+        a = self.acc[seg]
+        sd = np.sqrt(np.maximum(self.sd[seg] ** 2 + 2.0 * a * (u - self.u[seg]), 0.0))
+        return sd, a, np.zeros_like(u)
+
     def state(self, t: np.ndarray):
         """``(u, udot, uddot, udddot)`` at times ``t``."""
         t = np.clip(np.asarray(t, dtype=float), 0.0, self.duration)

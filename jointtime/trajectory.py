@@ -57,23 +57,12 @@ class LimitCheck:
         return max(self.velocity, self.acceleration)
 
 
-def law_derivatives(law, u: np.ndarray, seg: np.ndarray):
-    """``(udot, uddot)`` of a time law at path positions ``u`` in its segments ``seg``."""
-    if hasattr(law, "derivatives"):  # ExponentialProfile
-        sd, sdd, _ = law.derivatives(u, seg)
-        return sd, sdd
-    # ConstantAccelerationProfile (TOPP-RA): udot^2 linear in u on each segment
-    acc = law.acc[seg]
-    sd2 = law.sd[seg] ** 2 + 2.0 * acc * (u - law.u[seg])
-    return np.sqrt(np.maximum(sd2, 0.0)), acc
-
-
 def _ratios(path: JointPath, law, limits: Limits, u: np.ndarray, seg: np.ndarray):
     """``{kind: (ratio, value)}`` at ``u`` (in law segments ``seg``), each shape (P, dof).
 
     A NaN or inf value gives an infinite ratio.
     """
-    sd, sdd = law_derivatives(law, u, seg)
+    sd, sdd, _ = law.derivatives(u, seg)
     d1, d2 = path(u, 1), path(u, 2)
     out = {}
     for kind, val, bound in (
