@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import collections
+import json
 import multiprocessing as mp
 import os
 import subprocess
@@ -42,7 +43,16 @@ def _key(o: fz.Outcome):
     return (o.kind, o.reason, o.detail, o.digest, repr(o.duration))
 
 
-def stress(n: int, seed0: int, jobs: int, samples: int, repeat: int, show: int) -> int:
+def _record(seed: int, o: fz.Outcome) -> dict:
+    c = fz.make_case(seed, fast=False)
+    return {"seed": seed, "kind": o.kind, "reason": o.reason, "robot": c.robot, "geometry": c.geometry,
+            "method": c.method, "waypoints": len(c.waypoints), "moving_ends": sorted(
+                k for k in ("start_velocity", "end_velocity") if c.boundary.get(k, 0.0) > 0),
+            "segments": c.options.get("segments"), "seconds": o.seconds, "duration": o.duration,
+            "ratio": o.ratio, "detail": o.detail[-400:]}
+
+
+def stress(n: int, seed0: int, jobs: int, samples: int, repeat: int, show: int, out_path: str | None) -> int:
     seeds = list(range(seed0, seed0 + n))
     outcomes: dict[int, fz.Outcome] = {}
     t0 = time.perf_counter()
@@ -72,6 +82,10 @@ def stress(n: int, seed0: int, jobs: int, samples: int, repeat: int, show: int) 
             o = outcomes[s]
             first = o.detail.strip().splitlines()[-1] if o.detail.strip() else ""
             print(f"  seed {s}: {o.reason} | {fz.make_case(s, fast=False).describe()} | {first[:240]}")
+    if out_path:
+        with open(out_path, "w") as f:
+            for s, o in outcomes.items():
+                f.write(json.dumps(_record(s, o)) + "\n")
     bad = [s for s, o in outcomes.items() if not o.ok and o.reason not in fz.KNOWN_BUGS]
     return 1 if bad or differ else 0
 
@@ -145,6 +159,7 @@ def main(argv=None) -> int:
     ap.add_argument("--samples", type=int, default=20001, help="time samples per trajectory check")
     ap.add_argument("--repeat", type=int, default=200, help="cases run twice for determinism")
     ap.add_argument("--show", type=int, default=40, help="reproducers listed per kind of failure")
+    ap.add_argument("--out", help="write every outcome as a JSON line to this file")
     ap.add_argument("--seed", type=int, help="run this one case and print everything")
     ap.add_argument("--fast", action="store_true", help="with --seed: the default suite's variant")
     ap.add_argument("-v", action="store_true", help="with --seed: (kept for the reproducer lines)")
@@ -156,7 +171,7 @@ def main(argv=None) -> int:
     if a.big:
         big(a.big_n)
         return 0
-    return stress(a.cases, a.seed0, a.jobs, a.samples, a.repeat, a.show)
+    return stress(a.cases, a.seed0, a.jobs, a.samples, a.repeat, a.show, a.out)
 
 
 if __name__ == "__main__":

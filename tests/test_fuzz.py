@@ -268,6 +268,8 @@ def reason_of(exc: Exception) -> str:
         (r"^(start|end) state: joint \d+ velocity .* is at its limit", "boundary at velocity limit, accelerating past it"),
         (r"^(start|end) state: joint \d+ velocity", "boundary velocity above limit"),
         (r"^(start|end) state: joint \d+ acceleration", "boundary acceleration above limit"),
+        (r"confirmed by\s+TOPP-RA's reachability", "no motion (SCP infeasible, TOPP-RA agrees)"),
+        (r"no feasible profile found although TOPP-RA finds a motion", "SCP infeasible, TOPP-RA finds a motion"),
         (r"first QP\s+infeasible|primal infeasible on the first QP", "first QP infeasible"),
         (r"no feasible iterate", "SCP found no feasible iterate"),
         (r"exceeds its limit .* after the solver's own checks", "limits exceeded after the SCP's checks"),
