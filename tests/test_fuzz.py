@@ -58,13 +58,10 @@ INVALID_KINDS = ("nan_waypoint", "zero_limit", "negative_limit", "nan_limit", "n
                  "rest_with_acceleration", "dof_mismatch", "identical_waypoints", "single_waypoint",
                  "bad_segments", "all_unbounded_moving")
 
-#: Outcomes caused by known library bugs outside this file's reach (scp.py), reported with
-#: reproducers; the fast suite marks them xfail so that they stay visible in its summary.
-KNOWN_BUGS = {
-    "InfeasibleError but TOPP-RA finds a motion within 0.95x the limits":
-        "scp.py maps a primal-infeasible first QP (an inner approximation on a coarse grid) "
-        "to InfeasibleError although a motion exists",
-}
+#: Outcomes caused by known library bugs, by reason (the stress run lists them apart).
+#: None at present: the SCP's "first QP infeasible" now goes through an elastic mode
+#: and TOPP-RA's verdict, so an InfeasibleError is raised only when TOPP-RA agrees.
+KNOWN_BUGS: dict[str, str] = {}
 
 
 @functools.cache
@@ -474,8 +471,6 @@ def test_fuzz_case(seed, fast_outcomes):
     case = make_case(seed, fast=True)
     out = run_case(case)
     fast_outcomes[seed] = out
-    if out.kind == "wrong_reason" and out.reason in KNOWN_BUGS:
-        pytest.xfail(f"known bug: {KNOWN_BUGS[out.reason]}: {case.describe()}")
     assert out.ok, f"{out.kind}: {out.reason}\n  {case.describe()}\n  {out.detail}"
 
 
