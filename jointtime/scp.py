@@ -121,6 +121,7 @@ class _UnitPath:
         self.base = path
         self.u0, self.L = path.interval[0], path.length
         self.dof = path.dof
+        self.knots = (path.knots_u - self.u0) / self.L  # the waypoints' parameters
 
     def __call__(self, v, order: int = 0) -> np.ndarray:
         return self.base(self.u0 + self.L * np.asarray(v, dtype=float), order) * self.L**order
@@ -329,33 +330,45 @@ class _Problem:
     def dense_check(self, profile: ExponentialProfile):
         """Worst ratio of each constraint in each cell, and where the overall worst sits.
 
-        Samples ``check_points`` per cell, then zooms in around the worst sample
-        (half as many points, within one sample spacing) so that a peak
-        between samples is located to a fraction of the spacing.  Returns
-        ``(per_constraint (n_c, N), worst (N,), tau_of_worst (N,))``.
+        Samples ``check_points`` per piece (the cells, split further at the
+        path's waypoints, where the path's curvature changes character), then
+        zooms in around each piece's worst sample (half as many points, within
+        one sample spacing) so that a peak between samples is located to a
+        fraction of the spacing.  Returns ``(per_constraint (n_c, N), worst (N,),
+        tau_of_worst (N,))``.
         """
         p, m = self.param, self.opts.check_points
         N = p.N
         f = (np.arange(m) + 0.5) / m
         if self._dense is None:  # the first-level samples are fixed: evaluate the path once
-            cells = np.repeat(np.arange(N), m)
-            tau = (p.h[:, None] * f).ravel()
-            u = p.u[cells] + tau
-            self._dense = (cells, tau, self.path(u, 1), self.path(u, 2))
-        cells, tau, dq, ddq = self._dense
-        r = self._ratios(profile, cells, tau, dq, ddq).reshape(-1, N, m)
+            edges = np.unique(np.r_[p.u, self.path.knots[(self.path.knots > 0) & (self.path.knots < 1)]])
+            a, w = edges[:-1], np.diff(edges)
+            cell = np.clip(np.searchsorted(p.u, a + 0.5 * w, side="right") - 1, 0, N - 1)
+            tau = (a - p.u[cell])[:, None] + w[:, None] * f
+            cells = np.repeat(cell, m)
+            u = p.u[cells] + tau.ravel()
+            first = np.r_[0, np.flatnonzero(np.diff(cell)) + 1]  # first piece of each cell
+            self._dense = (cell, w, tau, first, self.path(u, 1), self.path(u, 2))
+        cell, w, tau, first, dq, ddq = self._dense
+        n = len(cell)
+        r = self._ratios(profile, np.repeat(cell, m), tau.ravel(), dq, ddq).reshape(-1, n, m)
         j = r.max(axis=0).argmax(axis=1)
-        centre = p.h * f[j]
+        centre = tau[np.arange(n), j]
         mz = max(m // 2, 2)
         zoom = (np.arange(mz) + 0.5) / mz * 2.0 - 1.0  # in (-1, 1) sample spacings
-        tau2 = np.clip(centre[:, None] + zoom[None, :] * p.h[:, None] / m, 0.0, p.h[:, None])
-        r2 = self._ratios(profile, np.repeat(np.arange(N), mz), tau2.ravel()).reshape(-1, N, mz)
-        per = np.maximum(r.max(axis=2), r2.max(axis=2))
+        tau2 = np.clip(centre[:, None] + zoom[None, :] * w[:, None] / m, 0.0, p.h[cell][:, None])
+        r2 = self._ratios(profile, np.repeat(cell, mz), tau2.ravel()).reshape(-1, n, mz)
+        per_piece = np.maximum(r.max(axis=2), r2.max(axis=2))
         k = r2.max(axis=0).argmax(axis=1)
-        best2 = r2.max(axis=0)[np.arange(N), k]
-        best1 = r.max(axis=0)[np.arange(N), j]
-        where = np.where(best2 >= best1, tau2[np.arange(N), k], centre)
-        return per, per.max(axis=0), where
+        best2 = r2.max(axis=0)[np.arange(n), k]
+        best1 = r.max(axis=0)[np.arange(n), j]
+        where_piece = np.where(best2 >= best1, tau2[np.arange(n), k], centre)
+        worst_piece = np.maximum(best1, best2)
+        per = np.maximum.reduceat(per_piece, first, axis=1)
+        worst = np.maximum.reduceat(worst_piece, first)
+        hit = np.flatnonzero(worst_piece >= worst[cell])
+        _, pick = np.unique(cell[hit], return_index=True)
+        return per, worst, where_piece[hit[pick]]
 
 
 def _check_boundary(path: JointPath, limits: Limits, boundary):
