@@ -183,8 +183,8 @@ def retime(
         Options of the exponential methods, see :class:`jointtime.scp.Options`
         (``segments``, ``ramp_fraction``, ``objective``, ``initial_slack``, ...).
         ``segments`` defaults to the larger of ``Options.segments`` and twice
-        the number of waypoint gaps (at most 10,000), so that long waypoint
-        lists get a grid that resolves them.
+        the number of waypoint gaps, so that long waypoint lists get a grid
+        that resolves them (10,000 waypoints: about 4 minutes and 1.4 GB).
 
     Returns
     -------
@@ -256,9 +256,10 @@ def retime(
         # two cells per waypoint gap at least: a coarser grid cannot follow the
         # path's curvature (measured on a 1000-waypoint random walk on the Panda:
         # 1 cell per gap 1.09x TOPP-RA at 8000 points in 1.1 s, 2 cells 1.04x in
-        # 2.3 s, 4 cells 1.0001x in 5.7 s), at most 10,000 cells (10,000 waypoints
-        # with 20,000 cells took 230 s and 1.4 GB)
-        options["segments"] = max(scp.Options().segments, min(2 * (len(path.knots_u) - 1), 10_000))
+        # 2.3 s, 4 cells 1.0001x in 5.7 s).  10,000 waypoints: 20,000 cells gave a
+        # valid motion in 230 s and 1.4 GB (loaded machine); one cell per gap
+        # failed the final check by 1.3e-3, so no cap
+        options["segments"] = max(scp.Options().segments, 2 * (len(path.knots_u) - 1))
     opts = scp.Options(**options)
     _check_options(opts, limits)
     if opts.objective not in scp.OBJECTIVES:
