@@ -16,9 +16,10 @@ the outcome independently of the library's own checks:
 - an ``InfeasibleError`` must be confirmed: a boundary state that breaks the
   limits (recomputed here), or TOPP-RA must also find no motion within 0.95x
   the limits;
-- a ``SolverError`` is a typed error that says the solver failed: accepted,
-  but counted apart (``solver_error``) and listed with its reproducer, since on
-  a feasible problem it is a weakness of the solver;
+- a ``SolverError`` says the solver failed on a problem that has a motion: if
+  TOPP-RA finds none within the limits, the reason is wrong (it should be an
+  ``InfeasibleError``); otherwise it is accepted but counted apart
+  (``solver_error``) and listed with its reproducer, a weakness of the solver;
 - anything else (another exception, NaN) is a crash.
 
 The default suite runs :data:`N_FAST` cases with small grids; ``pytest -m
@@ -58,10 +59,18 @@ INVALID_KINDS = ("nan_waypoint", "zero_limit", "negative_limit", "nan_limit", "n
                  "rest_with_acceleration", "dof_mismatch", "identical_waypoints", "single_waypoint",
                  "bad_segments", "all_unbounded_moving")
 
-#: Outcomes caused by known library bugs, by reason (the stress run lists them apart).
-#: None at present: the SCP's "first QP infeasible" now goes through an elastic mode
-#: and TOPP-RA's verdict, so an InfeasibleError is raised only when TOPP-RA agrees.
-KNOWN_BUGS: dict[str, str] = {}
+SOLVER_ERROR_ON_INFEASIBLE = "SolverError but TOPP-RA finds no motion (infeasible problem)"
+
+#: Outcomes caused by known library bugs in scp.py, by reason; reported with reproducers.
+#: The fast suite marks them xfail (visible in its summary), the stress run lists them apart.
+#: (The SCP's "first QP infeasible" now goes through an elastic mode and TOPP-RA's
+#: verdict, so an InfeasibleError is raised only when TOPP-RA agrees.)
+KNOWN_BUGS: dict[str, str] = {
+    SOLVER_ERROR_ON_INFEASIBLE:
+        "scp.py raises SolverError ('SCP iteration k: PIQP returned PIQP_PRIMAL_INFEASIBLE' or "
+        "PIQP_MAX_ITER_REACHED) on problems TOPP-RA finds infeasible: only its no-feasible-profile "
+        "exit asks TOPP-RA's reachability, the QP-failure exit does not",
+}
 
 
 @functools.cache
@@ -409,6 +418,8 @@ def run_case(case: Case, samples: int = 2001, oracle: bool = True) -> Outcome:
         dt = time.perf_counter() - t0
         if case.invalid:
             return Outcome("wrong_reason", f"SolverError on invalid input ({case.invalid})", str(e), dt)
+        if oracle and not toppra_finds_motion(path, limits, case.boundary, factor=1.0):
+            return Outcome("wrong_reason", SOLVER_ERROR_ON_INFEASIBLE, str(e), dt)
         return Outcome("solver_error", reason_of(e), str(e), dt)
     except JointtimeError as e:  # the base class itself: not meaningful to a caller
         return Outcome("wrong_reason", f"bare {type(e).__name__}", str(e), time.perf_counter() - t0)
@@ -471,6 +482,8 @@ def test_fuzz_case(seed, fast_outcomes):
     case = make_case(seed, fast=True)
     out = run_case(case)
     fast_outcomes[seed] = out
+    if out.kind == "wrong_reason" and out.reason in KNOWN_BUGS:
+        pytest.xfail(f"known bug: {KNOWN_BUGS[out.reason]}: {case.describe()}")
     assert out.ok, f"{out.kind}: {out.reason}\n  {case.describe()}\n  {out.detail}"
 
 
