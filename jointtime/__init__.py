@@ -10,6 +10,7 @@ approach", for n-joint arms::
     q, qd, qdd = traj(t), traj(t, 1), traj(t, 2)
 """
 
+from .batch import retime_many
 from .errors import InfeasibleError, InvalidInputError, JointtimeError, SolverError
 from .limits import Limits
 from .path import JointPath
@@ -21,5 +22,5 @@ __version__ = "0.1.0"
 
 __all__ = [
     "JointPath", "Limits", "retime", "Trajectory", "TrajectoryInfo", "load_robot", "robot_names",
-    "Robot", "METHODS", "JointtimeError", "InvalidInputError", "InfeasibleError", "SolverError",
+    "Robot", "METHODS", "retime_many", "JointtimeError", "InvalidInputError", "InfeasibleError", "SolverError",
 ]

@@ -1,8 +1,16 @@
-"""Command line: ``jointtime demo`` and ``jointtime compare``."""
+"""Command line: ``jointtime retime``, ``jointtime batch``, ``jointtime demo``, ``jointtime compare``.
+
+Data go to stdout or the file named by ``-o``, messages to stderr.  Exit codes:
+0 success; 1 a batch finished with failed paths (each one is in its result
+line); 2 bad input (the typed error's message, no traceback); 130 interrupted.
+"""
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import json
+import re
 import subprocess
 import sys
 import time
@@ -10,9 +18,12 @@ from pathlib import Path
 
 import numpy as np
 
-from . import load_robot, retime
+from . import io, load_robot, retime
+from .errors import InvalidInputError, JointtimeError
 from .metrics import summary
 from .path import JointPath
+from .retime import METHODS
+from .trajectory import Trajectory
 
 DEMO_SEED = 3
 
@@ -89,9 +100,222 @@ def compare(quick: bool = False, only=None, out: Path | None = None) -> int:
     return 1 if failed else 0
 
 
+# ---------------------------------------------------------------------------- retime / batch
+
+
+def _scale(name: str, value: float) -> float:
+    if not 0.0 < value <= 1.0:  # MoveIt's max_velocity/acceleration_scaling_factor range
+        raise InvalidInputError(f"--{name} must be in (0, 1], got {value}")
+    return value
+
+
+def _setup(args) -> tuple:
+    """The robot, its (scaled) limits and the keyword arguments of retime() from the options."""
+    robot = load_robot(args.robot)
+    limits = robot.limits.scaled(_scale("velocity-scale", args.velocity_scale),
+                                 _scale("acceleration-scale", args.acceleration_scale))
+    kwargs = {"method": args.method, "start_velocity": args.start_velocity,
+              "end_velocity": args.end_velocity}
+    return robot, limits, kwargs
+
+
+def ratios(traj: Trajectory) -> dict[str, float]:
+    """Worst ``|value| / limit`` of the final dense check retime() ran (its own sampling otherwise)."""
+    check = traj.info.details.get("check")
+    if check is None:
+        return traj.limit_ratio()
+    return {"velocity": float(check["velocity"]), "acceleration": float(check["acceleration"])}
+
+
+def summary_line(traj: Trajectory) -> str:
+    r = ratios(traj)
+    return (f"duration {traj.duration:.6f} s, velocity ratio {r['velocity']:.6f}, acceleration ratio "
+            f"{r['acceleration']:.6f} (worst |value|/limit, dense check), {traj.info.iterations} "
+            f"iterations, solve time {1e3 * traj.info.solve_time:.1f} ms, {traj.info.status}")
+
+
+def cmd_retime(args) -> int:
+    robot, limits, kwargs = _setup(args)
+    w = io.read_waypoints(args.waypoints, robot.joint_names, robot.dof)
+    if args.out is not None:  # before the solve: a wrong extension is reported at once
+        fmt = args.format or io.file_format(args.out, io.TRAJECTORY_FORMATS, "output file")
+    traj = retime(JointPath.from_waypoints(w), limits, **kwargs)
+    if args.out is None:
+        print(summary_line(traj))
+        return 0
+    s = io.sample_trajectory(traj, args.dt, robot.joint_names)
+    data = io.encode_trajectory(s, fmt)
+    if str(args.out) == "-":
+        sys.stdout.buffer.write(data)
+        sys.stdout.flush()
+    else:
+        io.write_bytes(args.out, data)
+        print(f"{args.out}: {len(s.t)} samples every {args.dt:g} s; {summary_line(traj)}", file=sys.stderr)
+    return 0
+
+
+def result_record(key, res) -> dict:
+    """One line of a batch's results file."""
+    if isinstance(res, Trajectory):
+        r = ratios(res)
+        return {"id": key, "status": "ok", "duration": res.duration, "iterations": res.info.iterations,
+                "solve_time": res.info.solve_time, "velocity_ratio": r["velocity"],
+                "acceleration_ratio": r["acceleration"], "message": res.info.status}
+    return {"id": key, "status": type(res).__name__, "duration": None, "iterations": None,
+            "solve_time": None, "velocity_ratio": None, "acceleration_ratio": None, "message": str(res)}
+
+
+def trajectory_names(ids, fmt: str) -> dict:
+    """A file name per id: characters other than letters, digits, ``._-`` become ``_``."""
+    names: dict = {}
+    for key in ids:
+        stem = re.sub(r"[^A-Za-z0-9._-]", "_", str(key))
+        if set(stem) <= {"."}:  # "", ".", "..": not a file name
+            stem = stem.replace(".", "_") or "_"
+        names[key] = f"{stem}.{fmt}"
+    clash = len(set(names.values())) < len(names)
+    if clash:
+        seen: dict = {}
+        for key, n in names.items():
+            if n in seen:
+                raise InvalidInputError(
+                    f"ids {seen[n]!r} and {key!r} both give the trajectory file name {n!r}")
+            seen[n] = key
+    return names
+
+
+@contextlib.contextmanager
+def batch_executor(scheduler: str | None, workers: int | None):
+    """Dask at ``scheduler``; else a local Dask cluster; else (no Dask) a process pool.
+
+    Yields ``(executor, description)``.  The local cluster's scheduler marks a
+    task failed at the first death of its worker (``allowed_failures=0``), so
+    that the retry is :func:`jointtime.batch.retime_as_completed`'s one retry,
+    alone on the cluster.
+    """
+    from .batch import default_workers, process_pool
+
+    try:
+        import distributed
+    except ImportError:
+        distributed = None
+    if scheduler is not None:
+        if distributed is None:
+            raise InvalidInputError("--scheduler needs Dask: pip install 'jointtime[batch]'")
+        try:
+            client = distributed.Client(scheduler, timeout=30)
+        except (OSError, TimeoutError) as e:
+            raise InvalidInputError(f"cannot reach the Dask scheduler at {scheduler}: {e}") from e
+        with client:
+            n = sum(client.nthreads().values())
+            yield client.get_executor(), f"Dask scheduler {scheduler} ({n} worker threads)"
+        return
+    n = workers or default_workers()
+    if distributed is None:
+        pool = process_pool(n)
+        with pool:
+            yield pool, f"local process pool ({n} workers)"
+        return
+    import logging
+
+    with distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                  dashboard_address=None, silence_logs=logging.ERROR,
+                                  scheduler_kwargs={"allowed_failures": 0}) as cluster, \
+            distributed.Client(cluster) as client:
+        yield client.get_executor(), f"local Dask cluster ({n} worker processes)"
+
+
+def cmd_batch(args) -> int:
+    from .batch import retime_as_completed
+
+    if args.workers is not None and args.workers < 1:
+        raise InvalidInputError(f"--workers must be >= 1, got {args.workers}")
+    robot, limits, kwargs = _setup(args)
+    items = io.read_paths(args.paths)
+    out = Path(args.out)
+    done: set = set()
+    if out.exists():
+        if not args.resume:
+            raise InvalidInputError(f"{out} exists: pass --resume to continue that batch, or remove it")
+        done, good = io.read_done_ids(out)
+        if good < out.stat().st_size:
+            with open(out, "r+b") as f:  # a line cut short by the interruption: rewritten below
+                f.truncate(good)
+    todo = [(k, w) for k, w in items if k not in done]
+    names = None
+    if args.trajectories is not None:
+        names = trajectory_names([k for k, _ in items], args.trajectory_format)
+        args.trajectories.mkdir(parents=True, exist_ok=True)
+    print(f"{len(items)} paths in {args.paths}; {len(items) - len(todo)} already in {out}, "
+          f"{len(todo)} to run", file=sys.stderr)
+    counts: dict[str, int] = {}
+    t0 = time.perf_counter()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with batch_executor(args.scheduler, args.workers) as (executor, what), open(out, "a") as f:
+        print(f"running on {what}", file=sys.stderr)
+        for i, res in retime_as_completed([w for _, w in todo], limits, executor=executor,
+                                          progress=not args.quiet, **kwargs):
+            key = todo[i][0]
+            rec = result_record(key, res)
+            if names is not None and isinstance(res, Trajectory):
+                target = args.trajectories / names[key]
+                io.write_trajectory(res, target, args.dt, robot.joint_names, args.trajectory_format)
+                rec["trajectory"] = str(target)
+            f.write(json.dumps(rec) + "\n")
+            f.flush()  # one whole line per path as it completes: what --resume relies on
+            counts[rec["status"]] = counts.get(rec["status"], 0) + 1
+    wall = time.perf_counter() - t0
+    failed = sum(v for k, v in counts.items() if k != "ok")
+    detail = ", ".join(f"{k} {v}" for k, v in sorted(counts.items()) if k != "ok")
+    print(f"{len(todo)} paths in {wall:.1f} s ({len(todo) / wall:.1f} paths/s): {counts.get('ok', 0)} ok, "
+          f"{failed} failed{' (' + detail + ')' if detail else ''}; results in {out}", file=sys.stderr)
+    return 1 if failed else 0
+
+
+def _add_retime_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--robot", required=True, help="robot name (panda, ur5, ur10, talos_arm)")
+    p.add_argument("--method", choices=METHODS, default="continuous")
+    p.add_argument("--dt", type=float, default=0.001, help="sampling period of written trajectories [s]")
+    p.add_argument("--velocity-scale", type=float, default=1.0, metavar="F",
+                   help="multiply the velocity limits by F in (0, 1] (as MoveIt's scaling factor)")
+    p.add_argument("--acceleration-scale", type=float, default=1.0, metavar="F",
+                   help="multiply the acceleration limits by F in (0, 1]")
+    p.add_argument("--start-velocity", type=float, default=0.0, metavar="UDOT",
+                   help="path speed du/dt at the start [1/s] (u: joint-space chord length); 0 = at rest")
+    p.add_argument("--end-velocity", type=float, default=0.0, metavar="UDOT",
+                   help="path speed du/dt at the end [1/s]; 0 = at rest")
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(prog="jointtime")
     sub = parser.add_subparsers(dest="command", required=True)
+    r = sub.add_parser("retime", help="retime waypoints from a file; write a sampled trajectory",
+                       description="Retime the path through WAYPOINTS (.csv, .npy, .json). Without -o, "
+                                   "print a one-line summary.")
+    r.add_argument("waypoints", type=Path, metavar="WAYPOINTS")
+    _add_retime_options(r)
+    r.add_argument("-o", "--out", type=Path, default=None, metavar="OUT",
+                   help="write the trajectory sampled every --dt: .json (trajectory_msgs/JointTrajectory), "
+                        ".csv or .npz; '-' for stdout (with --format)")
+    r.add_argument("--format", choices=io.TRAJECTORY_FORMATS, default=None,
+                   help="output format (default: from OUT's extension)")
+    b = sub.add_parser("batch", help="retime many paths in parallel (Dask or a process pool)",
+                       description="Retime every path of PATHS (.jsonl: one {\"id\", \"waypoints\"} per "
+                                   "line; .npz: one array per path) and append one JSON line per path to "
+                                   "OUT as it completes.")
+    b.add_argument("paths", type=Path, metavar="PATHS")
+    _add_retime_options(b)
+    b.add_argument("-o", "--out", type=Path, required=True, metavar="OUT.jsonl")
+    b.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="Dask scheduler, e.g. tcp://host:8786 (default: a local Dask cluster, or a "
+                        "process pool if Dask is not installed)")
+    b.add_argument("--workers", type=int, default=None, metavar="N",
+                   help="local worker processes (default: all cores)")
+    b.add_argument("--resume", action="store_true", help="skip the ids already in OUT and append")
+    b.add_argument("--trajectories", type=Path, default=None, metavar="DIR",
+                   help="also write each trajectory to DIR/<id>.<format>, sampled every --dt")
+    b.add_argument("--trajectory-format", choices=io.TRAJECTORY_FORMATS, default="json")
+    b.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     d = sub.add_parser("demo", help="retime a Panda path with all three methods and print a table")
     d.add_argument("--robot", default="panda")
     d.add_argument("--out", type=Path, default=Path("jointtime-demo"))
@@ -101,6 +325,19 @@ def main(argv=None) -> int:
     c.add_argument("--only", nargs="+", choices=COMPARISONS, help="run only these comparisons")
     c.add_argument("--out", type=Path, default=None, help="write every output here instead")
     args = parser.parse_args(argv)
+    try:
+        if args.command == "retime":
+            return cmd_retime(args)
+        if args.command == "batch":
+            return cmd_batch(args)
+    except (JointtimeError, OSError) as e:
+        print(f"jointtime {args.command}: error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print(f"jointtime {args.command}: interrupted"
+              + ("; run it again with --resume to continue" if args.command == "batch" else ""),
+              file=sys.stderr)
+        return 130
     if args.command == "demo":
         demo(args.out, args.robot)
     elif args.command == "compare":

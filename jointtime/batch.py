@@ -1,0 +1,328 @@
+"""Many paths at once: :func:`retime_many` on any ``concurrent.futures.Executor``.
+
+A worker receives the waypoints (or the :class:`~jointtime.JointPath`), the
+:class:`~jointtime.Limits` and the keyword arguments of :func:`~jointtime.retime`,
+a few kilobytes, builds the path and retimes it; it sends back the
+:class:`~jointtime.Trajectory` (spline coefficients, time-law nodes and the
+solver's summary, about 12 kB for a 5-waypoint Panda path; no solver object) or
+the exception that path raised.  The computation is the one :func:`retime` does
+in-process, so the results are bit-identical.
+
+Executors:
+
+- default: a local process pool on all cores (:func:`process_pool`);
+- Dask: ``distributed.Client(address).get_executor()``;
+- anything else that implements ``submit`` and returns ``concurrent.futures.Future``.
+
+Ray has no ``concurrent.futures.Executor`` (``ray.util.multiprocessing.Pool``
+mimics ``multiprocessing.Pool``, not an executor), so it does not plug in here.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+import os
+import pickle
+import sys
+from collections import deque
+from concurrent.futures import FIRST_COMPLETED, BrokenExecutor, Executor, Future, wait
+from concurrent.futures import ProcessPoolExecutor
+from typing import Any, Iterable, Iterator, Mapping, Sequence
+
+import numpy as np
+
+from .errors import InvalidInputError, JointtimeError
+from .limits import Limits
+from .path import JointPath
+from .retime import retime
+from .trajectory import Trajectory
+
+#: Attempts per path when its worker dies or the link to it fails: the first and one retry.
+ATTEMPTS = 2
+
+
+class WorkerLostError(JointtimeError):
+    """The worker running a path died (or its executor broke) on every attempt.
+
+    A path that kills its worker is run once more, alone on the executor (so
+    that the other paths in flight at the time are not blamed); if that fails
+    too, this is its result.
+    """
+
+
+def default_workers() -> int:
+    """The number of cores this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+def process_pool(workers: int | None = None) -> ProcessPoolExecutor:
+    """A local process pool for :func:`retime_many`, ``workers`` processes (default: all cores).
+
+    Workers are started by a fork server that has imported jointtime (spawn
+    where there is no fork server): fast to start, and safe in a process that
+    runs threads (a plain fork can copy a lock held by another thread).
+    """
+    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
+                                or workers < 1):
+        raise InvalidInputError(f"workers must be a positive integer, got {workers!r}")
+    if "forkserver" in multiprocessing.get_all_start_methods():
+        ctx = multiprocessing.get_context("forkserver")
+        ctx.set_forkserver_preload(["jointtime.batch"])
+    else:
+        ctx = multiprocessing.get_context("spawn")
+    return ProcessPoolExecutor(max_workers=workers or default_workers(), mp_context=ctx)
+
+
+def _retime_one(path: np.ndarray | JointPath, limits: Limits, kwargs: dict, own: dict) -> Any:
+    """Runs on the worker: the path's Trajectory, or the exception it raised (as a value).
+
+    ``own`` are the path's own retime() arguments, over the batch's ``kwargs``.
+    Returning the exception keeps "retime said no" apart from "the worker
+    failed", which is what raises out of the future.
+    """
+    try:
+        if not isinstance(path, JointPath):
+            path = JointPath.from_waypoints(path)
+        return retime(path, limits, **{**kwargs, **own})
+    except Exception as e:  # every error of this path is its result
+        return e
+
+
+def _prepare(entry: Any) -> tuple[tuple | None, Exception | None]:
+    """What to send for one entry of ``paths``, or the error it raises in-process (nothing to send).
+
+    An entry is waypoints, a JointPath, or a mapping with ``"waypoints"`` (or
+    ``"path"``) and that path's own retime() arguments.
+    """
+    own: dict = {}
+    if isinstance(entry, Mapping):
+        own = {k: v for k, v in entry.items() if k not in ("waypoints", "path")}
+        if ("waypoints" in entry) == ("path" in entry):
+            return None, InvalidInputError(
+                f"a path given as a mapping needs 'waypoints' or 'path' (one of them), got keys {sorted(entry)}")
+        entry = entry.get("waypoints", entry.get("path"))
+    if isinstance(entry, JointPath):
+        return (entry, own), None
+    try:
+        return (np.array(entry, dtype=float), own), None
+    except (TypeError, ValueError):
+        try:  # the same error, word for word, as in-process retime()
+            JointPath.from_waypoints(entry)
+        except JointtimeError as e:
+            return None, e
+        raise  # pragma: no cover  (from_waypoints accepts nothing np.array refuses)
+
+
+def _capacity(executor: Executor) -> int:
+    """How many paths the executor runs at once (to keep it busy without queueing everything)."""
+    n = getattr(executor, "_max_workers", None)  # ProcessPoolExecutor, ThreadPoolExecutor
+    client = getattr(executor, "_client", None)  # distributed's ClientExecutor
+    if n is None and client is not None:
+        try:
+            n = sum(client.nthreads().values())
+        except Exception:  # a scheduler that does not answer: keep the default below
+            n = None
+    return max(1, int(n or default_workers()))
+
+
+class _Executors:
+    """The executor in use, replaced by a fresh pool when a process pool breaks.
+
+    A ``ProcessPoolExecutor`` whose worker died refuses all further work, so it
+    is replaced by one with the same settings (workers, start method,
+    initializer); pools made here are shut down at the end, the caller's own
+    executor is left to the caller.
+    """
+
+    def __init__(self, executor: Executor | None):
+        self.owned: list[Executor] = []
+        if executor is None:
+            executor = process_pool()
+            self.owned.append(executor)
+        elif not isinstance(executor, Executor):
+            raise InvalidInputError(
+                f"executor must be a concurrent.futures.Executor, got {type(executor).__name__}")
+        self.current = executor
+
+    def renew(self, broken: Executor) -> None:
+        """Replace a broken process pool (other executors are kept: their paths fail twice)."""
+        if broken is not self.current or not isinstance(broken, ProcessPoolExecutor):
+            return
+        broken.shutdown(wait=False, cancel_futures=True)
+        # the stdlib keeps the settings in private attributes only
+        self.current = ProcessPoolExecutor(
+            max_workers=broken._max_workers, mp_context=broken._mp_context,
+            initializer=getattr(broken, "_initializer", None), initargs=getattr(broken, "_initargs", ()))
+        self.owned.append(self.current)
+
+    def close(self) -> None:
+        for ex in self.owned:
+            ex.shutdown(wait=False, cancel_futures=True)
+
+
+def _check_picklable(limits: Limits, kwargs: dict) -> None:
+    try:
+        pickle.dumps((limits, kwargs))
+    except Exception as e:
+        raise InvalidInputError(f"limits and retime options must pickle to reach the workers: {e}") from e
+
+
+def retime_as_completed(
+    paths: Iterable[Any],
+    limits: Limits,
+    *,
+    executor: Executor | None = None,
+    progress: bool = False,
+    **retime_kwargs: Any,
+) -> Iterator[tuple[int, Trajectory | Exception]]:
+    """Retime many paths; yield ``(index, result)`` as each one finishes.
+
+    Same arguments as :func:`retime_many`, which collects these into a list
+    in input order.  ``paths`` may be a generator: only a few paths per
+    worker are in flight at any time.  Closing the iterator early cancels the
+    paths not yet run.
+    """
+    if not isinstance(limits, Limits):
+        raise InvalidInputError(f"limits must be a Limits, got {type(limits).__name__}")
+    _check_picklable(limits, retime_kwargs)
+    total = len(paths) if isinstance(paths, Sequence) else None
+    pools = _Executors(executor)
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=total, unit="path", file=sys.stderr, dynamic_ncols=True)
+    todo = enumerate(paths)
+    inflight: dict[Future, tuple[int, Any, Executor]] = {}
+    suspects: deque[tuple[int, Any]] = deque()  # in flight when a worker died
+    attempts: dict[int, int] = {}
+    failed = 0
+    exhausted = False
+    window = 2 * _capacity(pools.current)
+
+    def lost(i: int, payload: Any, err: BaseException, ready: list) -> None:
+        """Count a failed attempt: retry the path later, or give it its final result."""
+        attempts[i] = attempts.get(i, 0) + 1
+        if attempts[i] < ATTEMPTS:
+            suspects.append((i, payload))
+        else:
+            ready.append((i, WorkerLostError(
+                f"the worker died or was lost on each of {ATTEMPTS} attempts "
+                f"(last: {type(err).__name__}: {err})")))
+
+    def submit(i: int, payload: tuple, ready: list) -> None:
+        ex = pools.current
+        try:
+            inflight[ex.submit(_retime_one, payload[0], limits, retime_kwargs, payload[1])] = (i, payload, ex)
+        except Exception as e:  # noqa: BLE001  the executor failed, not the path: an attempt
+            if isinstance(e, BrokenExecutor):
+                pools.renew(ex)
+            lost(i, payload, e, ready)
+
+    try:
+        while True:
+            ready: list[tuple[int, Any]] = []
+            if suspects:
+                # a path that may have killed its worker runs alone, so that a
+                # second death is its own and not a neighbour's
+                if not inflight:
+                    submit(*suspects.popleft(), ready)
+            else:
+                while not exhausted and len(inflight) < window:
+                    try:
+                        i, p = next(todo)
+                    except StopIteration:
+                        exhausted = True
+                        break
+                    payload, err = _prepare(p)
+                    if err is not None:
+                        ready.append((i, err))
+                    else:
+                        submit(i, payload, ready)
+            if not ready:
+                if not inflight:
+                    if exhausted and not suspects:
+                        break
+                    continue
+                done, _ = wait(list(inflight), return_when=FIRST_COMPLETED)
+                for fut in done:
+                    i, payload, ex = inflight.pop(fut)
+                    try:
+                        ready.append((i, fut.result()))
+                    except KeyboardInterrupt:
+                        raise
+                    except BaseException as e:  # the worker or the link failed, not retime
+                        if isinstance(e, BrokenExecutor):
+                            pools.renew(ex)
+                        lost(i, payload, e, ready)
+            for i, res in ready:
+                if not isinstance(res, Trajectory):
+                    failed += 1
+                if bar is not None:
+                    bar.update(1)
+                    if failed:
+                        bar.set_postfix(failed=failed, refresh=False)
+                yield i, res
+    finally:
+        for fut in inflight:
+            fut.cancel()
+        pools.close()
+        if bar is not None:
+            bar.close()
+
+
+def retime_many(
+    paths: Iterable[Any],
+    limits: Limits,
+    *,
+    executor: Executor | None = None,
+    progress: bool = False,
+    **retime_kwargs: Any,
+) -> list[Trajectory | Exception]:
+    """Retime many paths in parallel; one bad path never stops the batch.
+
+    Parameters
+    ----------
+    paths : iterable
+        Each an ``(n, dof)`` array of waypoints (built into
+        ``JointPath.from_waypoints`` on the worker), a :class:`JointPath`, or a
+        mapping ``{"waypoints": W, **own}`` (or ``{"path": P, **own}``) whose
+        ``own`` retime() arguments (e.g. ``start_velocity``) override
+        ``retime_kwargs`` for that path.
+    limits : Limits
+        The same limits for every path.
+    executor : concurrent.futures.Executor, optional
+        Where to run.  Default: a local process pool on all cores, shut down
+        afterwards.  For Dask: ``distributed.Client(...).get_executor()``.
+        A process pool that breaks (a worker died) is replaced by a fresh one
+        with the same settings.
+    progress : bool
+        Show a tqdm progress bar (paths/s and failures) on stderr.
+    **retime_kwargs
+        Passed to :func:`jointtime.retime` for every path (``method``,
+        ``start_velocity``, ``segments``, ...).
+
+    Returns
+    -------
+    list
+        In input order: a :class:`Trajectory`, bit-identical to what
+        ``retime(JointPath.from_waypoints(w), limits, **retime_kwargs, **own)`` gives
+        in-process, or the exception that path raised
+        (:class:`InvalidInputError`, :class:`InfeasibleError`,
+        :class:`SolverError`, or :class:`WorkerLostError` when its worker died
+        on both attempts).
+
+    Raises
+    ------
+    InvalidInputError
+        ``limits`` is not a :class:`Limits`, ``executor`` not an Executor, or
+        ``limits`` / options do not pickle.
+    """
+    results: dict[int, Trajectory | Exception] = {}
+    for i, res in retime_as_completed(paths, limits, executor=executor, progress=progress,
+                                      **retime_kwargs):
+        results[i] = res
+    return [results[i] for i in range(len(results))]
