@@ -1,0 +1,200 @@
+"""``jointtime retime``: every input and output format, written files read back and checked.
+
+The checks on a written trajectory use only the file and the robot's limits:
+the ends are the waypoints, the times step by dt and end at T, the limits hold
+at every written sample, and the written velocities are the derivative of the
+written positions.
+"""
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import jointtime
+from jointtime import io
+from jointtime.cli import main
+
+from conftest import TOL
+
+DT = 0.002
+
+
+@pytest.fixture(scope="module")
+def panda():
+    return jointtime.load_robot("panda")
+
+
+@pytest.fixture(scope="module")
+def waypoints(panda):
+    return panda.random_waypoints(4, np.random.default_rng(11))
+
+
+@pytest.fixture(scope="module")
+def reference(panda, waypoints):
+    """The same motion retimed in-process."""
+    return jointtime.retime(jointtime.JointPath.from_waypoints(waypoints), panda.limits)
+
+
+def write_inputs(folder, robot, W):
+    """The waypoints in every input layout; the JSON ones with the joints in another order."""
+    names = list(robot.joint_names)
+    perm = np.random.default_rng(0).permutation(len(names))
+    files = {}
+    files["csv"] = folder / "header.csv"
+    files["csv"].write_text(",".join(names) + "\n" + "\n".join(",".join(repr(float(x)) for x in r) for r in W) + "\n")
+    files["csv-bare"] = folder / "bare.csv"
+    files["csv-bare"].write_text("\n".join(",".join(repr(float(x)) for x in r) for r in W) + "\n")
+    files["npy"] = folder / "w.npy"
+    np.save(files["npy"], W)
+    files["json"] = folder / "w.json"
+    files["json"].write_text(json.dumps({"joint_names": [names[j] for j in perm],
+                                         "waypoints": W[:, perm].tolist()}))
+    files["json-msg"] = folder / "msg.json"
+    files["json-msg"].write_text(json.dumps({
+        "joint_names": [names[j] for j in perm],
+        "points": [{"positions": r[perm].tolist(), "time_from_start": {"sec": i, "nanosec": 0}}
+                   for i, r in enumerate(W)]}))
+    return files
+
+
+def check_written(s, W, limits, dt):
+    """Checks from the file's numbers alone (and the robot's limits)."""
+    t, q, qd, qdd = s.t, s.q, s.qd, s.qdd
+    assert q.shape == qd.shape == qdd.shape == (len(t), W.shape[1])
+    np.testing.assert_allclose(q[0], W[0], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(q[-1], W[-1], rtol=0, atol=1e-9)
+    steps = np.diff(t)
+    np.testing.assert_allclose(steps[:-1], dt, rtol=0, atol=1e-9)  # 1 ns: time_from_start
+    assert 0 < steps[-1] <= dt + 1e-9
+    assert t[0] == 0.0
+    # the rest states at both ends
+    np.testing.assert_allclose(qd[[0, -1]], 0.0, atol=1e-9)
+    assert np.abs(qd / limits.velocity).max() <= 1 + TOL["limit"]
+    assert np.abs(qdd / limits.acceleration).max() <= 1 + TOL["limit"]
+    # written velocities are the slope of the written positions (central differences,
+    # error dt^2 jerk / 6 << 1e-2 vmax), and the accelerations that of the velocities
+    fd = (q[2:-1] - q[:-3]) / (2 * dt)
+    assert np.abs((fd - qd[1:-2]) / limits.velocity).max() < 1e-2
+    fdd = (qd[2:-1] - qd[:-3]) / (2 * dt)
+    assert np.abs((fdd - qdd[1:-2]) / limits.acceleration).max() < 5e-2
+
+
+@pytest.mark.parametrize("out_fmt", io.TRAJECTORY_FORMATS)
+def test_each_input_and_output_format(tmp_path, panda, waypoints, reference, out_fmt):
+    files = write_inputs(tmp_path, panda, waypoints)
+    written = {}
+    for kind, f in files.items():
+        out = tmp_path / f"{kind}.{out_fmt}"
+        assert main(["retime", str(f), "--robot", "panda", "--dt", str(DT), "-o", str(out)]) == 0
+        s = io.read_trajectory(out)
+        assert s.joint_names == panda.joint_names
+        check_written(s, waypoints, panda.limits, DT)
+        written[kind] = s
+    # every input layout gives the same table, and it is the in-process motion's
+    t, q, qd, qdd = reference.sample(DT)
+    for s in written.values():
+        np.testing.assert_allclose(s.t, t, rtol=0, atol=1e-9)
+        assert abs(s.t[-1] - reference.duration) <= 1e-9
+        if out_fmt == "json":  # time_from_start is exact to 1 ns; positions are exact
+            np.testing.assert_array_equal(s.q, q)
+        else:  # 17 significant digits round-trip bit for bit
+            for a, b in ((s.t, t), (s.q, q), (s.qd, qd), (s.qdd, qdd)):
+                np.testing.assert_array_equal(a, b)
+
+
+def test_json_is_a_joint_trajectory(tmp_path, panda, waypoints):
+    f = tmp_path / "w.npy"
+    np.save(f, waypoints)
+    out = tmp_path / "t.json"
+    assert main(["retime", str(f), "--robot", "panda", "-o", str(out)]) == 0
+    msg = json.loads(out.read_text())
+    assert set(msg) == {"joint_names", "points"}
+    p = msg["points"][-1]
+    assert set(p) == {"positions", "velocities", "accelerations", "time_from_start"}
+    assert set(p["time_from_start"]) == {"sec", "nanosec"}
+    assert all(isinstance(v, int) for v in p["time_from_start"].values())
+    assert 0 <= p["time_from_start"]["nanosec"] < 10**9
+    assert msg["points"][1]["time_from_start"] == {"sec": 0, "nanosec": 1_000_000}  # default dt 1 ms
+
+
+def test_summary_and_scaling(tmp_path, capsys, panda, waypoints, reference):
+    f = tmp_path / "w.npy"
+    np.save(f, waypoints)
+    assert main(["retime", str(f), "--robot", "panda"]) == 0
+    line = capsys.readouterr().out.strip()
+    assert line.startswith(f"duration {reference.duration:.6f} s, velocity ratio ")
+    check = reference.info.details["check"]
+    assert f"velocity ratio {check['velocity']:.6f}" in line
+    assert f"acceleration ratio {check['acceleration']:.6f}" in line
+    # MoveIt-style scaling: the written motion holds the scaled limits, and is slower
+    out = tmp_path / "slow.npz"
+    assert main(["retime", str(f), "--robot", "panda", "--velocity-scale", "0.5",
+                 "--acceleration-scale", "0.25", "--dt", str(DT), "-o", str(out)]) == 0
+    s = io.read_trajectory(out)
+    check_written(s, waypoints, panda.limits.scaled(0.5, 0.25), DT)
+    assert s.t[-1] > reference.duration
+
+
+def test_stdout_output(tmp_path, capfdbinary, waypoints):
+    f = tmp_path / "w.npy"
+    np.save(f, waypoints)
+    assert main(["retime", str(f), "--robot", "panda", "-o", "-", "--format", "csv", "--dt", "0.01"]) == 0
+    out = capfdbinary.readouterr().out.decode().splitlines()
+    assert out[0].split(",") == io.csv_header(jointtime.load_robot("panda").joint_names)
+    assert float(out[1].split(",")[0]) == 0.0 and float(out[2].split(",")[0]) == 0.01
+
+
+BAD = {
+    "names": ("w.csv", "a,b,c,d,e,f,g\n0,0,0,0,0,0,0\n1,1,1,1,1,1,1\n", "unknown ['a'"),
+    "ragged": ("w.csv", "0,0,0,0,0,0,0\n1,1,1,1,1,1\n", "line 2: 6 columns, expected 7"),
+    "text": ("w.csv", "0,0,0,0,0,0,0\n1,x,1,1,1,1,1\n", "must be numbers"),
+    "dof": ("w.csv", "0,0,0\n1,1,1\n", "waypoints have 3 joints, the robot has 7"),
+    "one point": ("w.json", '{"waypoints": [[0,0,0,0,0,0,0]]}', "need at least 2 waypoints"),
+    "nan": ("w.json", '{"waypoints": [[0,0,0,0,0,0,0],[1,NaN,1,1,1,1,1]]}', "waypoint 1, joint 1 is nan"),
+    "not json": ("w.json", "{", "not valid JSON"),
+    "extension": ("w.txt", "0", "unknown extension .txt"),
+    "no points": ("w.json", '{"points": [{"velocities": [0]}]}', "needs 'positions'"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD))
+def test_bad_input_exit_2(tmp_path, capsys, case):
+    name, text, expect = BAD[case]
+    f = tmp_path / name
+    f.write_text(text)
+    assert main(["retime", str(f), "--robot", "panda"]) == 2
+    err = capsys.readouterr().err
+    assert expect in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("extra, expect", [
+    (["--start-velocity", "100"], "exceeds its limit"),  # InfeasibleError
+    (["--velocity-scale", "1.5"], "--velocity-scale must be in (0, 1]"),
+    (["--dt", "0"], "dt must be a positive finite number"),
+    (["--dt", "1e-12"], "use a larger dt"),
+    (["--robot", "nao"], "unknown robot 'nao'"),
+    (["-o", "x.yaml"], "unknown extension .yaml"),
+])
+def test_bad_options_exit_2(tmp_path, capsys, waypoints, extra, expect):
+    f = tmp_path / "w.npy"
+    np.save(f, waypoints)
+    argv = ["retime", str(f), "--robot", "panda", *extra]
+    if "-o" not in extra:
+        argv += ["-o", str(tmp_path / "out.csv")]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert expect in err and "Traceback" not in err
+    assert not (tmp_path / "out.csv").exists()
+
+
+def test_installed_command_exit_code(tmp_path):
+    """The real entry point: exit status 2 and one line on stderr, nothing on stdout."""
+    p = subprocess.run([sys.executable, "-m", "jointtime.cli", "retime", str(tmp_path / "none.csv"),
+                        "--robot", "panda"], capture_output=True, text=True)
+    assert p.returncode == 2
+    assert p.stdout == ""
+    assert p.stderr.startswith("jointtime retime: error: ") and "none.csv" in p.stderr
+    assert "Traceback" not in p.stderr
