@@ -76,10 +76,14 @@ def process_pool(workers: int | None = None) -> ProcessPoolExecutor:
     return ProcessPoolExecutor(max_workers=workers or default_workers(), mp_context=ctx)
 
 
-def _retime_one(path: np.ndarray | JointPath, limits: Limits, kwargs: dict, own: dict) -> Any:
+def _retime_one(path: np.ndarray | JointPath, limits: Limits, kwargs: dict, own: dict,
+                attempt: int) -> Any:
     """Runs on the worker: the path's Trajectory, or the exception it raised (as a value).
 
     ``own`` are the path's own retime() arguments, over the batch's ``kwargs``.
+    ``attempt`` is unused here: it makes a retry a new task for executors that
+    name tasks by their arguments (Dask's ``pure=True`` default would hand
+    back the first attempt's failure).
     Returning the exception keeps "retime said no" apart from "the worker
     failed", which is what raises out of the future.
     """
@@ -216,7 +220,8 @@ def retime_as_completed(
     def submit(i: int, payload: tuple, ready: list) -> None:
         ex = pools.current
         try:
-            inflight[ex.submit(_retime_one, payload[0], limits, retime_kwargs, payload[1])] = (i, payload, ex)
+            fut = ex.submit(_retime_one, payload[0], limits, retime_kwargs, payload[1], attempts.get(i, 0))
+            inflight[fut] = (i, payload, ex)
         except Exception as e:  # noqa: BLE001  the executor failed, not the path: an attempt
             if isinstance(e, BrokenExecutor):
                 pools.renew(ex)

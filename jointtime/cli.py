@@ -185,8 +185,9 @@ def trajectory_names(ids, fmt: str) -> dict:
 
 
 @contextlib.contextmanager
-def batch_executor(scheduler: str | None, workers: int | None):
-    """Dask at ``scheduler``; else a local Dask cluster; else (no Dask) a process pool.
+def batch_executor(scheduler: str | None, workers: int | None, local: str = "dask"):
+    """Dask at ``scheduler``; else a local Dask cluster (``local="dask"``, if Dask is
+    installed) or a local process pool.
 
     Yields ``(executor, description)``.  The local cluster's scheduler marks a
     task failed at the first death of its worker (``allowed_failures=0``), so
@@ -211,7 +212,7 @@ def batch_executor(scheduler: str | None, workers: int | None):
             yield client.get_executor(), f"Dask scheduler {scheduler} ({n} worker threads)"
         return
     n = workers or default_workers()
-    if distributed is None:
+    if distributed is None or local == "process":
         pool = process_pool(n)
         with pool:
             yield pool, f"local process pool ({n} workers)"
@@ -249,12 +250,18 @@ def cmd_batch(args) -> int:
     print(f"{len(items)} paths in {args.paths}; {len(items) - len(todo)} already in {out}, "
           f"{len(todo)} to run", file=sys.stderr)
     counts: dict[str, int] = {}
-    t0 = time.perf_counter()
     out.parent.mkdir(parents=True, exist_ok=True)
-    with batch_executor(args.scheduler, args.workers) as (executor, what), open(out, "a") as f:
-        print(f"running on {what}", file=sys.stderr)
-        for i, res in retime_as_completed([w for _, w in todo], limits, executor=executor,
-                                          progress=not args.quiet, **kwargs):
+    with contextlib.ExitStack() as stack:
+        f = stack.enter_context(open(out, "a"))
+        t0 = time.perf_counter()
+        if todo:
+            executor, what = stack.enter_context(batch_executor(args.scheduler, args.workers, args.local))
+            print(f"running on {what} (started in {time.perf_counter() - t0:.1f} s)", file=sys.stderr)
+        t0 = time.perf_counter()  # throughput below: from the first path sent, start-up excluded
+        results = stack.enter_context(contextlib.closing(retime_as_completed(
+            [w for _, w in todo], limits, executor=executor, progress=not args.quiet, **kwargs))) \
+            if todo else ()
+        for i, res in results:
             key = todo[i][0]
             rec = result_record(key, res)
             if names is not None and isinstance(res, Trajectory):
@@ -264,11 +271,15 @@ def cmd_batch(args) -> int:
             f.write(json.dumps(rec) + "\n")
             f.flush()  # one whole line per path as it completes: what --resume relies on
             counts[rec["status"]] = counts.get(rec["status"], 0) + 1
-    wall = time.perf_counter() - t0
+        wall = time.perf_counter() - t0
+    if not todo:
+        print(f"nothing to run: every id is in {out}", file=sys.stderr)
+        return 0
     failed = sum(v for k, v in counts.items() if k != "ok")
     detail = ", ".join(f"{k} {v}" for k, v in sorted(counts.items()) if k != "ok")
-    print(f"{len(todo)} paths in {wall:.1f} s ({len(todo) / wall:.1f} paths/s): {counts.get('ok', 0)} ok, "
-          f"{failed} failed{' (' + detail + ')' if detail else ''}; results in {out}", file=sys.stderr)
+    print(f"{len(todo)} paths in {wall:.1f} s ({len(todo) / max(wall, 1e-9):.1f} paths/s): "
+          f"{counts.get('ok', 0)} ok, {failed} failed{' (' + detail + ')' if detail else ''}; "
+          f"results in {out}", file=sys.stderr)
     return 1 if failed else 0
 
 
@@ -311,6 +322,9 @@ def main(argv=None) -> int:
                         "process pool if Dask is not installed)")
     b.add_argument("--workers", type=int, default=None, metavar="N",
                    help="local worker processes (default: all cores)")
+    b.add_argument("--local", choices=("dask", "process"), default="dask",
+                   help="without --scheduler: a local Dask cluster (default; a process pool if Dask "
+                        "is not installed) or a plain process pool")
     b.add_argument("--resume", action="store_true", help="skip the ids already in OUT and append")
     b.add_argument("--trajectories", type=Path, default=None, metavar="DIR",
                    help="also write each trajectory to DIR/<id>.<format>, sampled every --dt")
