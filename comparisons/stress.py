@@ -86,7 +86,7 @@ def stress(n: int, seed0: int, jobs: int, samples: int, repeat: int, show: int, 
         with open(out_path, "w") as f:
             for s, o in outcomes.items():
                 f.write(json.dumps(_record(s, o)) + "\n")
-    bad = [s for s, o in outcomes.items() if not o.ok and o.reason not in fz.KNOWN_BUGS]
+    bad = [s for s, o in outcomes.items() if not o.ok]
     return 1 if bad or differ else 0
 
 

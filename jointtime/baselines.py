@@ -10,7 +10,7 @@ import toppra
 import toppra.algorithm
 import toppra.constraint
 
-from .errors import InfeasibleError, SolverError
+from .errors import InfeasibleError, InvalidInputError, SolverError
 from .limits import Limits
 from .path import JointPath
 from .scaling import ConstantAccelerationProfile
@@ -37,22 +37,24 @@ class _ToppraPath(toppra.interpolator.AbstractGeometricPath):
 
 
 def toppra_profile(
-    path: JointPath, limits: Limits, grid_points: int = 1000, sd_start: float = 0.0, sd_end: float = 0.0
+    path: JointPath, limits, grid_points: int = 1000, sd_start: float = 0.0, sd_end: float = 0.0
 ):
     """Run TOPP-RA; return ``(ConstantAccelerationProfile, details)``.
 
-    Interpolation discretisation (constraints at grid points, ``udot^2`` linear
-    between them) and the constant-acceleration time law between grid points,
-    i.e. toppra's ``ParametrizeConstAccel``, evaluated on our path.
+    ``limits``: a :class:`Limits` or a sequence of limit objects, each of which
+    names its toppra equivalent (``toppra_constraint()``: toppra's own joint
+    velocity, acceleration and torque constraints, the torque one with
+    Pinocchio's inverse dynamics), so the baseline solves the same problem with
+    its own code.  Interpolation discretisation (constraints at grid points,
+    ``udot^2`` linear between them) and the constant-acceleration time law
+    between grid points, i.e. toppra's ``ParametrizeConstAccel``, evaluated on
+    our path.
     """
-    vlim = np.c_[-limits.velocity, limits.velocity]
-    alim = np.c_[-limits.acceleration, limits.acceleration]
-    constraints = [
-        toppra.constraint.JointVelocityConstraint(vlim),
-        toppra.constraint.JointAccelerationConstraint(
-            alim, discretization_scheme=toppra.constraint.DiscretizationType.Interpolation
-        ),
-    ]
+    items = limits.constraints if isinstance(limits, Limits) else tuple(limits)
+    missing = [lim.name for lim in items if not hasattr(lim, "toppra_constraint")]
+    if missing:
+        raise InvalidInputError(f"method 'toppra' cannot express the limits {missing} (no toppra_constraint())")
+    constraints = [lim.toppra_constraint() for lim in items]
     grid = np.linspace(*path.interval, grid_points)
     instance = toppra.algorithm.TOPPRA(
         constraints, _ToppraPath(path), gridpoints=grid, parametrizer="ParametrizeConstAccel"

@@ -1,83 +1,317 @@
-"""Constraint kinds: each turns the limits into sparse QP rows at sample points.
+"""Limits along the path: one protocol, one generic implementation per order in ``udot``.
 
-Two shapes cover the kinematic (and, later, the dynamic) limits of an arm:
+Every limit an arm's controller checks is, along a fixed path ``q(u)``, a
+bound on a quantity that is a polynomial in the path speed ``udot`` with
+coefficients that depend on ``u`` only.  Writing ``k = uddot / udot^2 = dl/du``
+(``l = log udot``, paper eq. 17):
 
-- first order, ``lo <= udot a(u) <= hi``: joint velocity (``a = q'``);
-- second order, ``lo <= udot^2 (a(u) k + b(u)) <= hi``: joint acceleration
-  (``a = q'``, ``b = q''``, paper eqs. 7-9); joint torque has the same form.
+- **order 1** (joint velocity): ``value = udot a(u) + c(u)``;
+- **order 2** (joint acceleration, joint torque): ``value = udot^2 (a(u) k + b(u)) + c(u)``
+  (paper eqs. 7-9; for the acceleration ``a = q'``, ``b = q''``, ``c = 0``; for
+  the torque ``a = M q'``, ``b = M q'' + C(q, q') q'``, ``c = g(q)``).
 
-A constraint object gives, for the sample points ``pts`` (a :class:`Points`):
+and the limit is ``lo(u) <= value <= hi(u)`` per component.  ``c`` is the
+value at rest (gravity for torques); the path can only be followed if
+``lo < c < hi`` everywhere, so in *shifted* bounds ``lo - c < 0 < hi - c``.
 
-- ``rows(pts, lin)``: linear rows ``G x <= h`` valid for the current SCP
-  iterate ``lin`` (exact for first order; the DC linearisation for second order),
-  and each row's value at the iterate relative to its bound (the SCP keeps
-  rows far from their bound out of the QP while they stay satisfied),
-- ``ratio(pts, sd, sdd)``: the true worst ``|value| / bound`` per point for a
-  given ``(udot, uddot)``, used for feasibility checks and refinement.
+A limit object (:class:`JointVelocity`, :class:`JointAcceleration`,
+:class:`JointTorque`, or a user's own) has a ``name``, an ``order`` and
+``coefficients(path, u) -> Coefficients``; everything else is generic and
+lives here:
 
-Adding a kind of limit means adding one class here and listing it in
-:func:`kinematic_constraints`.
+- :func:`rows`: the QP rows at sample points.  Order 1 is exact and linear in
+  log space, ``l <= log((hi - c) / a)`` (eq. 19).  Order 2 is the paper's
+  difference-of-convex split: with ``g = a k + b`` (linear in the unknowns) the
+  upper limit reads ``2 l + log g <= log(hi - c)`` (eqs. 23-24); the slack of
+  eq. (26), linearised by eq. (29) at ``J^k`` and eliminated (the optimal
+  slack is ``J = |g|``), gives one linear row per component and sign::
+
+      +g / J^k + 2 l <= 1 + log((hi - c) / J^k)
+      -g / J^k + 2 l <= 1 + log((c - lo) / J^k)          (eq. 30)
+
+  Each is the tangent of a convex function, so any point satisfying the row
+  satisfies the true limit: every QP iterate is feasible at the sample points.
+- :func:`ratios`: the worst ``value / bound`` per point for a given ``(udot,
+  uddot)``, both in true units (what :meth:`Trajectory.dense_check` reports) and
+  in shifted units (which scale as ``udot^order``, what a uniform slow-down
+  acts on).
+- :func:`speed_caps`: for the first guess, the largest speed at which each
+  limit can hold with ``k = 0`` and the path acceleration it allows from rest.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Protocol, Sequence
 
 import numpy as np
 import scipy.sparse as sp
 
-from .limits import Limits
+from .errors import InfeasibleError
 
-#: Joint motion coefficients below this are treated as "joint not moving here".
+#: Coefficients below this are treated as "this component does not depend on udot here".
 _TINY = 1e-14
 
 
 @dataclass(frozen=True)
-class Points:
-    """Sample points along the path where constraints are imposed.
+class Coefficients:
+    """A limit's polynomial in ``udot`` at ``P`` points, for ``m`` components.
 
-    ``seg``/``tau`` locate each point (segment index, offset into the segment);
-    ``dq``/``ddq`` are ``q'(u), q''(u)`` there, shape (P, dof); ``L, lc, K, kc``
-    are the affine maps ``l = L x + lc`` and ``k = K x + kc``.  ``l_max`` is the
-    velocity-limit curve ``log s(u)`` (eq. 20), +inf where unbounded; ``l_cap``
-    is ``l_max`` capped by a speed the motion can never reach (finite everywhere).
-    ``margin`` (<= 1) multiplies every bound at a point: the refinement lowers
-    it in cells whose limits are exceeded between the points.  ``pinned``
-    marks points whose ``k`` the equalities fix (inside a rest ramp, at a
-    moving boundary node), where linearising at the exact ``|g|`` is exact.
+    ``value = udot a + c`` (order 1) or ``udot^2 (a k + b) + c`` (order 2);
+    ``lo <= value <= hi``.  All arrays have shape (P, m); ``b`` is zero for
+    order 1.  ``lo`` may be ``-inf`` and ``hi`` ``+inf`` (unbounded).
+    """
+
+    a: np.ndarray
+    b: np.ndarray
+    c: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+
+    def __len__(self) -> int:
+        return self.a.shape[0]
+
+    @staticmethod
+    def concat(parts: Sequence["Coefficients"]) -> "Coefficients":
+        return Coefficients(*(np.concatenate([getattr(p, f) for p in parts]) for f in ("a", "b", "c", "lo", "hi")))
+
+    @property
+    def up(self) -> np.ndarray:
+        """Shifted upper bound ``hi - c`` (> 0)."""
+        return self.hi - self.c
+
+    @property
+    def down(self) -> np.ndarray:
+        """Shifted lower bound magnitude ``c - lo`` (> 0)."""
+        return self.c - self.lo
+
+
+class Limit(Protocol):
+    """What the SCP, the checks and the baseline need from a limit."""
+
+    name: str  # "velocity", "acceleration", "torque", ... (used in messages and reports)
+    order: int  # power of udot in the limited quantity: 1 or 2
+
+    def coefficients(self, path, u: np.ndarray) -> Coefficients: ...
+
+
+def _box(bound: np.ndarray, P: int) -> tuple[np.ndarray, np.ndarray]:
+    hi = np.broadcast_to(np.asarray(bound, dtype=float), (P, len(bound)))
+    return -hi, hi
+
+
+class JointVelocity:
+    """``|qdot_j| = |q'_j(u) udot| <= v_j`` [rad/s]: order 1, ``a = q'``."""
+
+    name, order = "velocity", 1
+
+    def __init__(self, vmax: np.ndarray):
+        self.vmax = np.asarray(vmax, dtype=float)
+
+    def coefficients(self, path, u: np.ndarray) -> Coefficients:
+        a = path(u, 1)
+        z = np.zeros_like(a)
+        return Coefficients(a, z, z, *_box(self.vmax, len(u)))
+
+    def toppra_constraint(self):
+        import toppra.constraint
+
+        return toppra.constraint.JointVelocityConstraint(np.c_[-self.vmax, self.vmax])
+
+
+class JointAcceleration:
+    """``|qddot_j| = |udot^2 (q'_j k + q''_j)| <= a_j`` [rad/s^2]: order 2 (eq. 2)."""
+
+    name, order = "acceleration", 2
+
+    def __init__(self, amax: np.ndarray):
+        self.amax = np.asarray(amax, dtype=float)
+
+    def coefficients(self, path, u: np.ndarray) -> Coefficients:
+        a = path(u, 1)
+        return Coefficients(a, path(u, 2), np.zeros_like(a), *_box(self.amax, len(u)))
+
+    def toppra_constraint(self):
+        import toppra.constraint
+
+        return toppra.constraint.JointAccelerationConstraint(
+            np.c_[-self.amax, self.amax],
+            discretization_scheme=toppra.constraint.DiscretizationType.Interpolation)
+
+
+class JointTorque:
+    """``|tau_j| <= tau_max_j`` [N m] with ``tau = M(q) qddot + C(q, qdot) qdot + g(q)``: order 2.
+
+    Along the path ``qdot = q' udot`` and ``qddot = q' uddot + q'' udot^2``, so
+    ``tau = udot^2 (m k + b) + g`` with ``m = M q'``, ``b = M q'' + C(q, q') q'``
+    (the Coriolis term is quadratic in the velocity) and ``g`` the gravity
+    torque.  All three come from Pinocchio's recursive Newton-Euler algorithm:
+    ``g = rnea(q, 0, 0)``, ``m = rnea(q, 0, q') - g``, ``b = rnea(q, q', q'') - g``.
+
+    Parameters
+    ----------
+    tau_max : array_like, shape (nv,)
+        Torque limits [N m] (force [N] for prismatic joints), symmetric.
+    model : pinocchio.Model
+        The arm's model, ``nv`` equal to the path's dof; gravity as in the model.
+    """
+
+    name, order = "torque", 2
+
+    def __init__(self, tau_max: np.ndarray, model):
+        import pinocchio as pin
+
+        self.tau_max = np.asarray(tau_max, dtype=float)
+        self.model = model
+        self._data = model.createData()
+        self._rnea = pin.rnea
+
+    def __getstate__(self):  # Pinocchio's data is rebuilt, not pickled
+        return {"tau_max": self.tau_max, "model": self.model}
+
+    def __setstate__(self, state):
+        self.__init__(state["tau_max"], state["model"])
+
+    def inverse_dynamics(self, q, v, a) -> np.ndarray:
+        return np.array(self._rnea(self.model, self._data, q, v, a))
+
+    def coefficients(self, path, u: np.ndarray) -> Coefficients:
+        q, d1, d2 = path(u, 0), path(u, 1), path(u, 2)
+        P, n = d1.shape
+        g, m, b = np.empty((P, n)), np.empty((P, n)), np.empty((P, n))
+        zero = np.zeros(n)
+        rnea, model, data = self._rnea, self.model, self._data
+        for i in range(P):  # Pinocchio has no batched RNEA; three passes per point
+            g[i] = rnea(model, data, q[i], zero, zero)
+            m[i] = rnea(model, data, q[i], zero, d1[i])
+            b[i] = rnea(model, data, q[i], d1[i], d2[i])
+        lo, hi = _box(self.tau_max, P)
+        return Coefficients(m - g, b - g, g, lo, hi)
+
+    def toppra_constraint(self):
+        import toppra.constraint
+
+        return toppra.constraint.JointTorqueConstraint(
+            self.inverse_dynamics, np.c_[-self.tau_max, self.tau_max], np.zeros(len(self.tau_max)),
+            discretization_scheme=toppra.constraint.DiscretizationType.Interpolation)
+
+
+# ---------------------------------------------------------------- generic, per order
+
+def values(limit_order: int, cf: Coefficients, sd: np.ndarray, sdd: np.ndarray) -> np.ndarray:
+    """The limited quantity at points with path speed ``sd`` and acceleration ``sdd``, shape (P, m)."""
+    if limit_order == 1:
+        return cf.a * sd[:, None] + cf.c
+    return cf.a * sdd[:, None] + cf.b * (sd**2)[:, None] + cf.c
+
+
+def ratios(limit_order: int, cf: Coefficients, sd, sdd, shifted: bool = False) -> np.ndarray:
+    """``value / bound`` on the side the value is on, shape (P, m); NaN/inf values give inf.
+
+    ``shifted``: relative to the shifted bounds (``(value - c) / (hi - c)``), which
+    scale exactly as ``udot^order`` under a uniform slow-down.
+    """
+    v = values(limit_order, cf, sd, sdd)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        if shifted:
+            d = v - cf.c
+            r = np.where(d >= 0, d / cf.up, -d / cf.down)
+        else:
+            r = np.maximum(v / cf.hi, v / cf.lo)
+    r = np.where(np.isfinite(v), np.nan_to_num(r, nan=0.0), np.inf)
+    return r
+
+
+def log_speed_limit(cf: Coefficients) -> np.ndarray:
+    """``log`` of the largest ``udot`` an order-1 limit allows at each point (eq. 20); +inf if none."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = np.where(cf.a > _TINY, cf.up / cf.a, np.where(cf.a < -_TINY, cf.down / -cf.a, np.inf))
+    return np.log(s.min(axis=1))
+
+
+def speed_caps(cf: Coefficients) -> tuple[np.ndarray, np.ndarray]:
+    """For an order-2 limit: ``(log udot at which it binds with k = 0, path acceleration from rest)``.
+
+    With ``k = 0`` the value is ``udot^2 b + c``, so ``udot^2 <= bound / |b|`` (the
+    curvature speed); at rest the path acceleration ``uddot`` can reach
+    ``bound / |a|`` (the smaller of both signs and of all components).
+    """
+    with np.errstate(divide="ignore", invalid="ignore"):
+        side = np.where(cf.b > 0, cf.up, cf.down)
+        l_curv = 0.5 * np.log(np.where(np.abs(cf.b) > _TINY, side / np.abs(cf.b), np.inf).min(axis=1))
+        alpha = np.where(np.abs(cf.a) > _TINY, np.minimum(cf.up, cf.down) / np.abs(cf.a), np.inf).min(axis=1)
+    return l_curv, alpha
+
+
+def check_statically_feasible(limit: Limit, cf: Coefficients, u: np.ndarray, scale: float = 1.0,
+                              u0: float = 0.0) -> None:
+    """Raise :class:`InfeasibleError` where the value at rest (``c``, e.g. gravity) is not strictly
+    inside the bounds: there no speed at all keeps the limit (``u`` reported as ``u0 + scale u``)."""
+    bad = ~((cf.lo < cf.c) & (cf.c < cf.hi))
+    if bad.any():
+        i, j = np.argwhere(bad)[0]
+        raise InfeasibleError(
+            f"joint {j}: {limit.name} at rest {cf.c[i, j]:.6g} is outside its limits "
+            f"[{cf.lo[i, j]:.6g}, {cf.hi[i, j]:.6g}] at u = {u0 + scale * u[i]:.6g}: the path "
+            f"cannot be followed at any speed")
+
+
+# ---------------------------------------------------------------- QP rows
+
+@dataclass(frozen=True)
+class Points:
+    """Sample points along the path where the rows are imposed.
+
+    ``seg``/``tau`` locate each point (segment index, offset into it), ``u`` is
+    its path parameter; ``L, lc, K, kc`` are the affine maps ``l = L x + lc``,
+    ``k = K x + kc``.  ``coeffs[i]`` are limit ``i``'s coefficients there.
+    ``l_cap`` is the log of a speed the motion cannot exceed at the point (the
+    order-1 limits and the reachable speed), finite everywhere.  ``margin``
+    (<= 1) multiplies every shifted bound at a point: the refinement lowers it
+    in cells whose limits are exceeded between the points.  ``pinned``: ``k``
+    is known there (its row of ``K`` is empty: inside a rest ramp, at a moving
+    boundary node), so the order-2 rows can be linearised exactly.
     """
 
     seg: np.ndarray
     tau: np.ndarray
     u: np.ndarray
-    dq: np.ndarray
-    ddq: np.ndarray
     L: sp.csr_matrix
     lc: np.ndarray
     K: sp.csr_matrix
     kc: np.ndarray
-    l_max: np.ndarray
+    coeffs: tuple
     l_cap: np.ndarray
     margin: np.ndarray
-    pinned: np.ndarray
 
     def __len__(self) -> int:
         return len(self.u)
 
     @property
+    def pinned(self) -> np.ndarray:
+        return np.diff(self.K.indptr) == 0
+
+    @property
+    def free(self) -> np.ndarray:
+        """Points whose ``l`` or ``k`` depends on the unknowns (rows elsewhere are constants)."""
+        return (np.diff(self.L.indptr) > 0) | ~self.pinned
+
+    @property
     def pattern(self):
-        """``(cols, Lv, Kv, nnz)``: each point's ``L`` row pattern (a superset of its ``K``
-        row's) padded to a common width, with ``L`` and ``K`` values on it."""
+        """``(cols, Lv, Kv, nnz)``: each point's columns in ``L`` or ``K`` padded to a
+        common width, with ``L`` and ``K`` values on them."""
         if "_pattern" not in self.__dict__:
             L, K = self.L, self.K
-            nnz = np.diff(L.indptr)
+            LK = (abs(L) + abs(K)).tocsr()
+            LK.sort_indices()
+            nnz = np.diff(LK.indptr)
             w = max(int(nnz.max(initial=0)), 1)
             cols = np.zeros((len(self), w), dtype=np.int64)
             valid = np.arange(w)[None, :] < nnz[:, None]
-            cols[valid] = L.indices
-            Lv = np.zeros((len(self), w))
-            Lv[valid] = L.data
-            Kv = np.asarray(K[np.arange(len(self))[:, None], cols].todense()) * valid
+            cols[valid] = LK.indices
+            r = np.arange(len(self))[:, None]
+            Lv = np.asarray(L[r, cols].todense()) * valid
+            Kv = np.asarray(K[r, cols].todense()) * valid
             object.__setattr__(self, "_pattern", (cols, Lv, Kv, nnz))
         return self.__dict__["_pattern"]
 
@@ -86,10 +320,11 @@ class Points:
 class Rows:
     """Linear rows ``(alpha L_p + beta K_p) x <= h`` on sample points ``p``.
 
-    Every row a constraint emits is a combination of the affine maps of ``l``
-    and ``k`` at one point, so rows are stored by their point and two
-    coefficients; :meth:`matrix` builds the sparse matrix of any subset.
-    ``score`` is each row's value at the current iterate relative to its bound.
+    Every row is a combination of the affine maps of ``l`` and ``k`` at one
+    point, so rows are stored by their point and two coefficients;
+    :meth:`matrix` builds the sparse matrix of any subset.  ``score`` is each
+    row's value at the current iterate relative to its bound (the SCP keeps
+    rows far from their bound out of the QP while they stay satisfied).
     """
 
     point: np.ndarray
@@ -111,6 +346,19 @@ class Rows:
         Lx, Kx = pts.L @ x, pts.K @ x
         return self.alpha * Lx[self.point] + self.beta * Kx[self.point]
 
+    def redundant(self, pts: Points, reach: float = 1e6) -> np.ndarray:
+        """Rows no unknown vector with entries below ``reach`` can break.
+
+        A row linearised far from where it binds (the other sign of a joint's
+        acceleration, at a speed far below the cap) can read ``1e-12 x <= 1e4``;
+        such rows cost the QP its conditioning and nothing else.
+        """
+        _, Lv, Kv, _ = pts.pattern
+        norm = np.abs(self.alpha) * np.abs(Lv[self.point]).sum(axis=1) \
+            + np.abs(self.beta) * np.abs(Kv[self.point]).sum(axis=1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            return self.h > reach * norm
+
     def matrix(self, pts: Points, select: np.ndarray, nx: int) -> sp.csr_matrix:
         """CSR matrix of the rows ``select`` (index or boolean mask)."""
         cols, Lv, Kv, nnz = pts.pattern
@@ -121,103 +369,176 @@ class Rows:
         return sp.csr_matrix((data[valid], cols[p][valid], indptr), shape=(len(p), nx))
 
 
-def velocity_limit_curve(dq: np.ndarray, vmax: np.ndarray) -> np.ndarray:
-    """``log s(u) = min_j log(vmax_j / |q'_j(u)|)`` (eq. 20, per joint); +inf if unbounded."""
-    with np.errstate(divide="ignore"):
-        r = np.where(np.abs(dq) > _TINY, vmax / np.abs(dq), np.inf)
-    return np.log(r.min(axis=1))
+def _rows_order1(pts: Points, cf: Coefficients, lin) -> Rows:
+    """``l <= log s + log margin`` (eq. 19), scored by the iterate's speed relative to ``s``."""
+    l_max = log_speed_limit(cf)
+    p = np.flatnonzero(np.isfinite(l_max) & pts.free)
+    one = np.ones(len(p))
+    return Rows(p, one, 0 * one, (l_max + np.log(pts.margin) - pts.lc)[p], np.exp(lin[0] - l_max)[p])
 
 
-class JointVelocity:
-    """``|q'_j(u) udot| <= v_j``: in log space the linear row ``l(u) <= log s(u)`` (eq. 19)."""
+def _rows_order2(pts: Points, cf: Coefficients, lin, slack=None) -> Rows:
+    """The rows of eq. (30), one per point, component and sign, scored by ``value / bound``.
 
-    name = "velocity"
-    order = 1  # power of udot in the limited quantity
+    ``J^k`` is the iterate's own ``|g|`` per sign, floored at the bound at the
+    speed cap (``bound / udot_cap^2``: a tangent above the fastest possible
+    speed is never useful, and a tiny ``J^k`` would freeze ``g`` near zero) and
+    capped at the bound at the iterate's own speed (an iterate beyond the
+    limit, such as a first guess, is linearised at the speed it has).  Where
+    ``k`` is pinned ``J = |g|`` makes the row exact.  ``slack`` (a scalar or one
+    value per component) replaces ``|g|`` as the paper's initial ``J^0``.
+    """
+    a, b = cf.a, cf.b
+    bounds = np.stack([cf.up, cf.down]) * pts.margin[None, :, None]  # (2, P, m)
+    g = b + a * lin[1][:, None]
+    with np.errstate(over="ignore"):
+        cap = bounds * np.exp(-2.0 * lin[0])[None, :, None]
+    floor = bounds * np.exp(-2.0 * pts.l_cap)[None, :, None]
+    J = np.minimum(np.stack([g, -g]), cap)
+    if slack is not None:
+        J = np.broadcast_to(np.asarray(slack, dtype=float), J.shape)
+    J = np.where(pts.pinned[None, :, None], np.abs(g)[None], np.maximum(J, floor))
+    g0 = b + a * pts.kc[:, None]  # g = a (K x) + g0
+    sign = np.array([1.0, -1.0])[:, None, None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        beta = sign * a[None] / J
+        h = 1.0 + np.log(bounds / J) - 2.0 * pts.lc[None, :, None] - sign * g0[None] / J
+    value = g * np.exp(2.0 * lin[0])[:, None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        score = np.stack([value / cf.up, -value / cf.down])
+    keep = (pts.free & ((np.abs(a) + np.abs(b)) > _TINY).any(axis=1))[None, :, None] \
+        & ((np.abs(a) + np.abs(b)) > _TINY)[None] & np.isfinite(bounds) & (J > 0)
+    point = np.broadcast_to(np.arange(len(pts))[None, :, None], keep.shape)
+    return Rows(point[keep], np.full(int(keep.sum()), 2.0), beta[keep], h[keep], score[keep])
 
-    def __init__(self, vmax: np.ndarray):
-        self.vmax = vmax
 
-    def rows(self, pts: Points, lin, slack=None) -> Rows:
-        """Rows ``l <= log s + log margin`` (eq. 19), scored by the current ``|qdot| / v``."""
-        p = np.flatnonzero(np.isfinite(pts.l_max))
-        one = np.ones(len(p))
-        return Rows(p, one, 0 * one, (pts.l_max + np.log(pts.margin) - pts.lc)[p],
-                    np.exp(lin[0] - pts.l_max)[p])
-
-    def ratio(self, dq: np.ndarray, ddq: np.ndarray, sd: np.ndarray, sdd: np.ndarray):
-        return (np.abs(dq * sd[:, None]) / self.vmax).max(axis=1)
+def rows(limit_order: int, pts: Points, cf: Coefficients, lin, slack=None) -> Rows:
+    """The QP rows of one limit at the points ``pts``, linearised at ``lin = (l, k)``."""
+    if limit_order == 1:
+        return _rows_order1(pts, cf, lin)
+    if limit_order == 2:
+        return _rows_order2(pts, cf, lin, slack)
+    raise ValueError(f"limits of order {limit_order} are not supported")
 
 
-class JointAcceleration:
-    """``|q'_j(u) uddot + q''_j(u) udot^2| <= a_j`` in difference-of-convex form.
+# ---------------------------------------------------------------- the dense check
 
-    With ``g = q'' + q' k`` (linear in ``x``) the limit reads
-    ``2 l + log|g| <= log a`` (eqs. 23-24).  The slack split (26) with the
-    linearisation (29) of ``log J`` at ``J^k``, and the slack eliminated
-    (``J = |g|`` at the optimum, notes section 2), gives two linear rows::
+@dataclass(frozen=True)
+class LimitCheck:
+    """Result of :func:`dense_check`.
 
-        +g / J^k + 2 l <= 1 + log(a / J^k)
-        -g / J^k + 2 l <= 1 + log(a / J^k)          (eq. 30)
-
-    Both are tangent planes of a convex function, so every iterate satisfies
-    the true limit at the sample points.  ``J^k`` is the current ``|g|`` per
-    sign, floored at ``a / s(u)^2``, the bound at the velocity limit: a tangent
-    point above the velocity limit is never useful and a tiny ``J^k`` would
-    freeze ``g`` near zero.
+    ``ratios``: worst true ``value / bound`` per limit name (1.0 = at the
+    limit).  ``kind``, ``joint``, ``u``, ``value``, ``bound`` describe the worst
+    sample overall; ``finite`` is False if a sample was NaN or inf.  Per piece
+    (the path parameter range cut at every node of the time law and every
+    waypoint): ``piece_cell`` (the time-law cell it lies in), ``piece_worst`` (worst ratio in shifted bounds, per limit, shape
+    (n_limits, n_pieces): what a uniform slow-down acts on) and ``piece_tau`` (where the
+    worst of all limits sits, as an offset into the piece's cell).
     """
 
-    name = "acceleration"
-    order = 2
+    ratios: dict
+    kind: str
+    joint: int
+    u: float
+    value: float
+    bound: float
+    finite: bool
+    samples: int
+    piece_cell: np.ndarray
+    piece_worst: np.ndarray
+    piece_tau: np.ndarray
 
-    def __init__(self, amax: np.ndarray):
-        self.amax = amax
-        self.joints = np.flatnonzero(np.isfinite(amax))
-
-    def linearisation_point(self, pts: Points, lin, slack=None) -> tuple[np.ndarray, np.ndarray]:
-        """``(J_up, J_lo)``, shape (P, n_joints): slack values for the two rows.
-
-        ``lin = (l, k)`` at the points is the iterate to linearise around;
-        ``slack``, if given, replaces ``|g|`` as the paper's initial guess
-        ``J^0``.  At pinned points ``J = |g|`` makes the row exact.
-        """
-        joints = self.joints
-        a = self.amax[joints]
-        floor = a[None, :] * np.exp(-2.0 * pts.l_cap)[:, None]
-        g = pts.ddq[:, joints] + pts.dq[:, joints] * lin[1][:, None]
-        # an iterate that breaks the limit (the first guess may) is linearised
-        # at the bound at its own speed instead: the tangent at the speed it has
-        with np.errstate(over="ignore"):
-            cap = a[None, :] * np.exp(-2.0 * lin[0])[:, None]
-        J_up, J_lo = np.minimum(g, cap), np.minimum(-g, cap)
-        if slack is not None:
-            J_up = J_lo = np.broadcast_to(np.asarray(slack, dtype=float), floor.shape)
-        fixed = pts.pinned[:, None]
-        J_up = np.where(fixed, np.abs(g), np.maximum(J_up, floor))
-        J_lo = np.where(fixed, np.abs(g), np.maximum(J_lo, floor))
-        return J_up, J_lo
-
-    def rows(self, pts: Points, lin, slack=None) -> Rows:
-        """The rows of eq. (30), two per point and joint, scored by the current ``+-qddot_j / a_j``."""
-        J_up, J_lo = self.linearisation_point(pts, lin, slack)
-        jj = self.joints
-        a, b = pts.dq[:, jj], pts.ddq[:, jj]
-        g0 = b + a * pts.kc[:, None]  # g = a K x + g0
-        am = self.amax[jj][None, :] * pts.margin[:, None]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            beta = np.stack([a / J_up, -a / J_lo])  # (2, P, nj)
-            h = np.stack([1.0 + np.log(am / J_up) - 2.0 * pts.lc[:, None] - g0 / J_up,
-                          1.0 + np.log(am / J_lo) - 2.0 * pts.lc[:, None] + g0 / J_lo])
-        acc = (g0 + a * (lin[1] - pts.kc)[:, None]) * np.exp(2.0 * lin[0])[:, None] / self.amax[jj]
-        score = np.stack([acc, -acc])
-        keep = ((np.abs(a) + np.abs(b)) > _TINY)[None] & (np.stack([J_up, J_lo]) > 0)
-        point = np.broadcast_to(np.arange(len(pts))[None, :, None], keep.shape)
-        return Rows(point[keep], np.full(int(keep.sum()), 2.0), beta[keep], h[keep], score[keep])
-
-    def ratio(self, dq: np.ndarray, ddq: np.ndarray, sd: np.ndarray, sdd: np.ndarray):
-        acc = dq * sdd[:, None] + ddq * (sd**2)[:, None]
-        return (np.abs(acc) / self.amax).max(axis=1)
+    @property
+    def worst(self) -> float:
+        return max(self.ratios.values())
 
 
-def kinematic_constraints(limits: Limits) -> list:
-    """The constraint objects for joint velocity and acceleration limits."""
-    return [JointVelocity(limits.velocity), JointAcceleration(limits.acceleration)]
+def _pieces(law, knots: np.ndarray):
+    """Pieces between the law's nodes and the knots: ``(cell, tau_start, width)`` in cell offsets
+    (a piece that ends at its cell's end node gets the cell's own length, see ``law.h``)."""
+    nodes = np.asarray(law.u, dtype=float)
+    h = getattr(law, "h", None)
+    h = np.diff(nodes) if h is None else h
+    inner = knots[(knots > nodes[0]) & (knots < nodes[-1])]
+    edges = np.unique(np.r_[nodes, inner])
+    a, b = edges[:-1], edges[1:]
+    cell = np.clip(np.searchsorted(nodes, a + 0.5 * (b - a), side="right") - 1, 0, len(nodes) - 2)
+    t0 = a - nodes[cell]
+    w = np.where(b >= nodes[cell + 1], h[cell] - t0, b - a)
+    return cell, t0, w
+
+
+def dense_check(path, law, limits: Sequence[Limit], points: int, cache: dict | None = None,
+                chunk: int = 100_000) -> LimitCheck:
+    """Worst limit ratios over a sampling that resolves both the path and the time law.
+
+    The path parameter range is cut at every node of the time law and every
+    waypoint (``path.knots_u``, where the path's curvature changes character);
+    each piece gets ``points`` evenly spaced samples, both ends included,
+    evaluated one-sided in the piece's own cell (so a jump of the time law at a
+    node is seen from both sides), and then ``points // 2`` more within one
+    sample spacing of the piece's worst sample, which locates a peak between
+    samples to a fraction of the spacing.  The limits are conditions on ``(u,
+    udot(u), uddot(u))`` alone, so no time inversion is needed.
+
+    ``cache`` (a dict kept by the caller) holds the limits' coefficients at the
+    first-level samples, which depend on the time law's nodes only: the SCP
+    checks many profiles on one grid.  Memory stays flat in chunks of
+    ``chunk`` samples.
+    """
+    cell, t0, w = _pieces(law, np.asarray(path.knots_u, dtype=float))
+    nodes = np.asarray(law.u, dtype=float)
+    n = len(cell)
+    f = np.linspace(0.0, 1.0, points)
+    mz = max(points // 2, 2)
+    zoom = (np.arange(mz) + 0.5) / mz * 2.0 - 1.0  # in (-1, 1) sample spacings
+    n_lim = len(limits)
+    piece_worst = np.zeros((n_lim, n))
+    piece_tau = np.zeros(n)
+    best = {lim.name: (-np.inf, 0, 0.0, 0.0, 0.0) for lim in limits}  # ratio, joint, u, value, bound
+    per = max(1, chunk // points)
+
+    def scan(pieces, frac, coeffs):
+        tau = (t0[pieces, None] + w[pieces, None] * frac).ravel()
+        seg = np.repeat(cell[pieces], frac.shape[1])
+        u = np.minimum(nodes[seg] + tau, nodes[-1])
+        sd, sdd, _ = law.derivatives(u, seg, tau)
+        out = np.zeros((n_lim, len(pieces), frac.shape[1]))
+        for i, (lim, cf) in enumerate(zip(limits, coeffs)):
+            if cf is None:
+                cf = lim.coefficients(path, u)
+            true = ratios(lim.order, cf, sd, sdd)
+            p, j = np.unravel_index(int(np.argmax(true)), true.shape)
+            if true[p, j] > best[lim.name][0]:
+                v = float(values(lim.order, Coefficients(*(x[p:p + 1] for x in (cf.a, cf.b, cf.c, cf.lo, cf.hi))),
+                                 sd[p:p + 1], sdd[p:p + 1])[0, j])
+                best[lim.name] = (float(true[p, j]), int(j), float(u[p]), v,
+                                  float(cf.hi[p, j] if v >= 0 else cf.lo[p, j]))
+            out[i] = ratios(lim.order, cf, sd, sdd, shifted=True).max(axis=1).reshape(len(pieces), -1)
+        return out, tau.reshape(len(pieces), -1)
+
+    for lo in range(0, n, per):
+        pieces = np.arange(lo, min(lo + per, n))
+        key = (lo, len(pieces))
+        if cache is not None and key in cache:
+            coeffs = cache[key]
+        else:
+            seg = np.repeat(cell[pieces], points)
+            uu = np.minimum(nodes[seg] + (t0[pieces, None] + w[pieces, None] * f).ravel(), nodes[-1])
+            coeffs = [lim.coefficients(path, uu) for lim in limits]
+            if cache is not None:
+                cache[key] = coeffs
+        r1, u1 = scan(pieces, np.broadcast_to(f, (len(pieces), points)), coeffs)
+        j1 = r1.max(axis=0).argmax(axis=1)
+        centre = f[j1]
+        frac2 = np.clip(centre[:, None] + zoom[None, :] / (points - 1), 0.0, 1.0)
+        r2, u2 = scan(pieces, frac2, [None] * n_lim)
+        piece_worst[:, pieces] = np.maximum(r1.max(axis=2), r2.max(axis=2))
+        j2 = r2.max(axis=0).argmax(axis=1)
+        rows_ = np.arange(len(pieces))
+        better = r2.max(axis=0)[rows_, j2] >= r1.max(axis=0)[rows_, j1]
+        piece_tau[pieces] = np.where(better, u2[rows_, j2], u1[rows_, j1])
+    kind = max(best, key=lambda k: best[k][0])
+    r, j, u_w, v, bnd = best[kind]
+    return LimitCheck({k: b[0] for k, b in best.items()}, kind, j, u_w, v, bnd, bool(np.isfinite(r)),
+                      n * (points + mz), cell, piece_worst, piece_tau)

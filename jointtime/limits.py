@@ -30,7 +30,7 @@ def _as_bound(name: str, value, dof: int | None) -> np.ndarray:
 
 @dataclass(frozen=True)
 class Limits:
-    """Symmetric per-joint bounds ``|qdot_j| <= velocity[j]``, ``|qddot_j| <= acceleration[j]``.
+    """Per-joint bounds: ``|qdot_j| <= velocity[j]``, ``|qddot_j| <= acceleration[j]``, optionally torque.
 
     Parameters
     ----------
@@ -42,16 +42,25 @@ class Limits:
         Joint jerk limits [rad/s^3].  Stored and validated; :func:`jointtime.retime`
         does not enforce jerk yet and refuses limits that carry it rather than
         silently ignoring them.
+    torque : array_like, shape (dof,), optional
+        Joint torque limits ``|tau_j| <= torque[j]`` [N m], with ``tau`` from the
+        rigid-body dynamics of ``model`` (gravity included).
+    model : pinocchio.Model, optional
+        Required with ``torque``; its ``nv`` must equal the dof.
 
     ``np.inf`` means "unbounded" for that joint; every bound must be > 0 and
-    not NaN.  At least one velocity or acceleration bound must be finite,
-    otherwise there is nothing to optimise against (the motion would take zero
-    time).
+    not NaN.  At least one velocity, acceleration or torque bound must be
+    finite, otherwise there is nothing to optimise against (the motion would
+    take zero time).  :attr:`constraints` are the limit objects the solver
+    uses (:mod:`jointtime.constraints`); :func:`jointtime.retime` also accepts
+    a sequence of such objects directly.
     """
 
     velocity: np.ndarray
     acceleration: np.ndarray
     jerk: np.ndarray | None = None
+    torque: np.ndarray | None = None
+    model: object = None
 
     def __post_init__(self) -> None:
         v = _as_bound("velocity", self.velocity, None)
@@ -60,15 +69,37 @@ class Limits:
         object.__setattr__(self, "acceleration", a)
         if self.jerk is not None:
             object.__setattr__(self, "jerk", _as_bound("jerk", self.jerk, v.size))
-        if not (np.isfinite(v).any() or np.isfinite(a).any()):
-            raise InvalidInputError(
-                "all velocity and acceleration limits are infinite: the motion would take zero time"
-            )
+        if self.torque is not None:
+            object.__setattr__(self, "torque", _as_bound("torque", self.torque, v.size))
+            if self.model is None:
+                raise InvalidInputError("torque limits need the arm's model: Limits(..., torque=..., model=...)")
+            nv = getattr(self.model, "nv", None)
+            if nv is None or not hasattr(self.model, "createData"):
+                raise InvalidInputError(f"model must be a pinocchio.Model, got {type(self.model).__name__}")
+            if nv != v.size:
+                raise InvalidInputError(f"model has nv = {nv} joints but the limits have {v.size}")
+        elif self.model is not None:
+            raise InvalidInputError("a model was given without torque limits (it is only used for torque)")
+        bounded = [v, a] + ([self.torque] if self.torque is not None else [])
+        if not any(np.isfinite(b).any() for b in bounded):
+            kinds = "velocity, acceleration and torque" if self.torque is not None else "velocity and acceleration"
+            raise InvalidInputError(f"all {kinds} limits are infinite: the motion would take zero time")
 
     @property
     def dof(self) -> int:
         return int(self.velocity.size)
 
-    def scaled(self, velocity: float = 1.0, acceleration: float = 1.0) -> "Limits":
-        """Return limits with velocity and acceleration multiplied by the given factors."""
-        return Limits(self.velocity * velocity, self.acceleration * acceleration, self.jerk)
+    @property
+    def constraints(self) -> tuple:
+        """The limit objects, one per kind (velocity, acceleration, torque if given)."""
+        from .constraints import JointAcceleration, JointTorque, JointVelocity
+
+        out = [JointVelocity(self.velocity), JointAcceleration(self.acceleration)]
+        if self.torque is not None:
+            out.append(JointTorque(self.torque, self.model))
+        return tuple(out)
+
+    def scaled(self, velocity: float = 1.0, acceleration: float = 1.0, torque: float = 1.0) -> "Limits":
+        """Return limits with velocity, acceleration (and torque) multiplied by the given factors."""
+        tau = None if self.torque is None else self.torque * torque
+        return Limits(self.velocity * velocity, self.acceleration * acceleration, self.jerk, tau, self.model)

@@ -45,8 +45,26 @@ class QPSolver:
     def _signature(*mats):
         return tuple((m.shape, m.indptr.tobytes(), m.indices.tobytes()) for m in mats)
 
+    @staticmethod
+    def _normalise_rows(M, rhs):
+        """Rows scaled to unit max-norm (the same set, better conditioned).
+
+        Rows linearised far from their tangent point can carry coefficients of
+        1e12 next to rows of order one; PIQP's own equilibration does not undo
+        that within its iteration budget.
+        """
+        M = sp.csr_matrix(M)
+        if M.shape[0] == 0:
+            return M, rhs
+        norm = abs(M).max(axis=1).toarray().ravel()
+        norm[norm == 0] = 1.0
+        D = sp.diags(1.0 / norm)
+        return D @ M, rhs / norm
+
     def solve(self, P, c, A, b, G, h) -> QPResult:
         P = sp.triu(sp.csc_matrix(P), format="csc")
+        A, b = self._normalise_rows(A, np.asarray(b, dtype=float))
+        G, h = self._normalise_rows(G, np.asarray(h, dtype=float))
         A, G = sp.csc_matrix(A), sp.csc_matrix(G)
         for m in (P, A, G):
             m.sort_indices()

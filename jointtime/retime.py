@@ -11,7 +11,8 @@ from . import scp
 from .errors import InfeasibleError, InvalidInputError, SolverError
 from .limits import Limits
 from .path import JointPath
-from .trajectory import Trajectory, TrajectoryInfo, dense_check
+from . import constraints as cons
+from .trajectory import Trajectory, TrajectoryInfo, as_constraints
 
 METHODS = ("continuous", "discontinuous", "toppra")
 _OPTION_NAMES = {f.name for f in dataclasses.fields(scp.Options)}
@@ -36,7 +37,7 @@ def _boundary_value(name: str, value) -> float:
     return v
 
 
-def _check_options(opts: scp.Options, limits: Limits) -> None:
+def _check_options(opts: scp.Options, dof: int) -> None:
     """Types and ranges of the exponential methods' options (the SCP trusts them)."""
     for name, low in _INT_OPTIONS.items():
         v = getattr(opts, name, low)
@@ -60,53 +61,93 @@ def _check_options(opts: scp.Options, limits: Limits) -> None:
             J = np.asarray(opts.initial_slack, dtype=float)
         except (TypeError, ValueError) as e:
             raise InvalidInputError(f"initial_slack must be None or numbers, got {opts.initial_slack!r}") from e
-        n = int(np.isfinite(limits.acceleration).sum())
-        if J.ndim > 1 or (J.ndim == 1 and J.size != n):
+        if J.ndim > 1 or (J.ndim == 1 and J.size != dof):
             raise InvalidInputError(
-                f"initial_slack must be a scalar or have one entry per acceleration-limited joint "
-                f"({n}), got shape {J.shape}"
+                f"initial_slack must be a scalar or have one entry per joint ({dof}), got shape {J.shape}"
             )
         if not (np.isfinite(J).all() and (J > 0).all()):
             raise InvalidInputError(f"initial_slack must be positive and finite, got {opts.initial_slack!r}")
 
 
-def _check_moving_joints(path: JointPath, limits: Limits) -> None:
-    """Some joint that moves must be bounded, or the motion would take zero time."""
-    moving = np.ptp(path.waypoints, axis=0) > 0
-    bounded = np.isfinite(limits.velocity) | np.isfinite(limits.acceleration)
-    if not (moving & bounded).any():
-        joints = ", ".join(str(j) for j in np.flatnonzero(moving))
+def _check_constraints(path: JointPath, limits) -> tuple:
+    """The limit objects of ``limits`` (a :class:`Limits` or a sequence of them), checked."""
+    if isinstance(limits, Limits):
+        if limits.dof != path.dof:
+            raise InvalidInputError(f"limits are for {limits.dof} joints but the path has {path.dof}")
+        if limits.jerk is not None:
+            raise InvalidInputError("jerk limits are not enforced yet; pass Limits without jerk")
+        return limits.constraints
+    try:
+        items = as_constraints(limits)
+    except TypeError:
         raise InvalidInputError(
-            f"every joint that moves along the path (joints {joints}) has infinite velocity and "
-            "acceleration limits: the motion would take zero time"
-        )
+            f"limits must be a Limits or a sequence of limit objects, got {type(limits).__name__}") from None
+    if not items:
+        raise InvalidInputError("limits is an empty sequence")
+    u = np.linspace(*path.interval, 3)
+    for i, lim in enumerate(items):
+        if getattr(lim, "order", None) not in (1, 2) or not isinstance(getattr(lim, "name", None), str) \
+                or not callable(getattr(lim, "coefficients", None)):
+            raise InvalidInputError(
+                f"limits must be a Limits or a sequence of limit objects; limits[{i}] "
+                f"({type(lim).__name__}) is not one: it needs a str name, an order of 1 or 2 and "
+                "coefficients(path, u) (see jointtime.constraints)")
+        cf = lim.coefficients(path, u)
+        shapes = {f: np.shape(getattr(cf, f)) for f in ("a", "b", "c", "lo", "hi")}
+        if len(set(shapes.values())) != 1 or len(shapes["a"]) != 2 or shapes["a"][0] != len(u):
+            raise InvalidInputError(f"limit {lim.name!r}: coefficients must all have shape (P, m), got {shapes}")
+        if np.isnan(cf.lo).any() or np.isnan(cf.hi).any() or (cf.lo > cf.hi).any():
+            raise InvalidInputError(f"limit {lim.name!r}: bounds must satisfy lo <= hi and not be NaN")
+    return items
 
 
-def _check_boundary_direction(path: JointPath, limits: Limits, bc) -> None:
-    """An end exactly at a joint's velocity limit must not accelerate that joint past it.
+def _check_moving_joints(path: JointPath, limits) -> None:
+    """Some limit must bound the motion somewhere, or it would take zero time."""
+    u = np.unique(np.r_[np.linspace(*path.interval, 65), path.knots_u])
+    for lim in limits:
+        cf = lim.coefficients(path, u)
+        coef = np.abs(cf.a) + np.abs(cf.b)
+        if ((coef > 1e-14) & (np.isfinite(cf.hi) | np.isfinite(cf.lo))).any():
+            return
+    moving = np.flatnonzero(np.ptp(path.waypoints, axis=0) > 0)
+    raise InvalidInputError(
+        f"every joint that moves along the path (joints {', '.join(str(j) for j in moving)}) has infinite "
+        f"{' and '.join(lim.name for lim in limits)} limits: the motion would take zero time"
+    )
 
-    At the start ``|qdot_j| = v_j`` with ``qdot_j qddot_j > 0`` breaks the limit
-    at once; at the end, arriving at the limit with ``qdot_j qddot_j < 0`` means
-    it was broken just before.  (:func:`scp._check_boundary` has already checked
-    the values themselves.)
+
+def _check_boundary_direction(path: JointPath, limits, bc) -> None:
+    """An end exactly at an order-1 (velocity) limit must not drive that joint past it.
+
+    At the start ``value = bound`` with ``d value / dt`` pointing outwards breaks
+    the limit at once; at the end, arriving at the bound with it pointing
+    inwards means it was broken just before.  For ``value = udot a(u)``,
+    ``d value / dt = uddot a + udot^2 a'(u)`` (``a'`` by a one-sided difference
+    into the path).  (:func:`scp.check_boundary` has already checked the values.)
     """
     u0, uf = path.interval
+    du = 1e-7 * path.length
     for where, u, sd, sdd, sign in (("start", u0, bc[0], bc[1], 1.0), ("end", uf, bc[2], bc[3], -1.0)):
         if sd == 0:
             continue
-        dq, ddq = path(u, 1)[0], path(u, 2)[0]
-        vel, acc = dq * sd, dq * sdd + ddq * sd**2
-        with np.errstate(invalid="ignore"):
-            at_limit = np.abs(vel) >= limits.velocity * (1 - 1e-9)
-        away = sign * np.sign(vel) * acc > 1e-12 * limits.acceleration
-        bad = np.flatnonzero(at_limit & away)
-        if bad.size:
-            j = bad[0]
-            raise InfeasibleError(
-                f"{where} state: joint {j} velocity {vel[j]:.6g} is at its limit "
-                f"{limits.velocity[j]:.6g} and its acceleration {acc[j]:.6g} "
-                + ("drives it beyond" if sign > 0 else "means it was beyond just before")
-            )
+        for lim in limits:
+            if lim.order != 1:
+                continue
+            cf = lim.coefficients(path, np.array([u, u + sign * du]))
+            val = cf.a[0] * sd + cf.c[0]
+            rate = cf.a[0] * sdd + sd**2 * sign * (cf.a[1] - cf.a[0]) / du
+            with np.errstate(invalid="ignore"):
+                at_hi = val >= cf.hi[0] - 1e-9 * np.abs(cf.hi[0])
+                at_lo = val <= cf.lo[0] + 1e-9 * np.abs(cf.lo[0])
+            tol = 1e-9 * (np.abs(cf.a[0]) * abs(sdd) + sd**2 * np.abs(cf.a[1] - cf.a[0]) / du)
+            bad = np.flatnonzero((at_hi & (sign * rate > tol)) | (at_lo & (sign * rate < -tol)))
+            if bad.size:
+                j = bad[0]
+                bound = cf.hi[0, j] if at_hi[j] else cf.lo[0, j]
+                raise InfeasibleError(
+                    f"{where} state: joint {j} {lim.name} {val[j]:.6g} is at its limit {abs(bound):.6g} "
+                    + ("and changing beyond it" if sign > 0 else "and must have been beyond it just before")
+                )
 
 
 def _verify(traj: Trajectory, bc, check_limits: bool) -> dict:
@@ -119,7 +160,7 @@ def _verify(traj: Trajectory, bc, check_limits: bool) -> dict:
     T = traj.duration
     if not (np.isfinite(T) and T > 0):
         raise SolverError(f"{method}: the solver returned a motion of duration {T!r}")
-    check = dense_check(traj.path, traj.law, traj.limits)
+    check = traj.dense_check()
     if not check.finite:
         raise SolverError(f"{method}: the solver returned non-finite joint velocities or accelerations")
     if check_limits and check.worst > 1 + LIMIT_TOL:
@@ -140,7 +181,7 @@ def _verify(traj: Trajectory, bc, check_limits: bool) -> dict:
         for name, got, want in pairs:
             if not abs(got - want) <= 1e-6 * scale[name] + 1e-12:
                 raise SolverError(f"{method}: {where} path {name} is {got!r}, asked for {want!r}")
-    return {"velocity": check.velocity, "acceleration": check.acceleration, "samples": check.samples}
+    return {**check.ratios, "samples": check.samples}
 
 
 def retime(
@@ -161,8 +202,11 @@ def retime(
     ----------
     path : JointPath
         The geometric path, e.g. ``JointPath.from_waypoints(q)``.
-    limits : Limits
-        Per-joint velocity and acceleration bounds, shape (dof,) each.
+    limits : Limits or sequence of limit objects
+        Per-joint velocity, acceleration (and torque) bounds, shape (dof,)
+        each; or limit objects of :mod:`jointtime.constraints` (``JointVelocity``,
+        ``JointAcceleration``, ``JointTorque``, or one's own with ``name``,
+        ``order`` and ``coefficients(path, u)``).
     method : {"continuous", "discontinuous", "toppra"}
         ``"continuous"`` (default): the paper's exponential time scaling
         ``udot = p exp(-q u^2 - r u)`` with continuous acceleration, from rest
@@ -210,12 +254,7 @@ def retime(
     t0 = time.perf_counter()
     if not isinstance(path, JointPath):
         raise InvalidInputError(f"path must be a JointPath, got {type(path).__name__}")
-    if not isinstance(limits, Limits):
-        raise InvalidInputError(f"limits must be a Limits, got {type(limits).__name__}")
-    if limits.dof != path.dof:
-        raise InvalidInputError(f"limits are for {limits.dof} joints but the path has {path.dof}")
-    if limits.jerk is not None:
-        raise InvalidInputError("jerk limits are not enforced yet; pass Limits without jerk")
+    constraints = _check_constraints(path, limits)
     if method not in METHODS:
         raise InvalidInputError(f"unknown method {method!r}; choose one of {METHODS}")
     bc = [_boundary_value(n, v) for n, v in (
@@ -227,7 +266,7 @@ def retime(
     for name, sd, sdd in (("start", bc[0], bc[1]), ("end", bc[2], bc[3])):
         if sd == 0 and sdd != 0:
             raise InvalidInputError(f"{name}_acceleration must be 0 when {name}_velocity is 0 (at rest)")
-    _check_moving_joints(path, limits)
+    _check_moving_joints(path, constraints)
 
     if method == "toppra":
         if options:
@@ -237,10 +276,10 @@ def retime(
         if grid_points < 2:
             raise InvalidInputError(f"grid_points must be >= 2, got {grid_points}")
         bc = [bc[0], 0.0, bc[2], 0.0]  # toppra cannot impose path accelerations
-        scp._check_boundary(path, limits, bc)
+        scp.check_boundary(path, constraints, bc)
         from .baselines import toppra_profile  # lazily: toppra imports matplotlib when present
 
-        law, details = toppra_profile(path, limits, int(grid_points), bc[0], bc[2])
+        law, details = toppra_profile(path, constraints, int(grid_points), bc[0], bc[2])
         info = TrajectoryInfo("toppra", "solved", 0, (), time.perf_counter() - t0, (), details)
         traj = Trajectory(path, law, limits, info)
         # constant acceleration between grid points exceeds the limits there by
@@ -261,7 +300,7 @@ def retime(
         # failed the final check by 1.3e-3, so no cap
         options["segments"] = max(scp.Options().segments, 2 * (len(path.knots_u) - 1))
     opts = scp.Options(**options)
-    _check_options(opts, limits)
+    _check_options(opts, path.dof)
     if opts.objective not in scp.OBJECTIVES:
         raise InvalidInputError(f"objective must be one of {scp.OBJECTIVES}, got {opts.objective!r}")
     if int(opts.segments) < 4:
@@ -270,9 +309,9 @@ def retime(
         raise InvalidInputError(f"ramp_fraction must be in [1e-5, 0.25), got {opts.ramp_fraction}")
     if not 1.0 < opts.grading <= 4.0:
         raise InvalidInputError(f"grading must be in (1, 4], got {opts.grading}")
-    scp._check_boundary(path, limits, bc)
-    _check_boundary_direction(path, limits, bc)
-    profile, sinfo = scp.solve(path, limits, method, opts, (bc[0], bc[1], bc[2], bc[3]))
+    scp.check_boundary(path, constraints, bc)
+    _check_boundary_direction(path, constraints, bc)
+    profile, sinfo = scp.solve(path, constraints, method, opts, (bc[0], bc[1], bc[2], bc[3]))
     details = dataclasses.asdict(sinfo)
     info = TrajectoryInfo(
         method, sinfo.status, sinfo.iterations, sinfo.history, time.perf_counter() - t0,

@@ -44,24 +44,34 @@ _GL_X = 0.5 * (_GL_X + 1.0)  # nodes on [0, 1]
 _GL_W = 0.5 * _GL_W
 
 
-def make_grid(u0: float, uf: float, segments: int, end_cells: tuple, grading: float = 2.0) -> np.ndarray:
+def make_grid(u0: float, uf: float, segments: int, end_cells: tuple, grading: float = 2.0,
+              ramp: float = 0.0) -> np.ndarray:
     """Nodes ``u_0 < ... < u_N``: uniform, refined geometrically towards the ends.
 
     The interior has ``segments`` uniform cells.  ``end_cells = (h_start,
     h_end)`` asks for a cell of at most that length at each end (``None``: no
-    refinement); the first uniform cell is then split geometrically (ratio
-    ``grading``).  A resting end needs it because the profile from rest behaves
+    refinement); the first uniform cell is then split geometrically, with
+    ratio ``grading`` down to the rest ramp's length ``ramp`` and with ratio 2
+    below it.  A resting end needs it because the profile from rest behaves
     like ``udot ~ tau^beta`` and the ramp cell sets how fast the acceleration
-    builds up; a moving end with a large ``|k| = |uddot| / udot^2`` needs cells
-    shorter than the profile's own length scale ``1 / |k|``.
+    builds up.  A slowly moving end needs the same grid and more: its first
+    cell is as long as the distance over which the speed may change by a
+    bounded factor (see ``scp._Problem``), which tends to 0 with the speed, so
+    that a start at ``udot -> 0`` sees the rest grid plus a doubling chain of
+    cells inside the ramp's length.
     """
     h = (uf - u0) / segments
     nodes = [np.linspace(u0, uf, segments + 1)]
     for end, sign, h_end in ((u0, 1.0, end_cells[0]), (uf, -1.0, end_cells[1])):
         if h_end is None or h_end >= h:
             continue
-        n_split = int(np.ceil(np.log(h / h_end) / np.log(grading)))
-        nodes.append(end + sign * h * grading ** -np.arange(1, n_split + 1, dtype=float))
+        coarse = max(h_end, min(ramp, h))
+        n1 = int(np.ceil(np.log(h / coarse) / np.log(grading)))
+        d = h * grading ** -np.arange(1, n1 + 1, dtype=float)
+        if h_end < coarse:
+            n2 = int(np.ceil(np.log2(d[-1] / h_end) - 1e-9))
+            d = np.r_[d, d[-1] * 0.5 ** np.arange(1, n2 + 1, dtype=float)]
+        nodes.append(end + sign * d)
     return np.unique(np.concatenate(nodes))
 
 
@@ -82,9 +92,13 @@ class ExponentialProfile:
     ka: np.ndarray  # (N,) k at the segment start (EXP only)
     kb: np.ndarray  # (N,) k at the segment end (EXP only)
     beta: float
+    # (N,) cell lengths, if known more precisely than np.diff(u): a cell of 1e-13
+    # next to u = 1 is resolved by the nodes to 1e-3 only, and l changes by O(1) in it
+    h: np.ndarray | None = None
 
     def __post_init__(self) -> None:
-        h = np.diff(self.u)
+        h = np.diff(self.u) if self.h is None else np.asarray(self.h, dtype=float)
+        object.__setattr__(self, "h", h)
         seg_t = np.empty_like(h)
         e = self.kind == EXP
         seg_t[e] = h[e] * (_GL_W * np.exp(-self._l_exp(e, h[e][:, None] * _GL_X))).sum(axis=1)
@@ -99,7 +113,7 @@ class ExponentialProfile:
 
     def _l_exp(self, seg, tau):
         """``l`` on EXP segments ``seg`` (index or mask) at offsets ``tau`` (broadcast)."""
-        la, ka, kb, h = self.la[seg], self.ka[seg], self.kb[seg], np.diff(self.u)[seg]
+        la, ka, kb, h = self.la[seg], self.ka[seg], self.kb[seg], self.h[seg]
         if np.ndim(tau) == 2:
             la, ka, kb, h = la[:, None], ka[:, None], kb[:, None], h[:, None]
         return la + ka * tau + (kb - ka) * tau**2 / (2.0 * h)
@@ -108,15 +122,17 @@ class ExponentialProfile:
         """Segment index of each ``u`` (half-open ``[u_i, u_{i+1})``, last one closed)."""
         return np.clip(np.searchsorted(self.u, u, side="right") - 1, 0, len(self.kind) - 1)
 
-    def derivatives(self, u: np.ndarray, seg: np.ndarray | None = None):
+    def derivatives(self, u: np.ndarray, seg: np.ndarray | None = None, tau: np.ndarray | None = None):
         """``(udot, uddot, udddot)`` at path positions ``u`` [1/s, 1/s^2, 1/s^3 in u units].
 
         ``seg`` forces the segment each point belongs to (used at nodes, where
-        the ``"discontinuous"`` profile has two one-sided accelerations).
+        the ``"discontinuous"`` profile has two one-sided accelerations);
+        ``tau``, the offsets into those segments, if known more precisely than
+        ``u - u[seg]``.
         """
         u = np.asarray(u, dtype=float)
         seg = self.segment_of(u) if seg is None else seg
-        tau = u - self.u[seg]
+        tau = u - self.u[seg] if tau is None else np.asarray(tau, dtype=float)
         h = self.h[seg]
         kind = self.kind[seg]
         sd, sdd, sddd = (np.zeros_like(u) for _ in range(3))
@@ -145,49 +161,61 @@ class ExponentialProfile:
 
     def state(self, t: np.ndarray):
         """``(u, udot, uddot, udddot)`` at times ``t`` in ``[0, duration]``."""
-        u, seg = self._locate(t)
-        return (u, *self.derivatives(u, seg))
+        u, seg, tau = self._locate(t)
+        return (u, *self.derivatives(u, seg, tau))
 
     def u_of_t(self, t: np.ndarray) -> np.ndarray:
         """Path position ``u(t)`` for ``t`` in ``[0, duration]`` (inverse of ``t(u)``)."""
         return self._locate(t)[0]
 
     def _locate(self, t):
+        """``(u, seg, tau)`` at times ``t``.  Each time is located from the nearer end of
+        its segment (``dt`` after its start or ``rem`` before its end), so that the
+        offset is exact at both nodes: a cell of 1e-13 of the path next to the end of
+        a 2 s motion spans a few 1e-7 s, which ``t - t_node`` resolves only to 1e-9."""
         t = np.clip(np.asarray(t, dtype=float), 0.0, self.duration)
         seg = np.clip(np.searchsorted(self.t_nodes, t, side="right") - 1, 0, len(self.kind) - 1)
-        dt = t - self.t_nodes[seg]
+        dt = np.maximum(t - self.t_nodes[seg], 0.0)
+        rem = np.maximum(self.t_nodes[seg + 1] - t, 0.0)
         h = self.h[seg]
         tau = np.zeros_like(t)
         kind = self.kind[seg]
         b = self.beta
         rs, re = kind == RAMP_START, kind == RAMP_END
-        # ramp: t - t_start = exp(-la) h^beta dist^(1 - beta) / (1 - beta), solved for dist
-        for mask, elapsed in ((rs, dt[rs]), (re, self.seg_t[seg[re]] - dt[re])):
+        # ramp: time from the resting end = exp(-la) h^beta dist^(1 - beta) / (1 - beta), solved for dist
+        for mask, elapsed in ((rs, dt[rs]), (re, rem[re])):
             if mask.any():
                 s = seg[mask]
-                dist = (elapsed.clip(0.0, None) * (1 - b) * np.exp(self.la[s]) / h[mask] ** b) ** (1 / (1 - b))
+                dist = (elapsed * (1 - b) * np.exp(self.la[s]) / h[mask] ** b) ** (1 / (1 - b))
                 tau[mask] = dist if mask is rs else h[mask] - dist
         e = kind == EXP
-        if e.any():
-            tau[e] = self._invert_exp(seg[e], dt[e], h[e])
-        return np.clip(self.u[seg] + np.clip(tau, 0.0, h), self.u[0], self.u[-1]), seg
+        for mask, from_end, elapsed in ((e & (dt <= rem), False, dt), (e & (dt > rem), True, rem)):
+            if mask.any():
+                off = self._invert_exp(seg[mask], elapsed[mask], h[mask], from_end)
+                tau[mask] = h[mask] - off if from_end else off
+        tau = np.clip(tau, 0.0, h)
+        return np.clip(self.u[seg] + tau, self.u[0], self.u[-1]), seg, tau
 
-    def _invert_exp(self, seg, dt, h):
-        """Solve ``int_0^tau exp(-l) = dt`` on EXP segments by safeguarded Newton."""
+    def _invert_exp(self, seg, dt, h, from_end: bool = False):
+        """Solve ``int exp(-l) = dt`` over ``[0, d]`` (or ``[h - d, h]``, ``from_end``) for ``d``
+        on EXP segments, by safeguarded Newton."""
+        def l_at(d):  # l at distance d from the chosen end
+            return self._l_exp(seg, h[:, None] - d if from_end else d) if np.ndim(d) == 2 else \
+                self._l_exp(seg, h - d if from_end else d)
+
         lo, hi = np.zeros_like(dt), h.copy()
-        tau = h * np.clip(dt / self.seg_t[seg], 0.0, 1.0)
+        d = h * np.clip(dt / self.seg_t[seg], 0.0, 1.0)
         for _ in range(50):
-            F = tau * (_GL_W * np.exp(-self._l_exp(seg, tau[:, None] * _GL_X))).sum(axis=1) - dt
-            lo = np.where(F < 0, tau, lo)
-            hi = np.where(F > 0, tau, hi)
-            step = F * np.exp(self._l_exp(seg, tau))
-            new = tau - step
+            F = d * (_GL_W * np.exp(-l_at(d[:, None] * _GL_X))).sum(axis=1) - dt
+            lo = np.where(F < 0, d, lo)
+            hi = np.where(F > 0, d, hi)
+            new = d - F * np.exp(l_at(d))
             bad = (new < lo) | (new > hi)  # Newton left the bracket: bisect
             new = np.where(bad, 0.5 * (lo + hi), new)
-            if np.all(np.abs(new - tau) <= 4e-16 * (h + self.u[seg])):  # double precision reached
+            if np.all(np.abs(new - d) <= 4e-16 * h):  # double precision reached
                 return new
-            tau = new
-        return tau
+            d = new
+        return d
 
 
 @dataclass(frozen=True)
@@ -212,13 +240,14 @@ class ConstantAccelerationProfile:
     def duration(self) -> float:
         return float(self.t_nodes[-1])
 
-    def derivatives(self, u: np.ndarray, seg: np.ndarray | None = None):
-        """``(udot, uddot, udddot)`` at path positions ``u`` (segments ``seg`` if given)."""
+    def derivatives(self, u: np.ndarray, seg: np.ndarray | None = None, tau: np.ndarray | None = None):
+        """``(udot, uddot, udddot)`` at path positions ``u`` (segments ``seg``, offsets ``tau`` if given)."""
         u = np.asarray(u, dtype=float)
         if seg is None:
             seg = np.clip(np.searchsorted(self.u, u, side="right") - 1, 0, len(self.acc) - 1)
+        tau = u - self.u[seg] if tau is None else tau
         a = self.acc[seg]
-        sd = np.sqrt(np.maximum(self.sd[seg] ** 2 + 2.0 * a * (u - self.u[seg]), 0.0))
+        sd = np.sqrt(np.maximum(self.sd[seg] ** 2 + 2.0 * a * tau, 0.0))
         return sd, a, np.zeros_like(u)
 
     def state(self, t: np.ndarray):
@@ -234,14 +263,23 @@ class ConstantAccelerationProfile:
 class Parametrization:
     """Maps the QP unknowns ``x`` to the profile for one method on one grid.
 
-    Unknowns: ``"continuous"``: ``x = (l_0..l_N, k_0..k_N)``;
-    ``"discontinuous"``: ``x = (l_0..l_N)``.  Node unknowns inside a ramp are
-    unused and pinned to 0 by an equality row.
+    Unknowns: ``"continuous"``: ``x = (l_0..l_N, kappa_0..kappa_N)`` with
+    ``k_i = kappa_i / H_i`` and ``H_i`` the shorter cell next to node ``i``: ``k``
+    grows like ``1 / distance`` towards a resting or slow end, and measured in
+    its own cell's length every unknown stays of order one, whatever the
+    refinement (the QP is scale-free).  ``"discontinuous"``: ``x = (l_0..l_N)``.
+
+    ``boundary = (udot_0, uddot_0, udot_f, uddot_f)``.  Unknowns that the
+    equalities fix on their own (unused ramp nodes, ``l`` and ``k`` at a moving
+    end) are folded into the constants of :meth:`maps`: a row at a point that
+    depends on fixed unknowns only is a constant, and rows built on them would
+    carry coefficients such as ``q' / |g|`` with ``|g|`` a rounding error.
     """
 
-    def __init__(self, u: np.ndarray, method: str, rest_start: bool, rest_end: bool):
+    def __init__(self, u: np.ndarray, method: str, boundary):
         if method not in BETA:
             raise ValueError(method)
+        sd0, _, sdf, _ = boundary
         self.u = u
         self.h = np.diff(u)
         self.N = len(u) - 1
@@ -250,11 +288,17 @@ class Parametrization:
         self.continuous = method == "continuous"
         self.nx = 2 * (self.N + 1) if self.continuous else self.N + 1
         kind = np.full(self.N, EXP)
-        if rest_start:
+        if sd0 == 0:
             kind[0] = RAMP_START
-        if rest_end:
+        if sdf == 0:
             kind[-1] = RAMP_END
         self.kind = kind
+        self.col_scale = np.ones(self.nx)
+        if self.continuous:
+            H = np.minimum(np.r_[self.h[0], self.h], np.r_[self.h, self.h[-1]])
+            self.col_scale[self.N + 1:] = 1.0 / H  # k = kappa / H
+        self.A, self.b = self._equalities(*boundary)
+        self.fixed = self._fixed_unknowns()
 
     def il(self, i):
         return np.asarray(i)
@@ -265,6 +309,34 @@ class Parametrization:
     def anchor(self, seg: np.ndarray) -> np.ndarray:
         """Index of the ``l`` unknown that sets each segment's level."""
         return np.where(self.kind[seg] == RAMP_START, seg + 1, seg)
+
+    def to_x(self, l: np.ndarray, k: np.ndarray | None = None) -> np.ndarray:
+        """Unknowns from node values ``l`` (and ``k``)."""
+        return l.copy() if not self.continuous else np.r_[l, k] / self.col_scale
+
+    def _fixed_unknowns(self) -> np.ndarray:
+        """Values of the unknowns the equalities fix by themselves (NaN for the others)."""
+        A = self.A.tocsr()
+        val = np.full(self.nx, np.nan)
+        short = np.flatnonzero(np.diff(A.indptr) <= 2)  # boundary and ramp rows (trapezoid rows have 4)
+        for _ in range(2):  # a fixed unknown can fix its neighbour ("discontinuous" moving end)
+            for r in short:
+                cols = A.indices[A.indptr[r]:A.indptr[r + 1]]
+                coef = A.data[A.indptr[r]:A.indptr[r + 1]]
+                free = np.isnan(val[cols])
+                if free.sum() == 1:
+                    val[cols[free][0]] = (self.b[r] - coef[~free] @ val[cols[~free]]) / coef[free][0]
+        return val
+
+    def _fold(self, M: sp.csr_matrix, const: np.ndarray):
+        """Scale ``M``'s columns to ``x`` and move the fixed unknowns' part into ``const``."""
+        fixed = ~np.isnan(self.fixed)
+        if fixed.any():
+            const = const + M[:, fixed] @ self.fixed[fixed]
+        keep = sp.diags(np.where(fixed, 0.0, self.col_scale))
+        M = (M @ keep).tocsr()
+        M.eliminate_zeros()
+        return M, const
 
     def maps(self, seg: np.ndarray, tau: np.ndarray):
         """Affine maps ``l = L x + lc``, ``k = K x + kc`` at points ``(seg, tau)``.
@@ -313,10 +385,12 @@ class Parametrization:
                 (np.concatenate(v_), (np.concatenate(r_), np.concatenate(c_))), shape=(P, self.nx)
             )
 
-        return mat(Lr, Lc, Lv), lc, mat(Kr, Kc, Kv), kc
+        L, lc = self._fold(mat(Lr, Lc, Lv), lc)
+        K, kc = self._fold(mat(Kr, Kc, Kv), kc)
+        return L, lc, K, kc
 
-    def equalities(self, sd0: float, sdd0: float, sdf: float, sddf: float):
-        """Linear equalities ``A x = b``: trapezoid rule, ramp joins and boundary states.
+    def _equalities(self, sd0: float, sdd0: float, sdf: float, sddf: float):
+        """Linear equalities in ``(l, k)``: trapezoid rule, ramp joins and boundary states.
 
         - continuity and node consistency of ``l`` (trapezoid rule, from eq. 22),
         - ``k`` at a ramp's inner end equals the ramp's ``k`` (acceleration continuity),
@@ -358,6 +432,10 @@ class Parametrization:
                           shape=(len(b), self.nx))
         return A, np.array(b, dtype=float)
 
+    def equalities(self):
+        """``A x = b`` in the unknowns ``x`` (see :meth:`_equalities`)."""
+        return (self.A @ sp.diags(self.col_scale)).tocsr(), self.b
+
     def time_quadrature(self, order: int = 8):
         """``(L, lc, w)`` with traversal time ``T(x) = sum w exp(-(L x + lc))``.
 
@@ -373,18 +451,20 @@ class Parametrization:
         L, lc, _, _ = self.maps(seg, tau)
         ramps = np.flatnonzero(self.kind != EXP)
         if ramps.size:
-            Lr = sp.csr_matrix(
+            Lr, lr = self._fold(sp.csr_matrix(
                 (np.ones(ramps.size), (np.arange(ramps.size), self.anchor(ramps))),
                 shape=(ramps.size, self.nx),
-            )
+            ), np.zeros(ramps.size))
             L = sp.vstack([L, Lr]).tocsr()
-            lc = np.r_[lc, np.zeros(ramps.size)]
+            lc = np.r_[lc, lr]
             w = np.r_[w, self.h[ramps] / (1 - self.beta)]
         return L, lc, w
 
     def profile(self, x: np.ndarray) -> ExponentialProfile:
         """The time law described by unknowns ``x``."""
         seg = np.arange(self.N)
+        fixed = ~np.isnan(self.fixed)
+        x = np.where(fixed, self.fixed, x * self.col_scale)  # (l, k) at the nodes
         la = x[self.anchor(seg)]
         if self.continuous:
             ka, kb = x[self.ik(seg)], x[self.ik(seg + 1)]
@@ -393,4 +473,4 @@ class Parametrization:
         ramp = self.kind != EXP
         ka = np.where(ramp, 0.0, ka)
         kb = np.where(ramp, 0.0, kb)
-        return ExponentialProfile(self.u, self.kind, la, ka, kb, self.beta)
+        return ExponentialProfile(self.u, self.kind, la, ka, kb, self.beta, self.h)

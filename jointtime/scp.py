@@ -1,15 +1,32 @@
 """Sequential convex programming for the exponential time scaling (paper Sec. IV).
 
-Each iteration linearises the concave part of the acceleration rows around
-the previous iterate (eq. 29-30), builds the objective's quadratic model and
-solves one sparse QP (eq. 31).  The loop stops, as in the paper, when the
-iterate is feasible and the objective changed by less than a tolerance.
+The loop (:func:`solve`) reads as its steps; its state is one :class:`_State`:
 
-Limits must hold at every instant, not only at the sample points (notes,
-section 5), so after convergence the profile is checked densely inside every
-segment; where a limit is exceeded the worst point becomes a new sample
-point and the SCP continues from the current iterate.  A last, provable
-safeguard scales the whole motion down if a residual excess remains.
+1. **linearise**: every limit emits its rows at the sample points, the order-2
+   ones linearised around the current iterate (eqs. 29-30, see
+   :mod:`jointtime.constraints`), and the objective gets its quadratic model;
+2. **solve the QP** (eq. 31) on a working set of rows, adding any row the
+   solution breaks (:func:`_solve_qp`).  Around an infeasible iterate (the
+   first guess, or after a refinement) the linearised rows, inner
+   approximations, can have no common point although motions exist; the QP is
+   then solved in elastic (phase-1) form with one shared slack until the slack
+   vanishes;
+3. **accept**: the new iterate, with a line search on the true traversal time
+   (convex combinations of points of the linearised feasible set stay in it);
+4. **check and refine**: limits must hold at every instant, not only at the
+   sample points, so every feasible iterate is checked densely inside every
+   cell; where a limit is exceeded, the worst point becomes a new sample
+   point, the cell's bounds are tightened by the excess, and the loop goes on;
+5. **decide**: converged (objective change below ``tol``) or not.
+
+Exits, each with its status in :class:`ScpInfo`: ``"converged"``,
+``"max_iterations"`` (the last feasible iterate), ``"stopped early: ..."`` (a
+QP failed after a feasible iterate: that iterate).  Every failure goes
+through one decision, :func:`_no_motion`: TOPP-RA's reachability analysis on
+the same limits says whether any motion exists (:class:`InfeasibleError`) or
+our solver failed on a solvable problem (:class:`SolverError`, naming what was
+tried).  After the loop a last dense check and, rest-to-rest, a provable
+uniform slow-down remove a residual excess below ``refine_above``.
 """
 
 from __future__ import annotations
@@ -21,10 +38,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sp
 
-from .constraints import Points, Rows, kinematic_constraints, velocity_limit_curve
+from . import constraints as cons
+from .constraints import Points, Rows
 from .errors import InfeasibleError, SolverError
-from .limits import Limits
-from .path import JointPath
 from .qp import SOLVED, QPSolver
 from .scaling import EXP, RAMP_END, RAMP_START, ExponentialProfile, Parametrization, make_grid
 
@@ -117,11 +133,11 @@ class _UnitPath:
     interval = (0.0, 1.0)
     length = 1.0
 
-    def __init__(self, path: JointPath):
+    def __init__(self, path):
         self.base = path
         self.u0, self.L = path.interval[0], path.length
         self.dof = path.dof
-        self.knots = (path.knots_u - self.u0) / self.L  # the waypoints' parameters
+        self.knots_u = (np.asarray(path.knots_u, dtype=float) - self.u0) / self.L
 
     def __call__(self, v, order: int = 0) -> np.ndarray:
         return self.base(self.u0 + self.L * np.asarray(v, dtype=float), order) * self.L**order
@@ -130,51 +146,76 @@ class _UnitPath:
 def _to_path_units(p: ExponentialProfile, unit: _UnitPath, shift: float = 0.0) -> ExponentialProfile:
     """The profile in the original path parameter (``l + log L``, ``k / L``), ``l`` shifted by ``shift``."""
     L = unit.L
-    return ExponentialProfile(unit.u0 + L * p.u, p.kind, p.la + np.log(L) + shift, p.ka / L, p.kb / L, p.beta)
+    return ExponentialProfile(unit.u0 + L * p.u, p.kind, p.la + np.log(L) + shift, p.ka / L, p.kb / L, p.beta,
+                              L * p.h)
+
+
+def _order2_caps(limits, path, u):
+    """``(log curvature speed, path acceleration from rest)`` at ``u``, the smallest over order-2 limits."""
+    l_curv, alpha = np.full(len(u), np.inf), np.full(len(u), np.inf)
+    for lim in limits:
+        if lim.order == 2:
+            lc, al = cons.speed_caps(lim.coefficients(path, u))
+            l_curv, alpha = np.minimum(l_curv, lc), np.minimum(alpha, al)
+    return l_curv, alpha
+
+
+def _order1_cap(limits, coeffs) -> np.ndarray:
+    """``log`` of the largest path speed the order-1 limits allow at each point (+inf if none)."""
+    out = np.inf
+    for lim, cf in zip(limits, coeffs):
+        if lim.order == 1:
+            out = np.minimum(out, cons.log_speed_limit(cf))
+    return np.broadcast_to(out, (len(coeffs[0]),)) if np.ndim(out) == 0 else out
 
 
 class _Problem:
     """One method on one grid: sample points, equalities, objective pieces."""
 
-    def __init__(self, path: JointPath, limits: Limits, method: str, opts: Options, boundary):
+    def __init__(self, path: _UnitPath, limits, method: str, opts: Options, boundary):
         sd0, sdd0, sdf, sddf = boundary
-        u0, uf = path.interval
-        L = uf - u0
+        self.path, self.limits, self.opts, self.boundary = path, limits, opts, boundary
+        _, alpha_ends = _order2_caps(limits, path, np.array([0.0, 1.0]))
 
-        def end_cell(sd, sdd):
+        def end_cell(sd, sdd, alpha):
+            """The first cell at an end: the rest ramp, or at a moving end the distance over
+            which the speed can change by a bounded factor.  From ``udot = sd`` with the path
+            acceleration ``alpha`` the joint limits allow, ``udot^2`` changes by ``sd^2`` over
+            ``sd^2 / (2 alpha)``; with ``k = uddot / udot^2`` pinned by the boundary
+            acceleration, ``udot`` changes by ``e^(k h)`` over ``h``.  Both tend to 0 with
+            ``sd``, so a slowly moving end gets the grid of a resting one and more."""
             if sd == 0:
-                return opts.ramp_fraction * L
+                return opts.ramp_fraction
+            cands = [sd**2 / (2.0 * alpha)] if np.isfinite(alpha) else []
             k = abs(sdd) / sd**2
-            # cells shorter than the profile's own length scale 1/k: with k pinned
-            # over the first cell ("discontinuous") the acceleration grows by e^(2 k h)
-            return 0.05 / k if k > 0 else None
+            if k > 0:
+                cands.append(0.05 / k)
+            return min(cands) if cands else None
 
-        grid = make_grid(u0, uf, opts.segments, (end_cell(sd0, sdd0), end_cell(sdf, sddf)), opts.grading)
-        self.path, self.limits, self.opts = path, limits, opts
-        self.boundary = boundary
-        self.param = Parametrization(grid, method, sd0 == 0, sdf == 0)
-        self.constraints = kinematic_constraints(limits)
-        self.A, self.b = self.param.equalities(sd0, sdd0, sdf, sddf)
+        grid = make_grid(0.0, 1.0, opts.segments, (end_cell(sd0, sdd0, alpha_ends[0]),
+                                                   end_cell(sdf, sddf, alpha_ends[1])),
+                         opts.grading, ramp=opts.ramp_fraction)
+        self.param = Parametrization(grid, method, boundary)
+        self.A, self.b = self.param.equalities()
         self.Lq, self.lcq, self.wq = self.param.time_quadrature()
         self.l_reach = self._reachable_speed()
+        self._dense_cache: dict = {}
         seg, tau = self._initial_samples()
-        self.set_points(seg, tau, np.ones(len(seg)))
-        self._dense = None  # cached path derivatives at the dense check samples
+        self.pts = self._points(seg, tau, np.ones(len(seg)))
         self._paper = None
 
     def _reachable_speed(self) -> float:
-        """``log`` of a path speed the motion cannot exceed, times e (a finite cap where
-        ``s(u)`` is unbounded): ``udot^2 <= udot_0^2 + udot_f^2 + 2 alpha L`` with ``alpha``
-        the largest path acceleration the joint limits allow anywhere on the grid."""
-        dq = self.path(self.param.u, 1)
-        lmax = velocity_limit_curve(dq, self.limits.velocity)
-        with np.errstate(divide="ignore"):
-            alpha = np.min(self.limits.acceleration / np.abs(dq), axis=1)
+        """``log`` of a path speed the motion cannot exceed, times e (a finite cap where the
+        order-1 limits leave ``udot`` unbounded): ``udot^2 <= udot_0^2 + udot_f^2 + 2 alpha L``
+        with ``alpha`` the largest path acceleration the order-2 limits allow anywhere on the grid."""
+        u = self.param.u
+        _, alpha = _order2_caps(self.limits, self.path, u)
         alpha = alpha[np.isfinite(alpha)]
         sd0, _, sdf, _ = self.boundary
         if alpha.size:
-            return 0.5 * float(np.log(sd0**2 + sdf**2 + 2.0 * alpha.max() * self.path.length)) + 1.0
-        finite = lmax[np.isfinite(lmax)]
+            return 0.5 * float(np.log(sd0**2 + sdf**2 + 2.0 * alpha.max())) + 1.0
+        l1 = _order1_cap(self.limits, [lim.coefficients(self.path, u) for lim in self.limits])
+        finite = l1[np.isfinite(l1)]
         return float(finite.max()) + 1.0 if finite.size else 20.0
 
     def _initial_samples(self):
@@ -195,19 +236,18 @@ class _Problem:
             tau.append(f * h)
         return np.concatenate(seg), np.concatenate(tau)
 
-    def set_points(self, seg, tau, margin):
+    def _points(self, seg, tau, margin, old: Points | None = None) -> Points:
+        """Sample points ``(seg, tau)``; the first ``len(old)`` are ``old``'s (coefficients reused)."""
         u = self.param.u[seg] + tau
-        dq, ddq = self.path(u, 1), self.path(u, 2)
         L, lc, K, kc = self.param.maps(seg, tau)
-        lmax = velocity_limit_curve(dq, self.limits.velocity)
-        p = self.param
-        pinned = np.diff(K.indptr) == 0  # inside a rest ramp
-        if p.kind[0] == EXP:  # moving start: k(u0) is fixed by the boundary acceleration
-            pinned |= (seg == 0) & (tau == 0)
-        if p.kind[-1] == EXP:
-            pinned |= (seg == p.N - 1) & (tau == p.h[-1])
-        self.pts = Points(seg, tau, u, dq, ddq, L, lc, K, kc, lmax, np.minimum(lmax, self.l_reach),
-                          margin, pinned)
+        n_old = 0 if old is None else len(old)
+        coeffs = []
+        for i, lim in enumerate(self.limits):
+            new = lim.coefficients(self.path, u[n_old:])
+            cons.check_statically_feasible(lim, new, u[n_old:], self.path.L, self.path.u0)
+            coeffs.append(new if old is None else cons.Coefficients.concat([old.coeffs[i], new]))
+        l_cap = np.minimum(_order1_cap(self.limits, coeffs), self.l_reach)
+        return Points(seg, tau, u, L, lc, K, kc, tuple(coeffs), l_cap, margin)
 
     def refine(self, cells, tau, worst):
         """Add a sample point at ``tau`` in each of ``cells`` and tighten the cells' bounds.
@@ -220,20 +260,21 @@ class _Problem:
         factor = np.ones(self.param.N)
         factor[cells] = 1.0 / worst
         margin = np.r_[self.pts.margin * factor[self.pts.seg], factor[cells]]
-        self.set_points(np.r_[self.pts.seg, cells], np.r_[self.pts.tau, tau], margin)
+        self.pts = self._points(np.r_[self.pts.seg, cells], np.r_[self.pts.tau, tau], margin, self.pts)
 
     def rows(self, lin, slack=None) -> Rows:
-        """All constraint rows, linearised at ``lin``."""
-        return Rows.concat([c.rows(self.pts, lin, slack) for c in self.constraints])
+        """All rows of all limits, linearised at ``lin = (l, k)`` at the points."""
+        return Rows.concat([cons.rows(lim.order, self.pts, cf, lin, slack)
+                            for lim, cf in zip(self.limits, self.pts.coeffs)])
 
     def lk(self, x):
         return self.pts.L @ x + self.pts.lc, self.pts.K @ x + self.pts.kc
 
-    def ratio_at_points(self, x):
+    def ratio_at_points(self, x) -> float:
         l, k = self.lk(x)
         sd = np.exp(l)
-        sdd = k * sd**2
-        return max(c.ratio(self.pts.dq, self.pts.ddq, sd, sdd).max() for c in self.constraints)
+        return max(float(cons.ratios(lim.order, cf, sd, k * sd**2, shifted=True).max())
+                   for lim, cf in zip(self.limits, self.pts.coeffs))
 
     def time(self, x) -> float:
         return float(np.sum(self.wq * np.exp(-(self.Lq @ x + self.lcq))))
@@ -245,11 +286,13 @@ class _Problem:
         return float(np.sum((x[i] - ls) ** 2))
 
     def _paper_nodes(self):
-        """Node indices and ``log s(u_i)`` entering eq. (28)."""
+        """Node indices and the capped ``log s(u_i)`` entering eq. (28)."""
         if self._paper is None:
             p = self.param
             nodes = np.unique(p.anchor(np.arange(p.N)))
-            ls = velocity_limit_curve(self.path(p.u[nodes], 1), self.limits.velocity)
+            nodes = nodes[np.isnan(p.fixed[nodes])]
+            u = p.u[nodes]
+            ls = _order1_cap(self.limits, [lim.coefficients(self.path, u) for lim in self.limits])
             self._paper = nodes, np.minimum(ls, self.l_reach)
         return self._paper
 
@@ -257,7 +300,7 @@ class _Problem:
         """``(P, c)`` of the QP objective ``0.5 x'Px + c'x`` for ``phase`` "paper" or "time"."""
         nx = self.param.nx
         reg = sp.identity(nx, format="csc") * 1e-9
-        if phase == "paper":  # eq. (28)
+        if phase == "paper":  # eq. (28) on the free l unknowns
             i, ls = self._paper_nodes()
             w = np.zeros(nx)
             w[i] = 2.0
@@ -270,130 +313,91 @@ class _Problem:
         grad = -(self.Lq.T @ e) / T
         return H + reg, grad - H @ x
 
-    def initial_x(self, boundary=None):
-        """A first profile: constant path acceleration from/to the boundary speeds, capped by s(u).
+    def initial_x(self):
+        """A first profile: constant path acceleration from/to the boundary speeds, capped.
 
         ``udot^2 = udot_end^2 + 2 alpha dist`` near each end, with ``alpha`` the
-        path acceleration the joint limits allow at that end, and the velocity
-        limit curve elsewhere; ``k`` is its log-derivative.  This is only the
-        point the first QP linearises around.
+        path acceleration the limits allow at that end, the speed caps
+        elsewhere (the order-1 limits, and the speed at which the path's
+        curvature alone uses an order-2 limit, ``k = 0``); ``k`` is its
+        log-derivative.  This is only the point the first QP linearises around.
         """
         p = self.param
-        u0, uf = self.path.interval
-        dq = self.path(p.u, 1)
-        l0 = velocity_limit_curve(dq, self.limits.velocity)
-        l0 = np.minimum(l0, self.l_reach)
-        # ... and by the speed at which the path's curvature alone uses the
-        # acceleration limits (k = 0), so the first linearisation is near the mark
-        ddq = self.path(p.u, 2)
-        with np.errstate(divide="ignore"):
-            l_curv = 0.5 * np.log(np.min(self.limits.acceleration / np.abs(ddq), axis=1))
+        u = p.u
+        l0 = np.minimum(_order1_cap(self.limits, [lim.coefficients(self.path, u) for lim in self.limits]),
+                        self.l_reach)
+        l_curv, alpha = _order2_caps(self.limits, self.path, u)
         l0 = np.minimum(l0, l_curv)
-        k0 = np.gradient(l0, p.u)
-        sd0, _, sdf, _ = self.boundary
-        for sd, dist, node, sign in ((sd0, p.u - u0, 0, 1.0), (sdf, uf - p.u, -1, -1.0)):
-            with np.errstate(divide="ignore"):
-                alpha = np.min(self.limits.acceleration / np.abs(dq[node]))
-            if not np.isfinite(alpha):
+        k0 = np.gradient(l0, u) if np.isfinite(l0).all() else np.zeros_like(l0)
+        sd0, sdd0, sdf, sddf = self.boundary
+        for sd, dist, node, sign in ((sd0, u, 0, 1.0), (sdf, 1.0 - u, -1, -1.0)):
+            a_end = alpha[node]
+            if not np.isfinite(a_end):
                 continue
-            sq = sd**2 + 2.0 * alpha * dist
+            sq = sd**2 + 2.0 * a_end * dist
             with np.errstate(divide="ignore", over="ignore"):
                 l_acc = 0.5 * np.log(sq)
-                k_acc = sign * alpha / np.maximum(sq, 1e-300)
+                k_acc = sign * a_end / np.maximum(sq, 1e-300)
             use = l_acc < l0
             l0 = np.where(use, l_acc, l0)
             k0 = np.where(use, k_acc, k0)
         l0 = np.where(np.isfinite(l0), l0, 0.0)
-        # moving ends: start exactly on the boundary state, so that the rows at
-        # the (pinned) boundary nodes are linearised at their true |g|
-        sd0, sdd0, sdf, sddf = self.boundary
-        if sd0 > 0:
+        k0 = np.where(np.isfinite(k0), k0, 0.0)
+        if sd0 > 0:  # moving ends: start exactly on the boundary state
             l0[0], k0[0] = np.log(sd0), sdd0 / sd0**2
         if sdf > 0:
             l0[-1], k0[-1] = np.log(sdf), sddf / sdf**2
-        if p.continuous:
-            return np.r_[l0, k0]
-        if sd0 > 0:  # k of the first cell is (l_1 - l_0) / h_0
-            l0[1] = l0[0] + p.h[0] * k0[0]
-        if sdf > 0:
-            l0[-2] = l0[-1] - p.h[-1] * k0[-1]
-        return l0
-
-    def _ratios(self, profile: ExponentialProfile, seg, tau, dq=None, ddq=None):
-        """True limit ratios of each constraint at points ``(seg, tau)``, shape (n_c, P)."""
-        u = self.param.u[seg] + tau
-        sd, sdd, _ = profile.derivatives(u, seg)
-        if dq is None:
-            dq, ddq = self.path(u, 1), self.path(u, 2)
-        return np.array([c.ratio(dq, ddq, sd, sdd) for c in self.constraints])
+        if not p.continuous:
+            if sd0 > 0:  # k of the first cell is (l_1 - l_0) / h_0
+                l0[1] = l0[0] + p.h[0] * k0[0]
+            if sdf > 0:
+                l0[-2] = l0[-1] - p.h[-1] * k0[-1]
+            return p.to_x(l0)
+        return p.to_x(l0, k0)
 
     def dense_check(self, profile: ExponentialProfile):
-        """Worst ratio of each constraint in each cell, and where the overall worst sits.
-
-        Samples ``check_points`` per piece (the cells, split further at the
-        path's waypoints, where the path's curvature changes character), then
-        zooms in around each piece's worst sample (half as many points, within
-        one sample spacing) so that a peak between samples is located to a
-        fraction of the spacing.  Returns ``(per_constraint (n_c, N), worst (N,),
-        tau_of_worst (N,))``.
-        """
-        p, m = self.param, self.opts.check_points
-        N = p.N
-        f = (np.arange(m) + 0.5) / m
-        if self._dense is None:  # the first-level samples are fixed: evaluate the path once
-            edges = np.unique(np.r_[p.u, self.path.knots[(self.path.knots > 0) & (self.path.knots < 1)]])
-            a, w = edges[:-1], np.diff(edges)
-            cell = np.clip(np.searchsorted(p.u, a + 0.5 * w, side="right") - 1, 0, N - 1)
-            tau = (a - p.u[cell])[:, None] + w[:, None] * f
-            cells = np.repeat(cell, m)
-            u = p.u[cells] + tau.ravel()
-            first = np.r_[0, np.flatnonzero(np.diff(cell)) + 1]  # first piece of each cell
-            self._dense = (cell, w, tau, first, self.path(u, 1), self.path(u, 2))
-        cell, w, tau, first, dq, ddq = self._dense
-        n = len(cell)
-        r = self._ratios(profile, np.repeat(cell, m), tau.ravel(), dq, ddq).reshape(-1, n, m)
-        j = r.max(axis=0).argmax(axis=1)
-        centre = tau[np.arange(n), j]
-        mz = max(m // 2, 2)
-        zoom = (np.arange(mz) + 0.5) / mz * 2.0 - 1.0  # in (-1, 1) sample spacings
-        tau2 = np.clip(centre[:, None] + zoom[None, :] * w[:, None] / m, 0.0, p.h[cell][:, None])
-        r2 = self._ratios(profile, np.repeat(cell, mz), tau2.ravel()).reshape(-1, n, mz)
-        per_piece = np.maximum(r.max(axis=2), r2.max(axis=2))
-        k = r2.max(axis=0).argmax(axis=1)
-        best2 = r2.max(axis=0)[np.arange(n), k]
-        best1 = r.max(axis=0)[np.arange(n), j]
-        where_piece = np.where(best2 >= best1, tau2[np.arange(n), k], centre)
-        worst_piece = np.maximum(best1, best2)
-        per = np.maximum.reduceat(per_piece, first, axis=1)
-        worst = np.maximum.reduceat(worst_piece, first)
-        hit = np.flatnonzero(worst_piece >= worst[cell])
-        _, pick = np.unique(cell[hit], return_index=True)
-        return per, worst, where_piece[hit[pick]]
+        """Per cell: worst shifted ratio (n_limits, N), overall worst (N,), ``tau`` of the worst (N,)."""
+        chk = cons.dense_check(self.path, profile, self.limits, self.opts.check_points, self._dense_cache)
+        first = np.r_[0, np.flatnonzero(np.diff(chk.piece_cell)) + 1]
+        per = np.maximum.reduceat(chk.piece_worst, first, axis=1)
+        piece_all = chk.piece_worst.max(axis=0)
+        worst = np.maximum.reduceat(piece_all, first)
+        cells = chk.piece_cell[first]
+        hit = np.flatnonzero(piece_all >= worst[np.searchsorted(cells, chk.piece_cell)])
+        _, pick = np.unique(chk.piece_cell[hit], return_index=True)
+        tau = chk.piece_tau[hit[pick]]
+        return per, worst, tau
 
 
-def _check_boundary(path: JointPath, limits: Limits, boundary):
-    sd0, sdd0, sdf, sddf = boundary
+def _boundary_values(limits, path, boundary):
+    """Each limit's true ratio at the two ends, for the boundary states ``(sd0, sdd0, sdf, sddf)``."""
     u0, uf = path.interval
-    for where, u, sd, sdd in (("start", u0, sd0, sdd0), ("end", uf, sdf, sddf)):
-        dq, ddq = path(u, 1)[0], path(u, 2)[0]
-        vel = np.abs(dq * sd)
-        acc = np.abs(dq * sdd + ddq * sd**2)
-        for name, val, bound in (("velocity", vel, limits.velocity), ("acceleration", acc, limits.acceleration)):
-            j = int(np.argmax(val / bound))
-            if val[j] > bound[j] * (1 + 1e-9):
+    sd = np.array([boundary[0], boundary[2]])
+    sdd = np.array([boundary[1], boundary[3]])
+    for lim in limits:
+        cf = lim.coefficients(path, np.array([u0, uf]))
+        yield lim, cf, cons.values(lim.order, cf, sd, sdd), cons.ratios(lim.order, cf, sd, sdd)
+
+
+def check_boundary(path, limits, boundary) -> None:
+    """Raise :class:`InfeasibleError` if a boundary state breaks a limit (naming the joint)."""
+    for lim, cf, val, r in _boundary_values(limits, path, boundary):
+        for e, where in enumerate(("start", "end")):
+            j = int(np.argmax(r[e]))
+            if r[e, j] > 1 + 1e-9:
+                bound = cf.hi[e, j] if val[e, j] >= 0 else cf.lo[e, j]
                 raise InfeasibleError(
-                    f"{where} state: joint {j} {name} {val[j]:.6g} exceeds its limit {bound[j]:.6g}"
-                )
+                    f"{where} state: joint {j} {lim.name} {val[e, j]:.6g} exceeds its limit {bound:.6g}")
 
 
-def _no_motion(path: JointPath, limits: Limits, boundary, what: str):
-    """Raise the right error when the SCP finds no feasible profile.
+def _no_motion(path, limits, boundary, what: str):
+    """Raise the right error when the SCP finds no valid profile.
 
     The SCP's failure alone proves nothing (its rows are inner approximations
     on a finite grid), so TOPP-RA's reachability analysis decides: if it finds
-    no motion either the problem is infeasible; if it does, our grid was too
-    coarse for it (TOPP-RA cannot impose boundary accelerations, so those are
-    left out of its check).
+    no motion either the problem is infeasible; if it does, our solver failed
+    (TOPP-RA cannot impose boundary accelerations, so those are left out of its
+    check).
     """
     from .baselines import toppra_profile
 
@@ -405,13 +409,15 @@ def _no_motion(path: JointPath, limits: Limits, boundary, what: str):
             f"TOPP-RA's reachability analysis: {e}); {what}"
         ) from None
     raise SolverError(
-        f"no feasible profile found although TOPP-RA finds a motion for the boundary speeds: {what}; "
+        f"no valid profile found although TOPP-RA finds a motion for the boundary speeds: {what}; "
         "a finer grid (option segments) or a smaller boundary acceleration may help"
     )
 
 
 #: Price of breaking the linearised rows by one (log) unit in elastic mode.
 ELASTIC_WEIGHT = 1e3
+#: Elastic iterations allowed before the SCP gives up finding a feasible iterate.
+MAX_ELASTIC = 12
 
 
 def _solve_elastic(qp: QPSolver, P, c, A, b, G, h):
@@ -432,190 +438,195 @@ def _solve_elastic(qp: QPSolver, P, c, A, b, G, h):
 
 
 @dataclass
-class _QPState:
-    """The QP side of the SCP: the solver, whether it is in elastic mode, counters."""
+class _State:
+    """Everything the SCP loop changes."""
 
+    x: np.ndarray
     qp: QPSolver
-    elastic: bool = False
+    phase: str
+    feasible: bool = False  # x meets every limit at the sample points
+    elastic: bool = False  # the QPs are solved in phase-1 form
+    prev: float | None = None  # objective of the previous iterate (same phase)
+    refinements: int = 0
     elastic_iterations: int = 0
     qp_solves: int = 0
     qp_time: float = 0.0
+    t_rows: float = 0.0
+    t_model: float = 0.0
+    t_check: float = 0.0
+    history: list = field(default_factory=list)
+    durations: list = field(default_factory=list)
+    phases: list = field(default_factory=list)
 
 
-def _solve_linearised(st: _QPState, prob: "_Problem", rows: Rows, active, P, c, x_feasible, no_motion):
-    """One SCP iteration's QP, with the working set and the fall-backs.
+def _solve_qp(st: _State, prob: _Problem, rows: Rows, active, P, c):
+    """Step 2: the QP of one iteration on a working set; returns ``(x or None, statuses tried)``.
 
     Solves with the ``active`` rows, adding rows the solution breaks (and those
     within 5 % of their bound) until none is broken.  When PIQP does not
-    solve: all rows; elastic mode if the iterate is infeasible (the
-    linearisation around it, an inner approximation, can be empty although
-    motions exist); a fresh solver with more iterations.  Returns ``(result,
-    statuses tried)``; in elastic mode ``result.x`` is the ``x`` part.
+    solve: all rows (a left-out row may be what bounds the QP); then, if the
+    iterate is infeasible, elastic mode (an empty QP is often reported as
+    "max iterations" rather than certified infeasible).
     """
     tried = []
-    for _ in range(12):
+    everything = ~rows.redundant(prob.pts)  # "all rows" below: all that can bind
+    while True:
         if st.elastic:  # all rows: the slack must see every broken one
-            active[:] = True
+            active |= everything
         G = rows.matrix(prob.pts, active, prob.param.nx)
         if st.elastic:
-            res, x_el, sigma = _solve_elastic(st.qp, P, c, prob.A, prob.b, G, rows.h[active])
+            res, x, sigma = _solve_elastic(st.qp, P, c, prob.A, prob.b, G, rows.h[active])
         else:
             res = st.qp.solve(P, c, prob.A, prob.b, G, rows.h[active])
+            x = res.x
         st.qp_time += res.setup_time + res.solve_time
         st.qp_solves += 1
         if res.status != SOLVED:
-            tried.append(f"{res.status} ({st.qp.size})")
-            if not active.all():  # a left-out row may be what bounds the QP
-                active[:] = True
-            elif res.status == "PIQP_PRIMAL_INFEASIBLE" and not x_feasible and not st.elastic:
+            tried.append(f"{res.status} ({st.qp.size}{', elastic' if st.elastic else ''})")
+            if not active[everything].all():
+                active |= everything
+            elif not st.feasible and not st.elastic:  # the phase-1 QP always has a solution
                 st.elastic = True
-            elif len(tried) < 4:  # once more from a fresh factorisation, more iterations
-                st.qp = QPSolver(max_iter=2000)
             else:
-                return res, tried
+                return None, tried
             continue
-        if st.elastic:
+        value = rows.values(prob.pts, x)
+        broken = ~active & (value > rows.h + 1e-9)
+        if st.elastic and not broken.any():
             st.elastic_iterations += 1
             st.elastic = sigma > 1e-7  # leave elastic mode once no row needs the slack
-            if st.elastic and st.elastic_iterations >= 12:
-                no_motion(f"{st.elastic_iterations} elastic SCP iterations still break a "
-                          f"linearised limit by {sigma:.3g} (log units)")
-            return dataclasses.replace(res, x=x_el), tried
-        value = rows.values(prob.pts, res.x)
-        if not (~active & (value > rows.h + 1e-9)).any():
-            return res, tried
+            return x, tried
+        if not broken.any():
+            return x, tried
         # rows are in log form (value - h ~ log of the limit ratio near the
         # tangent): with the broken ones also take those within 5 % of their
         # bound, which would likely break at the next solve
         active |= value > rows.h - 0.05
-    return res, tried
 
 
-def solve(path: JointPath, limits: Limits, method: str, opts: Options, boundary) -> tuple:
+def _accept(st: _State, prob: _Problem, x_qp: np.ndarray) -> None:
+    """Step 3: the new iterate; a line search on the true time once feasible in phase "time"."""
+    x_new = x_qp
+    if st.feasible and st.phase == "time":
+        T_old = prob.time(st.x)
+        for alpha in (1.0, 0.5, 0.25, 0.125, 0.0):
+            x_new = st.x + alpha * (x_qp - st.x)
+            if prob.time(x_new) <= T_old:
+                break
+    st.x = x_new
+    st.history.append(prob.objective_value(x_new, st.phase))
+    st.durations.append(prob.time(x_new))
+    st.phases.append(st.phase)
+    st.feasible = not st.elastic and prob.ratio_at_points(x_new) <= 1 + 1e-6
+
+
+def _refine(st: _State, prob: _Problem, refine_above: float) -> bool:
+    """Step 4: dense check of a feasible iterate; refine the cells that exceed a limit."""
+    t0 = time.perf_counter()
+    _, worst, where = prob.dense_check(prob.param.profile(st.x))
+    st.t_check += time.perf_counter() - t0
+    bad = np.flatnonzero(worst > 1 + refine_above)
+    if not bad.size:
+        return False
+    st.refinements += 1
+    prob.refine(bad, where[bad], worst[bad])
+    st.feasible = False
+    return True
+
+
+def solve(path, limits, method: str, opts: Options, boundary) -> tuple:
     """Run the SCP; returns ``(profile, ScpInfo)``.
 
+    ``limits`` is a sequence of limit objects (:mod:`jointtime.constraints`);
     ``boundary = (udot_0, uddot_0, udot_f, uddot_f)`` in the path's parameter.
     """
     t_start = time.perf_counter()
-    _check_boundary(path, limits, boundary)
+    check_boundary(path, limits, boundary)
     unit = _UnitPath(path)
     boundary_in = boundary
     boundary = tuple(b / unit.L for b in boundary)  # udot and uddot both scale by 1 / L
     prob = _Problem(unit, limits, method, opts, boundary)
-    x = prob.initial_x(boundary)
-    x_feasible = False
-    lin = prob.lk(x)
-    slack = opts.initial_slack  # used by the first iteration only (eq. 29 at k = 0)
     # The time objective's quadratic model only trusts steps of about one
     # e-fold in udot, so from a poor start it would crawl; eq. (28) has no such
     # limit.  "time" therefore runs (28) to convergence first, then polishes.
-    phase = "paper"
+    st = _State(x=prob.initial_x(), qp=QPSolver(), phase="paper")
     # a uniform slow-down would break moving boundary states, so refine fully there
     can_scale = boundary[0] == 0 and boundary[2] == 0
     refine_above = opts.refine_above if can_scale else 1e-7
-    history, durations, phases = [], [], []
-    t_rows = t_model = 0.0
-    st = _QPState(QPSolver())
 
-    def no_motion(what: str):
-        _no_motion(path, limits, boundary_in, f"{what} on a grid of {prob.param.N} cells")
+    def fail(what: str):
+        _no_motion(path, limits, boundary_in, f"{what} (grid of {prob.param.N} cells, "
+                                              f"{st.refinements} refinements)")
 
-    refinements = 0
+    slack = opts.initial_slack  # the paper's J^0, first iteration only
     status = "max_iterations"
-    prev = None
     for it in range(opts.max_iterations):
         t0 = time.perf_counter()
-        rows = prob.rows(lin, slack)
-        # Working set: rows whose limit the iterate is far from stay out of the
-        # QP; if the solution breaks one of them it joins and the QP is solved
-        # again, so the result is the optimum of the full QP.
+        rows = prob.rows(prob.lk(st.x), slack)  # 1. linearise
+        # working set: rows far below their bound stay out while the QP keeps them
         active = rows.score >= opts.active_threshold if slack is None else np.ones(len(rows), bool)
         slack = None
         t1 = time.perf_counter()
-        P, c = prob.objective_model(x, phase)
-        t_rows += t1 - t0
-        t_model += time.perf_counter() - t1
-        res, tried = _solve_linearised(st, prob, rows, active, P, c, x_feasible, no_motion)
-        if res.status != SOLVED:
-            what = "PIQP returned " + ", then ".join(tried) + " (all rows, elastic, fresh solver)"
-            if st.elastic and res.status != "PIQP_PRIMAL_INFEASIBLE":  # (the phase-1 QP is always feasible)
-                no_motion(f"the elastic (phase-1) QP failed after {st.elastic_iterations} iterations: {what}")
-            if not x_feasible:
-                raise SolverError(f"SCP iteration {it + 1}: {what}")
+        P, c = prob.objective_model(st.x, st.phase)
+        st.t_rows += t1 - t0
+        st.t_model += time.perf_counter() - t1
+        x_qp, tried = _solve_qp(st, prob, rows, active, P, c)  # 2. solve the QP
+        if x_qp is None:
+            what = f"SCP iteration {it + 1}: PIQP returned " + ", then ".join(tried)
+            if not st.feasible:
+                fail(what)
             status = f"stopped early: {what}"  # keep the last feasible iterate
             break
-        x_new = res.x
-        if x_feasible and phase == "time":
-            # line search on the true traversal time; convex combinations of
-            # feasible points of the linearised problem stay feasible (inner approx.)
-            T_old = prob.time(x)
-            for alpha in (1.0, 0.5, 0.25, 0.125, 0.0):
-                x_new = x + alpha * (res.x - x)
-                if prob.time(x_new) <= T_old:
-                    break
-        x = x_new
-        lin = prob.lk(x)
-        obj = prob.objective_value(x, phase)
-        history.append(obj)
-        durations.append(prob.time(x))
-        phases.append(phase)
-        x_feasible = prob.ratio_at_points(x) <= 1 + 1e-6
-        tol = opts.tol if phase == opts.objective else 10 * opts.tol  # (28) only warms up "time"
-        converged = x_feasible and prev is not None and abs(obj - prev) <= tol * max(abs(obj), 1e-12)
-        prev = obj
-        if x_feasible and refinements < opts.max_refinements:
-            # check between the sample points as soon as the iterate is feasible,
-            # so that refinement and convergence proceed together
-            _, worst, where = prob.dense_check(prob.param.profile(x))
-            bad = np.flatnonzero(worst > 1 + refine_above)
-            if bad.size:
-                refinements += 1
-                prob.refine(bad, where[bad], worst[bad])
-                lin = prob.lk(x)
-                x_feasible = False
-                continue
-        if not converged:
+        if st.elastic and st.elastic_iterations >= MAX_ELASTIC:
+            fail(f"{st.elastic_iterations} elastic SCP iterations still break a linearised limit")
+        _accept(st, prob, x_qp)  # 3. accept
+        obj = st.history[-1]
+        tol = opts.tol if st.phase == opts.objective else 10 * opts.tol  # (28) only warms up "time"
+        converged = st.feasible and st.prev is not None and abs(obj - st.prev) <= tol * max(abs(obj), 1e-12)
+        st.prev = obj
+        if st.feasible and st.refinements < opts.max_refinements and _refine(st, prob, refine_above):
+            continue  # 4. refined: the iterate is no longer feasible at the new points
+        if not converged:  # 5. decide
             continue
-        if phase != opts.objective:  # (28) converged: polish the traversal time
-            phase, prev = opts.objective, None
+        if st.phase != opts.objective:  # (28) converged: polish the traversal time
+            st.phase, st.prev = opts.objective, None
             continue
         status = "converged"
         break
-    else:
-        if not x_feasible:
-            raise SolverError(f"SCP found no feasible iterate in {opts.max_iterations} iterations")
-    profile = prob.param.profile(x)
-    per_kind, worst, _ = prob.dense_check(profile)
+    if not st.feasible:
+        fail(f"no feasible iterate in {len(st.history)} SCP iterations")
+    profile = prob.param.profile(st.x)
+    t0 = time.perf_counter()
+    per_limit, worst, _ = prob.dense_check(profile)
+    st.t_check += time.perf_counter() - t0
     worst_ratio = float(worst.max())
     shift = 0.0
     if worst_ratio > 1.0:
         if not can_scale:
             if worst_ratio > 1 + 1e-6:
-                raise SolverError(
-                    f"limits exceeded by {worst_ratio - 1:.2e} (relative) after {refinements} "
-                    "refinements, and a uniform slow-down would change the moving boundary states"
-                )
+                fail(f"limits exceeded by {worst_ratio - 1:.2e} (relative) after {st.refinements} "
+                     "refinements, and a uniform slow-down would change the moving boundary states")
         else:
-            # udot -> c udot scales a limit of order m (velocity 1, acceleration 2) by c^m
-            # and keeps k: a provable fix that leaves rest-to-rest boundaries intact
-            scale = min(float(r.max()) ** (-1.0 / c.order)
-                        for c, r in zip(prob.constraints, per_kind) if r.max() > 1.0)
+            # udot -> s udot scales a limit of order m by s^m in shifted bounds and
+            # keeps k: a provable fix that leaves rest-to-rest boundaries intact
+            scale = min(float(r.max()) ** (-1.0 / lim.order)
+                        for lim, r in zip(limits, per_limit) if r.max() > 1.0)
             shift = float(np.log(scale * (1 - 1e-12)))
     profile = _to_path_units(profile, unit, shift)
     info = ScpInfo(
         status=status,
-        iterations=len(history),
-        history=tuple(history),
-        durations=tuple(durations),
-        refinements=refinements,
+        iterations=len(st.history),
+        history=tuple(st.history),
+        durations=tuple(st.durations),
+        refinements=st.refinements,
         sample_points=len(prob.pts),
         grid_points=prob.param.N + 1,
         solve_time=time.perf_counter() - t_start,
         qp_time=st.qp_time,
         worst_ratio_before_scaling=worst_ratio,
         scaled_by=float(np.exp(shift)),
-        timings={"rows": t_rows, "objective": t_model, "qp": st.qp_time, "qp_solves": st.qp_solves,
-                 "elastic_iterations": st.elastic_iterations},
-        phases=tuple(phases),
+        timings={"rows": st.t_rows, "objective": st.t_model, "qp": st.qp_time, "check": st.t_check,
+                 "qp_solves": st.qp_solves, "elastic_iterations": st.elastic_iterations},
+        phases=tuple(st.phases),
     )
     return profile, info

@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import InvalidInputError
+from . import constraints as cons
 from .limits import Limits
 from .path import JointPath, as_points
 
@@ -28,88 +29,13 @@ class TrajectoryInfo:
     details: dict = field(default_factory=dict)
 
 
-#: Samples per piece (between consecutive waypoints / time-law nodes) of :func:`dense_check`.
+#: Samples per piece (between consecutive waypoints / time-law nodes) of :meth:`Trajectory.dense_check`.
 DENSE_POINTS = 32
 
 
-@dataclass(frozen=True)
-class LimitCheck:
-    """Result of :func:`dense_check`: worst ratios and where the overall worst sits.
-
-    ``velocity``, ``acceleration``: worst ``|value| / limit`` (1.0 = at the
-    limit).  ``kind``, ``joint``, ``u``, ``value``, ``bound`` describe the worst
-    sample overall; ``finite`` is False if a sample was NaN or inf (its ratio
-    is then inf).
-    """
-
-    velocity: float
-    acceleration: float
-    kind: str  # "velocity" or "acceleration"
-    joint: int
-    u: float  # [rad] path parameter of the worst sample
-    value: float  # joint velocity [rad/s] or acceleration [rad/s^2] there
-    bound: float
-    finite: bool
-    samples: int
-
-    @property
-    def worst(self) -> float:
-        return max(self.velocity, self.acceleration)
-
-
-def _ratios(path: JointPath, law, limits: Limits, u: np.ndarray, seg: np.ndarray):
-    """``{kind: (ratio, value)}`` at ``u`` (in law segments ``seg``), each shape (P, dof).
-
-    A NaN or inf value gives an infinite ratio.
-    """
-    sd, sdd, _ = law.derivatives(u, seg)
-    d1, d2 = path(u, 1), path(u, 2)
-    out = {}
-    for kind, val, bound in (
-        ("velocity", d1 * sd[:, None], limits.velocity),
-        ("acceleration", d2 * (sd**2)[:, None] + d1 * sdd[:, None], limits.acceleration),  # eq. (2)
-    ):
-        with np.errstate(invalid="ignore"):
-            r = np.abs(val) / bound
-        r[~np.isfinite(val)] = np.inf
-        out[kind] = (r, val)
-    return out
-
-
-def dense_check(path: JointPath, law, limits: Limits, points: int = DENSE_POINTS,
-                chunk: int = 100_000) -> LimitCheck:
-    """See :meth:`Trajectory.dense_check`."""
-    nodes = np.asarray(law.u, dtype=float)
-    knots = path.knots_u[(path.knots_u > nodes[0]) & (path.knots_u < nodes[-1])]
-    edges = np.unique(np.r_[nodes, knots])
-    a, w = edges[:-1], np.diff(edges)
-    seg = np.clip(np.searchsorted(nodes, a + 0.5 * w, side="right") - 1, 0, len(nodes) - 2)
-    f = np.linspace(0.0, 1.0, points)
-    zoom = np.linspace(-1.0, 1.0, points + 2)[1:-1] / (points - 1)  # within one spacing
-    best = {"velocity": (-1.0, 0, 0.0, 0.0), "acceleration": (-1.0, 0, 0.0, 0.0)}
-    per = max(1, chunk // points)
-
-    def scan(pieces, frac):  # frac: (n_pieces, points) positions in [0, 1] of each piece
-        u = (a[pieces, None] + w[pieces, None] * frac).ravel()
-        res = _ratios(path, law, limits, u, np.repeat(seg[pieces], frac.shape[1]))
-        for kind, (r, val) in res.items():
-            i, j = np.unravel_index(int(np.argmax(r)), r.shape)
-            if r[i, j] > best[kind][0]:
-                best[kind] = (float(r[i, j]), int(j), float(u[i]), float(val[i, j]))
-        return np.maximum(*(r.max(axis=1) for r, _ in res.values())).reshape(frac.shape)
-
-    for lo in range(0, len(a), per):  # chunks keep memory flat for 10^4 waypoints
-        pieces = np.arange(lo, min(lo + per, len(a)))
-        r = scan(pieces, np.broadcast_to(f, (len(pieces), points)))
-        # zoom in around each piece's worst sample: a peak between samples is
-        # then located to 1/points^2 of the piece
-        centre = f[np.argmax(r, axis=1)]
-        scan(pieces, np.clip(centre[:, None] + zoom[None, :], 0.0, 1.0))
-    kind = max(best, key=lambda k: best[k][0])
-    r, j, u_w, v = best[kind]
-    return LimitCheck(best["velocity"][0], best["acceleration"][0], kind, j, u_w, v,
-                      float((limits.velocity, limits.acceleration)[kind == "acceleration"][j]),
-                      bool(np.isfinite(r)), 2 * len(a) * points)
+def as_constraints(limits) -> tuple:
+    """The limit objects of ``limits``: a :class:`Limits` or a sequence of limit objects."""
+    return limits.constraints if isinstance(limits, Limits) else tuple(limits)
 
 
 class Trajectory:
@@ -123,10 +49,11 @@ class Trajectory:
     (a retimed motion says nothing about what happens outside it).
     """
 
-    def __init__(self, path: JointPath, law, limits: Limits, info: TrajectoryInfo):
+    def __init__(self, path: JointPath, law, limits, info: TrajectoryInfo):
         self.path = path
         self.law = law
-        self.limits = limits
+        self.limits = limits  # as given to retime: a Limits or a sequence of limit objects
+        self.constraints = as_constraints(limits)
         self.info = info
 
     @property
@@ -190,25 +117,24 @@ class Trajectory:
     def limit_ratio(self, samples: int = 20001) -> dict[str, float]:
         """Worst ``|value| / limit`` over ``samples`` instants evenly spread on [0, T].
 
-        Returns ``{"velocity": ..., "acceleration": ...}``; 1.0 means a limit is
-        reached, above 1.0 it is broken.
+        Returns ``{"velocity": ..., "acceleration": ..., "torque": ...}`` (one
+        entry per limit); 1.0 means a limit is reached, above 1.0 it is broken.
         """
         t = np.linspace(0.0, self.duration, samples)
-        s, sd, sdd, _ = self.path_state(t)  # the time law once for both orders
-        d1, d2 = self.path(s, 1), self.path(s, 2)
-        vel = d1 * sd[:, None]
-        acc = d2 * (sd**2)[:, None] + d1 * sdd[:, None]  # eq. (2)
-        return {"velocity": float((np.abs(vel) / self.limits.velocity).max()),
-                "acceleration": float((np.abs(acc) / self.limits.acceleration).max())}
+        s, sd, sdd, _ = self.path_state(t)  # the time law once for every limit
+        return {lim.name: float(cons.ratios(lim.order, lim.coefficients(self.path, s), sd, sdd).max())
+                for lim in self.constraints}
 
-    def dense_check(self, points: int = DENSE_POINTS) -> "LimitCheck":
-        """Worst ``|value| / limit`` over a sampling that resolves both path and time law.
+    def dense_check(self, points: int = DENSE_POINTS) -> cons.LimitCheck:
+        """Worst ``value / limit`` over a sampling that resolves both path and time law.
 
         The path parameter range is cut at every waypoint and every node of the
         time law; each piece gets ``points`` evenly spaced samples, both ends
         included, evaluated one-sided (so a jump of the time law at a node is
-        seen from both sides).  The limits are conditions on ``(u, udot(u),
-        uddot(u))`` alone, so no time inversion is needed and the check is
-        cheap.  :func:`jointtime.retime` runs it on every trajectory it returns.
+        seen from both sides), plus a zoom around each piece's worst sample.
+        The limits are conditions on ``(u, udot(u), uddot(u))`` alone, so no
+        time inversion is needed and the check is cheap.  :func:`jointtime.retime`
+        runs it on every trajectory it returns.  See
+        :func:`jointtime.constraints.dense_check`.
         """
-        return dense_check(self.path, self.law, self.limits, points)
+        return cons.dense_check(self.path, self.law, self.constraints, points)

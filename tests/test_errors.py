@@ -8,7 +8,7 @@ along itself stops at the turning point.
 
 import numpy as np
 import pytest
-from conftest import TOL
+from conftest import TOL, assert_valid
 
 import jointtime
 from jointtime import (InfeasibleError, InvalidInputError, JointPath, JointtimeError, Limits,
@@ -26,16 +26,8 @@ def _line(length=1.0, joint=0):
 
 
 def _assert_valid(traj, path=None, samples=TOL["samples"]):
-    """Finite, within the limits on a dense time sampling, from the first waypoint to the last."""
-    path = traj.path if path is None else path
-    assert np.isfinite(traj.duration) and traj.duration > 0
-    t = np.linspace(0.0, traj.duration, samples)
-    for order in range(3):
-        assert np.isfinite(traj(t, order)).all()
-    assert max(traj.limit_ratio(samples).values()) <= 1 + TOL["limit"]
-    assert traj.dense_check().worst <= 1 + TOL["limit"]
-    np.testing.assert_allclose(traj(0.0)[0], path.waypoints[0], atol=1e-12)
-    np.testing.assert_allclose(traj(traj.duration)[0], path.waypoints[-1], atol=1e-12)
+    """Finite, within the limits on an independent dense time sampling, from the first waypoint to the last."""
+    assert_valid(traj, traj.limits.velocity, traj.limits.acceleration, path, samples)
 
 
 # ------------------------------------------------------------------ shapes
@@ -129,7 +121,8 @@ def test_infinite_velocity_limit_means_unbounded_for_that_joint():
 
 
 def test_infinite_acceleration_limit_means_unbounded_for_that_joint():
-    path = JointPath.from_waypoints([Z, E[0] + 0.5 * E[1]])
+    # joint 0's acceleration limit binds (15 / 0.98 < 7.5 / 0.196 in path units)
+    path = JointPath.from_waypoints([Z, E[0] + 0.2 * E[1]])
     a = LIM.acceleration.copy()
     a[0] = np.inf
     traj = retime(path, Limits(LIM.velocity, a))

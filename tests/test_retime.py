@@ -2,7 +2,7 @@
 
 import numpy as np
 import pytest
-from conftest import TOL, random_path
+from conftest import TOL, motion_ratios, random_path
 
 import jointtime
 from jointtime import InfeasibleError, InvalidInputError, Limits, retime
@@ -32,7 +32,7 @@ def test_every_path_is_retimed_with_finite_values(cases):
 
 
 def test_limits_hold_at_a_dense_sampling(cases):
-    worst = max(max(tr.limit_ratio(TOL["samples"]).values()) for _, _, tr, _ in cases)
+    worst = max(max(motion_ratios(tr, rb.limits.velocity, rb.limits.acceleration)) for rb, _, tr, _ in cases)
     assert worst <= 1 + TOL["limit"]
 
 
@@ -67,15 +67,17 @@ def test_info_reports_the_scp(cases):
     for _, _, traj, _ in cases:
         info = traj.info
         assert info.status == "converged"
-        assert info.iterations == len(info.history) >= 2
-        assert info.solve_time > 0
+        # the reported traversal time of the last iterate is the trajectory's own
+        # (the final dense check may only have slowed it down, never sped it up)
+        assert info.durations[-1] <= traj.duration * (1 + 1e-9)
+        assert traj.duration <= info.durations[-1] * (1 + 2e-4)
 
 
 def test_discontinuous_variant_holds_limits_but_jumps(robots):
     robot = robots["panda"]
     path = random_path(robot, seed=7, n_min=4)
     traj = retime(path, robot.limits, "discontinuous")
-    assert max(traj.limit_ratio().values()) <= 1 + TOL["limit"]
+    assert max(motion_ratios(traj, robot.limits.velocity, robot.limits.acceleration)) <= 1 + TOL["limit"]
     jump = acceleration_change(traj, dt=1e-4) / robot.limits.acceleration
     assert jump.max() > 0.2  # the paper's Fig. 3c: jumps at the nodes
 
@@ -88,7 +90,7 @@ def test_moving_boundary_states_are_met(robots):
     _, sd, sdd, _ = traj.path_state(np.array([0.0, traj.duration]))
     np.testing.assert_allclose(sd, [0.3, 0.2], rtol=1e-9)
     np.testing.assert_allclose(sdd, [0.1, -0.05], atol=1e-9)
-    assert max(traj.limit_ratio().values()) <= 1 + TOL["limit"]
+    assert max(motion_ratios(traj, robot.limits.velocity, robot.limits.acceleration)) <= 1 + TOL["limit"]
 
 
 def test_boundary_speed_above_the_limit_is_infeasible(robots):
@@ -126,4 +128,4 @@ def test_slow_start_at_nearly_full_acceleration(robots):
     traj = retime(path, robot.limits, start_velocity=sd0, start_acceleration=0.95 * sdd_max)
     _, sd, sdd, _ = traj.path_state(np.array([0.0]))
     assert sd[0] == pytest.approx(sd0) and sdd[0] == pytest.approx(0.95 * sdd_max)
-    assert max(traj.limit_ratio().values()) <= 1 + TOL["limit"]
+    assert max(motion_ratios(traj, robot.limits.velocity, robot.limits.acceleration)) <= 1 + TOL["limit"]

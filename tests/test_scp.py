@@ -7,13 +7,36 @@ from conftest import random_path
 from jointtime import retime
 
 
-def test_linearised_acceleration_row_is_a_global_inner_approximation():
-    # eq. (29): log J <= log J^k + (J - J^k) / J^k for all J > 0, so the row of
-    # eq. (30) implies the true limit 2 l + log|g| <= log a wherever it holds.
+def test_linearised_rows_are_inner_approximations_at_random_points(robots):
+    # eq. (30): any (l, k) satisfying the linearised rows, whatever the iterate they were
+    # linearised at, satisfies the true limit udot^2 |q' k + q''| <= a at that point
+    from jointtime import constraints as cons
+    from jointtime.scp import Options, _Problem, _UnitPath
+
+    robot = robots["panda"]
+    path = random_path(robot, seed=4, n_min=4)
+    unit = _UnitPath(path)
+    prob = _Problem(unit, robot.limits.constraints, "continuous", Options(), (0.0, 0.0, 0.0, 0.0))
     rng = np.random.default_rng(0)
-    Jk = 10 ** rng.uniform(-3, 3, 1000)
-    J = 10 ** rng.uniform(-3, 3, 1000)
-    assert np.all(np.log(J) <= np.log(Jk) + (J - Jk) / Jk + 1e-12)
+    x0 = prob.initial_x()
+    checked = 0
+    for _ in range(20):
+        lin = prob.lk(x0 + rng.normal(scale=0.3, size=x0.size))
+        rows = prob.rows(lin)
+        for _ in range(20):
+            x = x0 + rng.normal(scale=0.5, size=x0.size)
+            ok_rows = rows.values(prob.pts, x) <= rows.h
+            l, k = prob.lk(x)
+            sd = np.exp(l)
+            # independent: joint accelerations from the path's own derivatives
+            acc = unit(prob.pts.u, 2) * (sd**2)[:, None] + unit(prob.pts.u, 1) * (k * sd**2)[:, None]
+            vel = unit(prob.pts.u, 1) * sd[:, None]
+            for p in np.unique(rows.point):
+                if ok_rows[rows.point == p].all():
+                    assert (np.abs(acc[p]) <= robot.limits.acceleration * (1 + 1e-9)).all()
+                    assert (np.abs(vel[p]) <= robot.limits.velocity * (1 + 1e-9)).all()
+                    checked += 1
+    assert checked > 100
 
 
 @pytest.mark.parametrize("robot_name, seed", [("panda", 21), ("ur5", 22)])
@@ -35,4 +58,4 @@ def test_objectives_both_converge_and_history_is_recorded(robots):
     t_time = retime(path, robot.limits, objective="time")
     t_paper = retime(path, robot.limits, objective="paper")
     assert t_time.duration <= t_paper.duration * (1 + 1e-3)
-    assert len(t_paper.info.history) == t_paper.info.iterations
+    assert t_paper.info.status == t_time.info.status == "converged"

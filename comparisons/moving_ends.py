@@ -1,0 +1,107 @@
+"""Moving ends (stitching): retime with start/end path speeds drawn inside the limits.
+
+Cases: random Panda and UR5 paths (2-8 waypoints in the central 70 % of the joint
+ranges), start and end path speeds drawn between 0 and 80 % of the velocity-limit
+curve at each end, zero path acceleration there.  A case is kept when TOPP-RA
+(1000 grid points) finds a motion even from/to 15 % higher end speeds, so that every
+kept case has a motion with some room.  Reports how many retime, the duration against
+TOPP-RA with the same end speeds, and the wall time against the same path
+rest-to-rest.  A second part puts both ends at ``1e-6`` of the limit curve and
+compares with rest-to-rest.
+
+    python comparisons/moving_ends.py [--quick] [--cases 60]
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from common import parse_args, provenance, robot, timed, write_json, write_text
+
+import jointtime
+from jointtime import JointPath, JointtimeError, retime
+
+
+def limit_speed(path, limits, u) -> float:
+    dq = np.abs(path(u, 1)[0])
+    with np.errstate(divide="ignore"):
+        return float(np.min(limits.velocity / dq))
+
+
+def make_cases(n: int, seed: int):
+    """``n`` kept cases ``(name, path, sd0, sdf)``; candidate ``i`` uses ``default_rng([seed, i])``."""
+    out, i = [], 0
+    while len(out) < n:
+        rng = np.random.default_rng([seed, i])
+        name = ("panda", "ur5")[i % 2]
+        i += 1
+        rb = robot(name)
+        W = rb.random_waypoints(int(rng.integers(2, 9)), rng, margin=0.15)
+        path = JointPath.from_waypoints(W)
+        sd0 = rng.uniform(0, 0.8) * limit_speed(path, rb.limits, path.interval[0])
+        sdf = rng.uniform(0, 0.8) * limit_speed(path, rb.limits, path.interval[1])
+        try:
+            retime(path, rb.limits, "toppra", start_velocity=1.15 * sd0, end_velocity=1.15 * sdf)
+        except JointtimeError:
+            continue
+        out.append((name, path, sd0, sdf))
+    return out
+
+
+
+def main(argv=None) -> int:
+    args = parse_args(__doc__.splitlines()[0], argv,
+                      lambda p: p.add_argument("--cases", type=int, default=60))
+    n = 6 if args.quick else args.cases
+    rows = []
+    for k, (name, path, sd0, sdf) in enumerate(make_cases(n, 7)):
+        lim = robot(name).limits
+        traj, t_move = timed(retime, path, lim, start_velocity=sd0, end_velocity=sdf)
+        rest, t_rest = timed(retime, path, lim)
+        top = retime(path, lim, "toppra", start_velocity=sd0, end_velocity=sdf)
+        ok = isinstance(traj, jointtime.Trajectory)
+        rows.append(dict(case=k, robot=name, sd0=sd0, sdf=sdf, ok=ok,
+                         error=None if ok else f"{type(traj).__name__}: {traj}",
+                         ratio_toppra=traj.duration / top.duration if ok else None,
+                         wall=t_move, wall_rest=t_rest,
+                         iterations=traj.info.iterations if ok else None))
+        print(k, name, f"{sd0:.3g} {sdf:.3g}", "ok" if ok else rows[-1]["error"][:160],
+              f"{rows[-1]['ratio_toppra']:.4f}" if ok else "", f"{t_move:.3f}s/{t_rest:.3f}s", flush=True)
+    # ends that almost rest
+    tiny = []
+    for k, (name, path, _, _) in enumerate(make_cases(8 if not args.quick else 3, 11)):
+        lim = robot(name).limits
+        sd0 = 1e-6 * limit_speed(path, lim, path.interval[0])
+        sdf = 1e-6 * limit_speed(path, lim, path.interval[1])
+        traj, t_move = timed(retime, path, lim, start_velocity=sd0, end_velocity=sdf)
+        rest, t_rest = timed(retime, path, lim)
+        ok = isinstance(traj, jointtime.Trajectory)
+        tiny.append(dict(case=k, robot=name, ok=ok, error=None if ok else f"{type(traj).__name__}: {traj}",
+                         ratio_rest=traj.duration / rest.duration if ok else None, wall=t_move, wall_rest=t_rest))
+        print("tiny", k, name, "ok" if ok else tiny[-1]["error"][:160],
+              f"{tiny[-1]['ratio_rest']:.5f}" if ok else "", flush=True)
+    ok = [r for r in rows if r["ok"]]
+    rt = np.array([r["ratio_toppra"] for r in ok])
+    wall = np.array([r["wall"] for r in rows])
+    wall_rest = np.array([r["wall_rest"] for r in rows])
+    tr = np.array([r["ratio_rest"] for r in tiny if r["ok"]])
+    lines = [
+        "# Moving ends", "", provenance("moving_ends.py", args.argv), "",
+        f"- valid: {len(ok)} of {len(rows)}",
+        f"- duration / TOPP-RA(1000, same end speeds): median {np.median(rt):.4f}, worst {rt.max():.4f}"
+        if len(rt) else "- no valid case",
+        f"- wall time: median {np.median(wall) * 1e3:.1f} ms moving vs {np.median(wall_rest) * 1e3:.1f} ms "
+        f"rest-to-rest on the same paths (ratio of medians {np.median(wall) / np.median(wall_rest):.2f})",
+        f"- ends at 1e-6 of the limit curve: {len(tr)} of {len(tiny)} valid; duration / rest-to-rest "
+        + (f"median {np.median(tr):.5f}, range {tr.min():.5f}-{tr.max():.5f}" if len(tr) else "n/a"),
+    ]
+    fails = [r for r in rows + tiny if not r["ok"]]
+    if fails:
+        lines += ["", "Failures:", ""] + [f"- case {r['case']} ({r['robot']}): {r['error'][:300]}" for r in fails]
+    write_text(args.out / "moving_ends.md", "\n".join(lines) + "\n")
+    write_json(args.out / "moving_ends.json", {"cases": rows, "tiny": tiny})
+    print("\n".join(lines))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
