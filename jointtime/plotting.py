@@ -10,7 +10,12 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .constraints import velocity_limit_curve  # noqa: E402
+from .constraints import JointVelocity, log_speed_limit  # noqa: E402
+
+def _speed_limit(path, limits, u):
+    """The velocity limit curve ``s(u)`` (eq. 20) of the joint velocity limits."""
+    return np.exp(log_speed_limit(JointVelocity(limits.velocity).coefficients(path, u)))
+
 
 STYLE = {"continuous": ("C0", "-"), "discontinuous": ("C1", "--"), "toppra": ("C2", ":")}
 
@@ -19,7 +24,7 @@ def figure_profiles(path, limits, trajs: dict, filename: Path) -> Path:
     """Paper Fig. 3: path speed against the velocity limit curve, and joint accelerations."""
     fig, axes = plt.subplots(len(trajs) + 1, 1, figsize=(9, 2.6 * (len(trajs) + 1)), sharex=False)
     u = np.linspace(*path.interval, 2000)
-    s = np.exp(velocity_limit_curve(path(u, 1), limits.velocity))
+    s = _speed_limit(path, limits, u)
     ax = axes[0]
     ax.plot(u, s, "k", lw=1, label="velocity limit s(u) (eq. 20)")
     for name, tr in trajs.items():
@@ -63,7 +68,7 @@ def figure_fig3(path, limits, trajs: dict, filename: Path, title: str = "", zoom
     """
     names = list(trajs)
     u = np.linspace(*path.interval, 4000)
-    s = np.exp(velocity_limit_curve(path(u, 1), limits.velocity))
+    s = _speed_limit(path, limits, u)
     acc = {n: _acc_over_u(tr, limits) for n, tr in trajs.items()}
     if zoom is None:
         jumpy = [n for n in names if n != "continuous"] or names

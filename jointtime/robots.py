@@ -21,7 +21,12 @@ from .limits import Limits
 
 @dataclass(frozen=True)
 class Robot:
-    """An arm: Pinocchio model of the arm joints and their limits."""
+    """An arm: Pinocchio model of the arm joints and their limits.
+
+    ``limits`` are the kinematic ones (velocity from the URDF, acceleration from
+    ``robots/NAME.toml``); ``effort`` the URDF's torque limits, for
+    ``Limits(..., torque=s * robot.effort, model=robot.model)``.
+    """
 
     name: str
     model: object  # pinocchio.Model
@@ -30,6 +35,7 @@ class Robot:
     lower: np.ndarray  # position limits [rad]
     upper: np.ndarray
     sources: dict
+    effort: np.ndarray | None = None  # URDF effort (torque) limits [N m]
 
     @property
     def dof(self) -> int:
@@ -96,4 +102,5 @@ def load_robot(name: str) -> Robot:
         lower=np.array(model.lowerPositionLimit, dtype=float),
         upper=np.array(model.upperPositionLimit, dtype=float),
         sources=sources,
+        effort=np.array(model.effortLimit, dtype=float),
     )

@@ -1,6 +1,6 @@
 """The exponential time scaling: the path velocity ``udot(u)`` as a chain of exponentials.
 
-Notation (paper, Sec. III, and ``shared/notes``): on segment ``[u_i, u_{i+1}]``
+Notation (paper, Sec. III, and ``docs/method.md``): on segment ``[u_i, u_{i+1}]``
 the paper writes ``udot = p exp(-q u^2 - r u)`` (eq. 10).  We carry two node
 quantities instead of ``(p, q, r)``:
 
