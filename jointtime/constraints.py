@@ -42,6 +42,7 @@ lives here:
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Protocol, Sequence
 
 import numpy as np
@@ -75,12 +76,13 @@ class Coefficients:
     def concat(parts: Sequence["Coefficients"]) -> "Coefficients":
         return Coefficients(*(np.concatenate([getattr(p, f) for p in parts]) for f in ("a", "b", "c", "lo", "hi")))
 
-    @property
+    # cached: the dense check and the row builder read them at every iterate
+    @cached_property
     def up(self) -> np.ndarray:
         """Shifted upper bound ``hi - c`` (> 0)."""
         return self.hi - self.c
 
-    @property
+    @cached_property
     def down(self) -> np.ndarray:
         """Shifted lower bound magnitude ``c - lo`` (> 0)."""
         return self.c - self.lo
@@ -211,14 +213,18 @@ def ratios(limit_order: int, cf: Coefficients, sd, sdd, shifted: bool = False) -
     ``shifted``: relative to the shifted bounds (``(value - c) / (hi - c)``), which
     scale exactly as ``udot^order`` under a uniform slow-down.
     """
-    v = values(limit_order, cf, sd, sdd)
+    return _ratios_of(values(limit_order, cf, sd, sdd), cf, shifted)
+
+
+def _ratios_of(v: np.ndarray, cf: Coefficients, shifted: bool) -> np.ndarray:
+    """:func:`ratios` for already computed values ``v`` (the dense check needs both kinds of one ``v``)."""
     with np.errstate(invalid="ignore", divide="ignore"):
         if shifted:
             d = v - cf.c
             r = np.where(d >= 0, d / cf.up, -d / cf.down)
         else:
             r = np.maximum(v / cf.hi, v / cf.lo)
-    r = np.where(np.isfinite(v), np.nan_to_num(r, nan=0.0), np.inf)
+    r = np.where(np.isfinite(v), np.nan_to_num(r, nan=0.0, copy=False), np.inf)
     return r
 
 
@@ -301,19 +307,40 @@ class Points:
         """``(cols, Lv, Kv, nnz)``: each point's columns in ``L`` or ``K`` padded to a
         common width, with ``L`` and ``K`` values on them."""
         if "_pattern" not in self.__dict__:
-            L, K = self.L, self.K
-            LK = (abs(L) + abs(K)).tocsr()
-            LK.sort_indices()
-            nnz = np.diff(LK.indptr)
-            w = max(int(nnz.max(initial=0)), 1)
-            cols = np.zeros((len(self), w), dtype=np.int64)
-            valid = np.arange(w)[None, :] < nnz[:, None]
-            cols[valid] = LK.indices
-            r = np.arange(len(self))[:, None]
-            Lv = np.asarray(L[r, cols].todense()) * valid
-            Kv = np.asarray(K[r, cols].todense()) * valid
-            object.__setattr__(self, "_pattern", (cols, Lv, Kv, nnz))
+            object.__setattr__(self, "_pattern", _union_pattern(self.L, self.K))
         return self.__dict__["_pattern"]
+
+
+def _union_pattern(L: sp.csr_matrix, K: sp.csr_matrix):
+    """``(cols, Lv, Kv, nnz)`` of :attr:`Points.pattern`, without sparse fancy indexing.
+
+    Each entry of ``L`` and ``K`` is keyed by ``row * ncols + col``; the union of
+    the keys, sorted, is the common pattern, and each matrix's values land on it
+    by a search in the sorted keys (linear in the entries, whatever the size).
+    """
+    P, nx = L.shape
+
+    def keyed(M):
+        M = M.tocsr()
+        M.sum_duplicates()  # also sorts the indices
+        rows = np.repeat(np.arange(P, dtype=np.int64), np.diff(M.indptr))
+        return rows * nx + M.indices, M.data
+
+    kl, vl = keyed(L)
+    kk, vk = keyed(K)
+    keys = np.union1d(kl, kk)
+    rows = keys // nx
+    nnz = np.bincount(rows, minlength=P)
+    w = max(int(nnz.max(initial=0)), 1)
+    start = np.r_[0, np.cumsum(nnz)[:-1]]
+    slot = np.arange(len(keys)) - start[rows]  # position of each entry within its row
+    cols = np.zeros((P, w), dtype=np.int64)
+    cols[rows, slot] = keys % nx
+    Lv, Kv = np.zeros((P, w)), np.zeros((P, w))
+    for out, k, v in ((Lv, kl, vl), (Kv, kk, vk)):
+        at = np.searchsorted(keys, k)
+        out[rows[at], slot[at]] = v
+    return cols, Lv, Kv, nnz
 
 
 @dataclass(frozen=True)
@@ -507,14 +534,14 @@ def dense_check(path, law, limits: Sequence[Limit], points: int, cache: dict | N
         for i, (lim, cf) in enumerate(zip(limits, coeffs)):
             if cf is None:
                 cf = lim.coefficients(path, u)
-            true = ratios(lim.order, cf, sd, sdd)
+            v_all = values(lim.order, cf, sd, sdd)
+            true = _ratios_of(v_all, cf, shifted=False)
             p, j = np.unravel_index(int(np.argmax(true)), true.shape)
             if true[p, j] > best[lim.name][0]:
-                v = float(values(lim.order, Coefficients(*(x[p:p + 1] for x in (cf.a, cf.b, cf.c, cf.lo, cf.hi))),
-                                 sd[p:p + 1], sdd[p:p + 1])[0, j])
+                v = float(v_all[p, j])
                 best[lim.name] = (float(true[p, j]), int(j), float(u[p]), v,
                                   float(cf.hi[p, j] if v >= 0 else cf.lo[p, j]))
-            out[i] = ratios(lim.order, cf, sd, sdd, shifted=True).max(axis=1).reshape(len(pieces), -1)
+            out[i] = _ratios_of(v_all, cf, shifted=True).max(axis=1).reshape(len(pieces), -1)
         return out, tau.reshape(len(pieces), -1)
 
     for lo in range(0, n, per):

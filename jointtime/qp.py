@@ -56,10 +56,17 @@ class QPSolver:
         M = sp.csr_matrix(M)
         if M.shape[0] == 0:
             return M, rhs
-        norm = abs(M).max(axis=1).toarray().ravel()
+        # row maxima straight from the CSR arrays (scipy's max(axis=1) and a diagonal
+        # product cost more than the QP's own set-up at 100 grid nodes)
+        nnz = np.diff(M.indptr)
+        norm = np.zeros(M.shape[0])
+        has = nnz > 0
+        if has.any():
+            norm[has] = np.maximum.reduceat(np.abs(M.data), M.indptr[:-1][has])
         norm[norm == 0] = 1.0
-        D = sp.diags(1.0 / norm)
-        return D @ M, rhs / norm
+        scale = np.repeat(1.0 / norm, nnz)
+        M = sp.csr_matrix((M.data * scale, M.indices, M.indptr), shape=M.shape)
+        return M, rhs / norm
 
     def solve(self, P, c, A, b, G, h) -> QPResult:
         P = sp.triu(sp.csc_matrix(P), format="csc")

@@ -378,16 +378,25 @@ class Parametrization:
             lc[r] = self.beta * np.log(dist / h[r])
             kc[r] = np.where(start, 1.0, -1.0) * self.beta / dist
 
-        def mat(r_, c_, v_):
-            if not r_:
-                return sp.csr_matrix((P, self.nx))
-            return sp.csr_matrix(
-                (np.concatenate(v_), (np.concatenate(r_), np.concatenate(c_))), shape=(P, self.nx)
-            )
-
-        L, lc = self._fold(mat(Lr, Lc, Lv), lc)
-        K, kc = self._fold(mat(Kr, Kc, Kv), kc)
+        L, lc = self._fold_triplets(Lr, Lc, Lv, P, lc)
+        K, kc = self._fold_triplets(Kr, Kc, Kv, P, kc)
         return L, lc, K, kc
+
+    def _fold_triplets(self, r_, c_, v_, P: int, const: np.ndarray):
+        """:meth:`_fold` on the matrix given by triplets (lists of arrays), before it is built:
+        one CSR construction instead of column slicing and two sparse products."""
+        if not r_:
+            return sp.csr_matrix((P, self.nx)), const
+        r, c = np.concatenate(r_), np.concatenate(c_)
+        v = np.concatenate(v_).astype(float)
+        fixed = ~np.isnan(self.fixed)
+        fx = fixed[c]
+        if fx.any():
+            const = const + np.bincount(r[fx], weights=v[fx] * self.fixed[c[fx]], minlength=P)
+        keep = ~fx
+        M = sp.csr_matrix((v[keep] * self.col_scale[c[keep]], (r[keep], c[keep])), shape=(P, self.nx))
+        M.eliminate_zeros()
+        return M, const
 
     def _equalities(self, sd0: float, sdd0: float, sdf: float, sddf: float):
         """Linear equalities in ``(l, k)``: trapezoid rule, ramp joins and boundary states.
