@@ -87,6 +87,13 @@ class Coefficients:
         """Shifted lower bound magnitude ``c - lo`` (> 0)."""
         return self.c - self.lo
 
+    @cached_property
+    def _scales(self):
+        """``(1/hi, 1/lo, 1/up, -1/down, c is zero)``: ratios as products (one pass cheaper than
+        divisions, and an infinite bound gives an exact 0)."""
+        with np.errstate(divide="ignore"):
+            return (1.0 / self.hi, 1.0 / self.lo, 1.0 / self.up, -1.0 / self.down, not np.any(self.c))
+
 
 class Limit(Protocol):
     """What the SCP, the checks and the baseline need from a limit."""
@@ -217,14 +224,23 @@ def ratios(limit_order: int, cf: Coefficients, sd, sdd, shifted: bool = False) -
 
 
 def _ratios_of(v: np.ndarray, cf: Coefficients, shifted: bool) -> np.ndarray:
-    """:func:`ratios` for already computed values ``v`` (the dense check needs both kinds of one ``v``)."""
-    with np.errstate(invalid="ignore", divide="ignore"):
+    """:func:`ratios` for already computed values ``v`` (the dense check needs both kinds of one ``v``).
+
+    With ``lo < c < hi`` the ratio on the side the value is on is the larger of
+    the two signed products ``v / hi`` and ``v / lo`` (shifted: ``d / up`` and
+    ``-d / down``, ``d = v - c``); a finite ``v`` gives a finite product, so a
+    NaN marks a non-finite value (reported as inf).
+    """
+    inv_hi, inv_lo, inv_up, neg_inv_down, c_zero = cf._scales
+    with np.errstate(invalid="ignore"):
         if shifted:
-            d = v - cf.c
-            r = np.where(d >= 0, d / cf.up, -d / cf.down)
+            d = v if c_zero else v - cf.c
+            r = np.maximum(d * inv_up, d * neg_inv_down)
         else:
-            r = np.maximum(v / cf.hi, v / cf.lo)
-    r = np.where(np.isfinite(v), np.nan_to_num(r, nan=0.0, copy=False), np.inf)
+            r = np.maximum(v * inv_hi, v * inv_lo)
+        bad = np.isnan(r) | np.isinf(r)
+    if bad.any():
+        r[bad] = np.inf
     return r
 
 
@@ -480,6 +496,35 @@ class LimitCheck:
         return max(self.ratios.values())
 
 
+class SamePoints:
+    """``path``, remembering its evaluations at the last ``u`` it was called with.
+
+    Several limits evaluate the path at the same samples (velocity and
+    acceleration both need ``q'``, torque needs ``q, q', q''``); callers that
+    pass one array object to every limit get each derivative evaluated once.
+    The array is recognised by identity, so nothing is hashed; the results are
+    read-only (shared between limits).  Every other attribute is the path's.
+    """
+
+    def __init__(self, path):
+        self._path = path
+        self._u = None
+        self._out: dict = {}
+
+    def __call__(self, u, order: int = 0) -> np.ndarray:
+        if u is not self._u:
+            self._u, self._out = u, {}
+        out = self._out.get(order)
+        if out is None:
+            out = self._path(u, order)
+            out.flags.writeable = False
+            self._out[order] = out
+        return out
+
+    def __getattr__(self, name):
+        return getattr(self._path, name)
+
+
 def _pieces(law, knots: np.ndarray):
     """Pieces between the law's nodes and the knots: ``(cell, tau_start, width)`` in cell offsets
     (a piece that ends at its cell's end node gets the cell's own length, see ``law.h``)."""
@@ -513,6 +558,7 @@ def dense_check(path, law, limits: Sequence[Limit], points: int, cache: dict | N
     checks many profiles on one grid.  Memory stays flat in chunks of
     ``chunk`` samples.
     """
+    path = path if isinstance(path, SamePoints) else SamePoints(path)
     cell, t0, w = _pieces(law, np.asarray(path.knots_u, dtype=float))
     nodes = np.asarray(law.u, dtype=float)
     n = len(cell)
@@ -536,17 +582,19 @@ def dense_check(path, law, limits: Sequence[Limit], points: int, cache: dict | N
                 cf = lim.coefficients(path, u)
             v_all = values(lim.order, cf, sd, sdd)
             true = _ratios_of(v_all, cf, shifted=False)
+            # no value at rest (c = 0): the shifted bounds are the true ones
+            shifted = true if cf._scales[4] else _ratios_of(v_all, cf, shifted=True)
             p, j = np.unravel_index(int(np.argmax(true)), true.shape)
             if true[p, j] > best[lim.name][0]:
                 v = float(v_all[p, j])
                 best[lim.name] = (float(true[p, j]), int(j), float(u[p]), v,
                                   float(cf.hi[p, j] if v >= 0 else cf.lo[p, j]))
-            out[i] = _ratios_of(v_all, cf, shifted=True).max(axis=1).reshape(len(pieces), -1)
+            out[i] = shifted.max(axis=1).reshape(len(pieces), -1)
         return out, tau.reshape(len(pieces), -1)
 
     for lo in range(0, n, per):
         pieces = np.arange(lo, min(lo + per, n))
-        key = (lo, len(pieces))
+        key = (points, lo, len(pieces))
         if cache is not None and key in cache:
             coeffs = cache[key]
         else:

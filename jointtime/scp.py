@@ -42,6 +42,7 @@ from . import constraints as cons
 from .constraints import Points, Rows
 from .errors import InfeasibleError, SolverError
 from .qp import SOLVED, QPSolver
+from .trajectory import DENSE_POINTS
 from .scaling import EXP, RAMP_END, RAMP_START, ExponentialProfile, Parametrization, make_grid
 
 OBJECTIVES = ("time", "paper")
@@ -174,6 +175,7 @@ class _Problem:
 
     def __init__(self, path: _UnitPath, limits, method: str, opts: Options, boundary):
         sd0, sdd0, sdf, sddf = boundary
+        path = cons.SamePoints(path)  # the limits share path evaluations at the same samples
         self.path, self.limits, self.opts, self.boundary = path, limits, opts, boundary
         _, alpha_ends = _order2_caps(limits, path, np.array([0.0, 1.0]))
 
@@ -242,9 +244,10 @@ class _Problem:
         L, lc, K, kc = self.param.maps(seg, tau)
         n_old = 0 if old is None else len(old)
         coeffs = []
+        u_new = u[n_old:]  # one array object for all limits (shared path evaluations)
         for i, lim in enumerate(self.limits):
-            new = lim.coefficients(self.path, u[n_old:])
-            cons.check_statically_feasible(lim, new, u[n_old:], self.path.L, self.path.u0)
+            new = lim.coefficients(self.path, u_new)
+            cons.check_statically_feasible(lim, new, u_new, self.path.L, self.path.u0)
             coeffs.append(new if old is None else cons.Coefficients.concat([old.coeffs[i], new]))
         l_cap = np.minimum(_order1_cap(self.limits, coeffs), self.l_reach)
         return Points(seg, tau, u, L, lc, K, kc, tuple(coeffs), l_cap, margin)
@@ -355,9 +358,12 @@ class _Problem:
             return p.to_x(l0)
         return p.to_x(l0, k0)
 
-    def dense_check(self, profile: ExponentialProfile):
-        """Per cell: worst shifted ratio (n_limits, N), overall worst (N,), ``tau`` of the worst (N,)."""
-        chk = cons.dense_check(self.path, profile, self.limits, self.opts.check_points, self._dense_cache)
+    def dense_check(self, profile: ExponentialProfile, points: int | None = None):
+        """Per cell: worst shifted ratio (n_limits, N), overall worst (N,), ``tau`` of the worst (N,).
+
+        ``points`` per piece (default ``opts.check_points``)."""
+        points = self.opts.check_points if points is None else points
+        chk = cons.dense_check(self.path, profile, self.limits, points, self._dense_cache)
         first = np.r_[0, np.flatnonzero(np.diff(chk.piece_cell)) + 1]
         per = np.maximum.reduceat(chk.piece_worst, first, axis=1)
         piece_all = chk.piece_worst.max(axis=0)
@@ -520,6 +526,17 @@ def _accept(st: _State, prob: _Problem, x_qp: np.ndarray) -> None:
     st.feasible = not st.elastic and prob.ratio_at_points(x_new) <= 1 + 1e-6
 
 
+def _poor_start(st: _State, prob: _Problem, t_guess: float) -> bool:
+    """The first iterate of the time objective takes more than ``e`` times the guess's time.
+
+    The guess is at or above the optimal speed almost everywhere, so a first
+    iterate slower by more than one e-fold in ``udot`` on average lies far
+    below the optimum, where the time objective's Newton model (trusted to
+    about one e-fold per step) would crawl back up.
+    """
+    return st.phase == "time" and prob.time(st.x) > np.e * t_guess
+
+
 def _refine(st: _State, prob: _Problem, refine_above: float) -> bool:
     """Step 4: dense check of a feasible iterate; refine the cells that exceed a limit."""
     t0 = time.perf_counter()
@@ -546,10 +563,16 @@ def solve(path, limits, method: str, opts: Options, boundary) -> tuple:
     boundary_in = boundary
     boundary = tuple(b / unit.L for b in boundary)  # udot and uddot both scale by 1 / L
     prob = _Problem(unit, limits, method, opts, boundary)
-    # The time objective's quadratic model only trusts steps of about one
-    # e-fold in udot, so from a poor start it would crawl; eq. (28) has no such
-    # limit.  "time" therefore runs (28) to convergence first, then polishes.
-    st = _State(x=prob.initial_x(), qp=QPSolver(), phase="paper")
+    # The time objective's quadratic model only trusts steps of about one e-fold
+    # in udot, so it would crawl from a start far below the optimum; the first
+    # guess sits at the speed caps (above the optimum) except in the ramps from
+    # the ends, so "time" starts on it directly.  Measured on 50 Panda paths: 3
+    # iterations (median) instead of 5-7 with eq. (28) first, durations a median
+    # 0.005 % shorter.  A first iterate far slower than the guess (an initial_slack
+    # far below |g|, say) is such a poor start: eq. (28), which has no step limit,
+    # then runs to convergence first (see _poor_start).
+    st = _State(x=prob.initial_x(), qp=QPSolver(), phase=opts.objective)
+    t_guess = prob.time(st.x)
     # a uniform slow-down would break moving boundary states, so refine fully there
     can_scale = boundary[0] == 0 and boundary[2] == 0
     refine_above = opts.refine_above if can_scale else 1e-7
@@ -580,6 +603,8 @@ def solve(path, limits, method: str, opts: Options, boundary) -> tuple:
         if st.elastic and st.elastic_iterations >= MAX_ELASTIC:
             fail(f"{st.elastic_iterations} elastic SCP iterations still break a linearised limit")
         _accept(st, prob, x_qp)  # 3. accept
+        if it == 0 and _poor_start(st, prob, t_guess):
+            st.phase = "paper"
         obj = st.history[-1]
         tol = opts.tol if st.phase == opts.objective else 10 * opts.tol  # (28) only warms up "time"
         converged = st.feasible and st.prev is not None and abs(obj - st.prev) <= tol * max(abs(obj), 1e-12)
@@ -597,7 +622,9 @@ def solve(path, limits, method: str, opts: Options, boundary) -> tuple:
         fail(f"no feasible iterate in {len(st.history)} SCP iterations")
     profile = prob.param.profile(st.x)
     t0 = time.perf_counter()
-    per_limit, worst, _ = prob.dense_check(profile)
+    # the last check decides the slow-down: at least as dense as retime's final gate
+    # (Trajectory.dense_check), so that a peak the gate would see is not left out
+    per_limit, worst, _ = prob.dense_check(profile, max(opts.check_points, DENSE_POINTS))
     st.t_check += time.perf_counter() - t0
     worst_ratio = float(worst.max())
     shift = 0.0

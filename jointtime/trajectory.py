@@ -122,7 +122,8 @@ class Trajectory:
         """
         t = np.linspace(0.0, self.duration, samples)
         s, sd, sdd, _ = self.path_state(t)  # the time law once for every limit
-        return {lim.name: float(cons.ratios(lim.order, lim.coefficients(self.path, s), sd, sdd).max())
+        path = cons.SamePoints(self.path)  # and the path once per derivative
+        return {lim.name: float(cons.ratios(lim.order, lim.coefficients(path, s), sd, sdd).max())
                 for lim in self.constraints}
 
     def dense_check(self, points: int = DENSE_POINTS) -> cons.LimitCheck:
