@@ -218,11 +218,16 @@ def batch_executor(scheduler: str | None, workers: int | None, local: str = "das
             yield pool, f"local process pool ({n} workers)"
         return
     import logging
+    import warnings
 
-    with distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                  dashboard_address=None, silence_logs=logging.ERROR,
-                                  scheduler_kwargs={"allowed_failures": 0}) as cluster, \
-            distributed.Client(cluster) as client:
+    with warnings.catch_warnings():
+        # without a dashboard the scheduler still serves HTTP (health checks) and warns
+        # when another cluster holds its default port; it takes a free one
+        warnings.filterwarnings("ignore", message="Port .* is already in use")
+        cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                           dashboard_address=None, silence_logs=logging.ERROR,
+                                           scheduler_kwargs={"allowed_failures": 0})
+    with cluster, distributed.Client(cluster) as client:
         yield client.get_executor(), f"local Dask cluster ({n} worker processes)"
 
 
