@@ -80,14 +80,15 @@ def main(argv=None) -> None:
     identical = {k: all((fingerprint(r) if isinstance(r, jointtime.Trajectory) else repr(r)) == f
                         for r, f in zip(v, ref)) for k, v in results.items()}
     ok = sum(isinstance(r, jointtime.Trajectory) for r in results[("in-process", 1)])
-    solve = float(np.mean([r.info.solve_time for r in results[("in-process", 1)]
-                           if isinstance(r, jointtime.Trajectory)]))
     rate = {k: n / w for k, w in wall.items()}
     per_path = {k: 1e3 * w / n for k, w in wall.items()}
 
+    # retime()'s own wall time, measured where it ran: tells the computation from the transport
+    inner = {k: 1e3 * float(np.mean([r.info.solve_time for r in v if isinstance(r, jointtime.Trajectory)]))
+             for k, v in results.items()}
     rows = []
     for key in wall:
-        rows.append([key[0], key[1], f"{rate[key]:.1f}", f"{per_path[key]:.1f}",
+        rows.append([key[0], key[1], f"{rate[key]:.1f}", f"{per_path[key]:.1f}", f"{inner[key]:.1f}",
                      f"{rate[key] / rate[('in-process', 1)]:.2f}x",
                      common.fmt(startup.get(key), ".1f") if key in startup else "-",
                      "yes" if identical[key] else "NO"])
@@ -99,12 +100,13 @@ def main(argv=None) -> None:
         f"- load average (1 min) during the run: {min(load):.1f} to {max(load):.1f}",
         "",
         f"{n} Panda paths (2..8 random waypoints, seed {args.seed}), rest to rest, method "
-        f"`continuous`; {ok} retimed, {n - ok} errors (the same on every executor).  Mean "
-        f"`info.solve_time` in this process: {1e3 * solve:.1f} ms.  Chunks of {CHUNK} paths run on "
+        f"`continuous`; {ok} retimed, {n - ok} errors (the same on every executor).  "
+        "`solve_time`: mean `info.solve_time`, retime()'s wall time measured on the worker "
+        f"that ran it (the rest of ms/path is transport and waiting).  Chunks of {CHUNK} paths run on "
         "every executor in turn (order reversed every other chunk); start-up and warm-up are "
         "excluded from the rates and listed apart.",
         "",
-        common.md_table(["executor", "workers", "paths/s", "ms/path (wall)", "vs in-process",
+        common.md_table(["executor", "workers", "paths/s", "ms/path (wall)", "solve_time [ms]", "vs in-process",
                          "start-up [s]", "bit-identical"], rows),
         "",
         f"Dask against a plain process pool: {overhead[1]:+.1f} ms per path on 1 worker "
@@ -117,8 +119,8 @@ def main(argv=None) -> None:
     common.write_text(args.out / "batch_throughput.md", text)
     common.write_json(args.out / "batch_throughput.json", {
         "paths": n, "seed": args.seed, "ok": ok, "chunk": CHUNK, "load": load,
-        "mean_solve_time": solve,
         "executors": [{"kind": k[0], "workers": k[1], "wall": wall[k], "paths_per_s": rate[k],
+                       "mean_solve_time_ms": inner[k],
                        "startup": startup.get(k), "identical": identical[k]} for k in wall],
         "dask_overhead_ms_per_path": {str(w): v for w, v in overhead.items()},
     })

@@ -14,8 +14,10 @@ Executors:
 - Dask: ``distributed.Client(address).get_executor()``;
 - anything else that implements ``submit`` and returns ``concurrent.futures.Future``.
 
-Ray has no ``concurrent.futures.Executor`` (``ray.util.multiprocessing.Pool``
-mimics ``multiprocessing.Pool``, not an executor), so it does not plug in here.
+Ray ships no ``concurrent.futures.Executor`` (``ray.util.multiprocessing.Pool``
+mimics ``multiprocessing.Pool``), but ``ObjectRef.future()`` is a
+``concurrent.futures.Future``, so an Executor whose ``submit`` returns
+``ray.remote(fn).remote(*args).future()`` fits (see the README; not tested here).
 """
 
 from __future__ import annotations
@@ -50,6 +52,11 @@ class WorkerLostError(JointtimeError):
     """
 
 
+def _positive_int(name: str, value: Any) -> None:
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise InvalidInputError(f"{name} must be a positive integer, got {value!r}")
+
+
 def default_workers() -> int:
     """The number of cores this process may run on."""
     try:
@@ -65,9 +72,8 @@ def process_pool(workers: int | None = None) -> ProcessPoolExecutor:
     where there is no fork server): fast to start, and safe in a process that
     runs threads (a plain fork can copy a lock held by another thread).
     """
-    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
-                                or workers < 1):
-        raise InvalidInputError(f"workers must be a positive integer, got {workers!r}")
+    if workers is not None:
+        _positive_int("workers", workers)
     if "forkserver" in multiprocessing.get_all_start_methods():
         ctx = multiprocessing.get_context("forkserver")
         ctx.set_forkserver_preload(["jointtime.batch"])
@@ -180,17 +186,20 @@ def retime_as_completed(
     *,
     executor: Executor | None = None,
     progress: bool = False,
+    in_flight: int | None = None,
     **retime_kwargs: Any,
 ) -> Iterator[tuple[int, Trajectory | Exception]]:
     """Retime many paths; yield ``(index, result)`` as each one finishes.
 
     Same arguments as :func:`retime_many`, which collects these into a list
-    in input order.  ``paths`` may be a generator: only a few paths per
-    worker are in flight at any time.  Closing the iterator early cancels the
+    in input order.  ``paths`` may be a generator: only ``in_flight`` paths
+    (default two per worker) are submitted at any time.  Closing the iterator early cancels the
     paths not yet run.
     """
     if not isinstance(limits, Limits):
         raise InvalidInputError(f"limits must be a Limits, got {type(limits).__name__}")
+    if in_flight is not None:
+        _positive_int("in_flight", in_flight)
     _check_picklable(limits, retime_kwargs)
     total = len(paths) if isinstance(paths, Sequence) else None
     pools = _Executors(executor)
@@ -205,7 +214,7 @@ def retime_as_completed(
     attempts: dict[int, int] = {}
     failed = 0
     exhausted = False
-    window = 2 * _capacity(pools.current)
+    window = in_flight or 2 * _capacity(pools.current)
 
     def lost(i: int, payload: Any, err: BaseException, ready: list) -> None:
         """Count a failed attempt: retry the path later, or give it its final result."""
@@ -285,6 +294,7 @@ def retime_many(
     *,
     executor: Executor | None = None,
     progress: bool = False,
+    in_flight: int | None = None,
     **retime_kwargs: Any,
 ) -> list[Trajectory | Exception]:
     """Retime many paths in parallel; one bad path never stops the batch.
@@ -306,6 +316,10 @@ def retime_many(
         with the same settings.
     progress : bool
         Show a tqdm progress bar (paths/s and failures) on stderr.
+    in_flight : int, optional
+        Paths submitted ahead of their results.  Default: twice the
+        executor's workers (a process pool's ``max_workers``, a Dask
+        cluster's threads; this machine's cores for other executors).
     **retime_kwargs
         Passed to :func:`jointtime.retime` for every path (``method``,
         ``start_velocity``, ``segments``, ...).
@@ -328,6 +342,6 @@ def retime_many(
     """
     results: dict[int, Trajectory | Exception] = {}
     for i, res in retime_as_completed(paths, limits, executor=executor, progress=progress,
-                                      **retime_kwargs):
+                                      in_flight=in_flight, **retime_kwargs):
         results[i] = res
     return [results[i] for i in range(len(results))]
