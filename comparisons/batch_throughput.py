@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import re
 import time
 
 import numpy as np
@@ -96,7 +97,8 @@ def main(argv=None) -> None:
     text = "\n".join([
         "# Batch throughput: `retime_many` on local workers",
         "",
-        common.provenance("batch_throughput.py", args.argv),
+        # `jointtime compare` does not run this script: drop the provenance's mention of it
+        re.sub(r" \(or `jointtime compare[^`]*`\)", "", common.provenance("batch_throughput.py", args.argv)),
         f"- load average (1 min) during the run: {min(load):.1f} to {max(load):.1f}",
         "",
         f"{n} Panda paths (2..8 random waypoints, seed {args.seed}), rest to rest, method "
