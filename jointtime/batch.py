@@ -202,12 +202,14 @@ def retime_as_completed(
         _positive_int("in_flight", in_flight)
     _check_picklable(limits, retime_kwargs)
     total = len(paths) if isinstance(paths, Sequence) else None
-    pools = _Executors(executor)
     bar = None
     if progress:
-        from tqdm.auto import tqdm
-
+        try:
+            from tqdm.auto import tqdm
+        except ImportError as e:
+            raise InvalidInputError("progress=True needs tqdm: pip install 'jointtime[batch]'") from e
         bar = tqdm(total=total, unit="path", file=sys.stderr, dynamic_ncols=True)
+    pools = _Executors(executor)
     todo = enumerate(paths)
     inflight: dict[Future, tuple[int, Any, Executor]] = {}
     suspects: deque[tuple[int, Any]] = deque()  # in flight when a worker died

@@ -9,10 +9,13 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import importlib.util
 import json
 import re
+import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -204,7 +207,7 @@ def batch_executor(scheduler: str | None, workers: int | None, local: str = "das
         if distributed is None:
             raise InvalidInputError("--scheduler needs Dask: pip install 'jointtime[batch]'")
         try:
-            client = distributed.Client(scheduler, timeout=30)
+            client = distributed.Client(scheduler, timeout=10)
         except (OSError, TimeoutError) as e:
             raise InvalidInputError(f"cannot reach the Dask scheduler at {scheduler}: {e}") from e
         with client:
@@ -236,6 +239,8 @@ def cmd_batch(args) -> int:
 
     if args.workers is not None and args.workers < 1:
         raise InvalidInputError(f"--workers must be >= 1, got {args.workers}")
+    if args.workers is not None and args.scheduler is not None:
+        raise InvalidInputError("--workers sets local workers; with --scheduler the cluster has its own")
     robot, limits, kwargs = _setup(args)
     items = io.read_paths(args.paths)
     out = Path(args.out)
@@ -263,8 +268,9 @@ def cmd_batch(args) -> int:
             executor, what = stack.enter_context(batch_executor(args.scheduler, args.workers, args.local))
             print(f"running on {what} (started in {time.perf_counter() - t0:.1f} s)", file=sys.stderr)
         t0 = time.perf_counter()  # throughput below: from the first path sent, start-up excluded
+        progress = not args.quiet and importlib.util.find_spec("tqdm") is not None
         results = stack.enter_context(contextlib.closing(retime_as_completed(
-            [w for _, w in todo], limits, executor=executor, progress=not args.quiet, **kwargs))) \
+            [w for _, w in todo], limits, executor=executor, progress=progress, **kwargs))) \
             if todo else ()
         for i, res in results:
             key = todo[i][0]
@@ -300,6 +306,10 @@ def _add_retime_options(p: argparse.ArgumentParser) -> None:
                    help="path speed du/dt at the start [1/s] (u: joint-space chord length); 0 = at rest")
     p.add_argument("--end-velocity", type=float, default=0.0, metavar="UDOT",
                    help="path speed du/dt at the end [1/s]; 0 = at rest")
+
+
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt
 
 
 def main(argv=None) -> int:
@@ -344,6 +354,11 @@ def main(argv=None) -> int:
     c.add_argument("--only", nargs="+", choices=COMPARISONS, help="run only these comparisons")
     c.add_argument("--out", type=Path, default=None, help="write every output here instead")
     args = parser.parse_args(argv)
+    previous = None
+    if args.command == "batch" and threading.current_thread() is threading.main_thread():
+        # SIGTERM (a job scheduler's time limit) unwinds like Ctrl-C, so that the local
+        # workers are shut down and the results file ends on a whole line
+        previous = signal.signal(signal.SIGTERM, _interrupt)
     try:
         if args.command == "retime":
             return cmd_retime(args)
@@ -357,6 +372,9 @@ def main(argv=None) -> int:
               + ("; run it again with --resume to continue" if args.command == "batch" else ""),
               file=sys.stderr)
         return 130
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
     if args.command == "demo":
         demo(args.out, args.robot)
     elif args.command == "compare":
