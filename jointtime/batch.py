@@ -1,11 +1,12 @@
 """Many paths at once: :func:`retime_many` on any ``concurrent.futures.Executor``.
 
 A worker receives the waypoints (or the :class:`~jointtime.JointPath`), the
-:class:`~jointtime.Limits` and the keyword arguments of :func:`~jointtime.retime`,
-a few kilobytes, builds the path and retimes it; it sends back the
-:class:`~jointtime.Trajectory` (spline coefficients, time-law nodes and the
-solver's summary, about 12 kB for a 5-waypoint Panda path; no solver object) or
-the exception that path raised.  The computation is the one :func:`retime` does
+:class:`~jointtime.Limits` and the keyword arguments of :func:`~jointtime.retime`:
+under 1 kB for a 5-waypoint Panda path (plus about 20 kB of Pinocchio model with
+torque limits), builds the path and retimes it.  It sends back what rebuilds
+the :class:`~jointtime.Trajectory`: the path, the time law and the solver's
+summary (about 12 kB; no solver object, no copy of the limits), or the
+exception that path raised.  The computation is the one :func:`retime` does
 in-process, so the results are bit-identical.
 
 Executors:
@@ -29,7 +30,7 @@ import sys
 from collections import deque
 from concurrent.futures import FIRST_COMPLETED, BrokenExecutor, Executor, Future, wait
 from concurrent.futures import ProcessPoolExecutor
-from typing import Any, Iterable, Iterator, Mapping, Sequence
+from typing import Any, Iterable, Iterator, Mapping, NamedTuple, Sequence
 
 import numpy as np
 
@@ -37,7 +38,7 @@ from .errors import InvalidInputError, JointtimeError
 from .limits import Limits
 from .path import JointPath
 from .retime import retime
-from .trajectory import Trajectory
+from .trajectory import Trajectory, TrajectoryInfo
 
 #: Attempts per path when its worker dies or the link to it fails: the first and one retry.
 ATTEMPTS = 2
@@ -82,21 +83,34 @@ def process_pool(workers: int | None = None) -> ProcessPoolExecutor:
     return ProcessPoolExecutor(max_workers=workers or default_workers(), mp_context=ctx)
 
 
-def _retime_one(path: np.ndarray | JointPath, limits: Limits, kwargs: dict, own: dict,
-                attempt: int) -> Any:
-    """Runs on the worker: the path's Trajectory, or the exception it raised (as a value).
+class _Done(NamedTuple):
+    """A worker's answer for a retimed path: what rebuilds the Trajectory on the caller's side.
+
+    The Trajectory's limits stay out: the caller has them already, and with torque
+    limits they carry the arm's Pinocchio model (about 20 kB for the Panda).
+    """
+
+    path: JointPath
+    law: Any
+    info: TrajectoryInfo
+
+
+def _retime_one(path: np.ndarray | JointPath, limits: Any, kwargs: dict, own: dict,
+                attempt: int) -> _Done | Exception:
+    """Runs on the worker: the retimed path, or the exception it raised (as a value).
 
     ``own`` are the path's own retime() arguments, over the batch's ``kwargs``.
     ``attempt`` is unused here: it makes a retry a new task for executors that
     name tasks by their arguments (Dask's ``pure=True`` default would hand
-    back the first attempt's failure).
-    Returning the exception keeps "retime said no" apart from "the worker
-    failed", which is what raises out of the future.
+    back the first attempt's failure).  Returning the exception keeps "retime
+    said no" apart from "the worker failed", which is what raises out of the
+    future.
     """
     try:
         if not isinstance(path, JointPath):
             path = JointPath.from_waypoints(path)
-        return retime(path, limits, **{**kwargs, **own})
+        traj = retime(path, limits, **{**kwargs, **own})
+        return _Done(traj.path, traj.law, traj.info)
     except Exception as e:  # every error of this path is its result
         return e
 
@@ -173,7 +187,7 @@ class _Executors:
             ex.shutdown(wait=False, cancel_futures=True)
 
 
-def _check_picklable(limits: Limits, kwargs: dict) -> None:
+def _check_picklable(limits: Any, kwargs: dict) -> None:
     try:
         pickle.dumps((limits, kwargs))
     except Exception as e:
@@ -182,7 +196,7 @@ def _check_picklable(limits: Limits, kwargs: dict) -> None:
 
 def retime_as_completed(
     paths: Iterable[Any],
-    limits: Limits,
+    limits: Limits | Sequence[Any],
     *,
     executor: Executor | None = None,
     progress: bool = False,
@@ -196,8 +210,9 @@ def retime_as_completed(
     (default two per worker) are submitted at any time.  Closing the iterator early cancels the
     paths not yet run.
     """
-    if not isinstance(limits, Limits):
-        raise InvalidInputError(f"limits must be a Limits, got {type(limits).__name__}")
+    if not (isinstance(limits, Limits) or (isinstance(limits, (list, tuple)) and limits)):
+        raise InvalidInputError(
+            f"limits must be a Limits or a sequence of limit objects, got {type(limits).__name__}")
     if in_flight is not None:
         _positive_int("in_flight", in_flight)
     _check_picklable(limits, retime_kwargs)
@@ -275,7 +290,9 @@ def retime_as_completed(
                             pools.renew(ex)
                         lost(i, payload, e, ready)
             for i, res in ready:
-                if not isinstance(res, Trajectory):
+                if isinstance(res, _Done):  # the same construction as retime()'s own
+                    res = Trajectory(res.path, res.law, limits, res.info)
+                else:
                     failed += 1
                 if bar is not None:
                     bar.update(1)
@@ -292,7 +309,7 @@ def retime_as_completed(
 
 def retime_many(
     paths: Iterable[Any],
-    limits: Limits,
+    limits: Limits | Sequence[Any],
     *,
     executor: Executor | None = None,
     progress: bool = False,
@@ -309,8 +326,9 @@ def retime_many(
         mapping ``{"waypoints": W, **own}`` (or ``{"path": P, **own}``) whose
         ``own`` retime() arguments (e.g. ``start_velocity``) override
         ``retime_kwargs`` for that path.
-    limits : Limits
-        The same limits for every path.
+    limits : Limits or sequence of limit objects
+        The same limits for every path, as :func:`jointtime.retime` takes them
+        (torque limits included: they pickle with their Pinocchio model).
     executor : concurrent.futures.Executor, optional
         Where to run.  Default: a local process pool on all cores, shut down
         afterwards.  For Dask: ``distributed.Client(...).get_executor()``.
@@ -339,8 +357,8 @@ def retime_many(
     Raises
     ------
     InvalidInputError
-        ``limits`` is not a :class:`Limits`, ``executor`` not an Executor, or
-        ``limits`` / options do not pickle.
+        ``limits`` is neither a :class:`Limits` nor a non-empty sequence,
+        ``executor`` not an Executor, or ``limits`` / options do not pickle.
     """
     results: dict[int, Trajectory | Exception] = {}
     for i, res in retime_as_completed(paths, limits, executor=executor, progress=progress,

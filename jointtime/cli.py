@@ -23,6 +23,7 @@ import numpy as np
 
 from . import io, load_robot, retime
 from .errors import InvalidInputError, JointtimeError
+from .limits import Limits
 from .metrics import summary
 from .path import JointPath
 from .retime import METHODS
@@ -117,24 +118,34 @@ def _setup(args) -> tuple:
     robot = load_robot(args.robot)
     limits = robot.limits.scaled(_scale("velocity-scale", args.velocity_scale),
                                  _scale("acceleration-scale", args.acceleration_scale))
+    if args.torque_scale is not None:
+        limits = Limits(limits.velocity, limits.acceleration,
+                        torque=_scale("torque-scale", args.torque_scale) * robot.effort,
+                        model=robot.model)
     kwargs = {"method": args.method, "start_velocity": args.start_velocity,
               "end_velocity": args.end_velocity}
     return robot, limits, kwargs
 
 
 def ratios(traj: Trajectory) -> dict[str, float]:
-    """Worst ``|value| / limit`` of the final dense check retime() ran (its own sampling otherwise)."""
+    """Worst ``|value| / limit`` per limit kind, from the final dense check retime() ran
+    (from :meth:`Trajectory.limit_ratio` if there is none)."""
     check = traj.info.details.get("check")
     if check is None:
         return traj.limit_ratio()
-    return {"velocity": float(check["velocity"]), "acceleration": float(check["acceleration"])}
+    return {k: float(v) for k, v in check.items() if k != "samples"}
+
+
+def limit_kinds(limits) -> list[str]:
+    """The ratio names a result line carries: one per limit kind."""
+    return ["velocity", "acceleration"] + (["torque"] if limits.torque is not None else [])
 
 
 def summary_line(traj: Trajectory) -> str:
-    r = ratios(traj)
-    return (f"duration {traj.duration:.6f} s, velocity ratio {r['velocity']:.6f}, acceleration ratio "
-            f"{r['acceleration']:.6f} (worst |value|/limit, dense check), {traj.info.iterations} "
-            f"iterations, solve time {1e3 * traj.info.solve_time:.1f} ms, {traj.info.status}")
+    r = ", ".join(f"{k} ratio {v:.6f}" for k, v in ratios(traj).items())
+    return (f"duration {traj.duration:.6f} s, {r} (worst |value|/limit, dense check), "
+            f"{traj.info.iterations} iterations, solve time {1e3 * traj.info.solve_time:.1f} ms, "
+            f"{traj.info.status}")
 
 
 def cmd_retime(args) -> int:
@@ -157,15 +168,15 @@ def cmd_retime(args) -> int:
     return 0
 
 
-def result_record(key, res) -> dict:
-    """One line of a batch's results file."""
+def result_record(key, res, kinds: list[str]) -> dict:
+    """One line of a batch's results file; ``<kind>_ratio`` for each of ``kinds``."""
     if isinstance(res, Trajectory):
         r = ratios(res)
         return {"id": key, "status": "ok", "duration": res.duration, "iterations": res.info.iterations,
-                "solve_time": res.info.solve_time, "velocity_ratio": r["velocity"],
-                "acceleration_ratio": r["acceleration"], "message": res.info.status}
+                "solve_time": res.info.solve_time, **{f"{k}_ratio": r.get(k) for k in kinds},
+                "message": res.info.status}
     return {"id": key, "status": type(res).__name__, "duration": None, "iterations": None,
-            "solve_time": None, "velocity_ratio": None, "acceleration_ratio": None, "message": str(res)}
+            "solve_time": None, **{f"{k}_ratio": None for k in kinds}, "message": str(res)}
 
 
 def trajectory_names(ids, fmt: str) -> dict:
@@ -274,7 +285,7 @@ def cmd_batch(args) -> int:
             if todo else ()
         for i, res in results:
             key = todo[i][0]
-            rec = result_record(key, res)
+            rec = result_record(key, res, limit_kinds(limits))
             if names is not None and isinstance(res, Trajectory):
                 target = args.trajectories / names[key]
                 io.write_trajectory(res, target, args.dt, robot.joint_names, args.trajectory_format)
@@ -302,6 +313,9 @@ def _add_retime_options(p: argparse.ArgumentParser) -> None:
                    help="multiply the velocity limits by F in (0, 1] (as MoveIt's scaling factor)")
     p.add_argument("--acceleration-scale", type=float, default=1.0, metavar="F",
                    help="multiply the acceleration limits by F in (0, 1]")
+    p.add_argument("--torque-scale", type=float, default=None, metavar="F",
+                   help="also limit joint torques (Pinocchio dynamics, gravity included) to F in "
+                        "(0, 1] times the URDF effort limits; default: no torque limits")
     p.add_argument("--start-velocity", type=float, default=0.0, metavar="UDOT",
                    help="path speed du/dt at the start [1/s] (u: joint-space chord length); 0 = at rest")
     p.add_argument("--end-velocity", type=float, default=0.0, metavar="UDOT",
