@@ -1,11 +1,12 @@
 """Many paths at once: :func:`retime_many` on any ``concurrent.futures.Executor``.
 
 A worker receives the waypoints (or the :class:`~jointtime.JointPath`), the
-:class:`~jointtime.Limits` and the keyword arguments of :func:`~jointtime.retime`,
-a few kilobytes, builds the path and retimes it; it sends back the
-:class:`~jointtime.Trajectory` (spline coefficients, time-law nodes and the
-solver's summary, about 12 kB for a 5-waypoint Panda path; no solver object) or
-the exception that path raised.  The computation is the one :func:`retime` does
+:class:`~jointtime.Limits` and the keyword arguments of :func:`~jointtime.retime`:
+under 1 kB for a 5-waypoint Panda path (plus about 20 kB of Pinocchio model with
+torque limits), builds the path and retimes it.  It sends back what rebuilds
+the :class:`~jointtime.Trajectory`: the path, the time law and the solver's
+summary (about 12 kB; no solver object, no copy of the limits), or the
+exception that path raised.  The computation is the one :func:`retime` does
 in-process, so the results are bit-identical.
 
 Executors:
@@ -14,8 +15,10 @@ Executors:
 - Dask: ``distributed.Client(address).get_executor()``;
 - anything else that implements ``submit`` and returns ``concurrent.futures.Future``.
 
-Ray has no ``concurrent.futures.Executor`` (``ray.util.multiprocessing.Pool``
-mimics ``multiprocessing.Pool``, not an executor), so it does not plug in here.
+Ray ships no ``concurrent.futures.Executor`` (``ray.util.multiprocessing.Pool``
+mimics ``multiprocessing.Pool``), but ``ObjectRef.future()`` is a
+``concurrent.futures.Future``, so an Executor whose ``submit`` returns
+``ray.remote(fn).remote(*args).future()`` fits (see the README; not tested here).
 """
 
 from __future__ import annotations
@@ -27,7 +30,7 @@ import sys
 from collections import deque
 from concurrent.futures import FIRST_COMPLETED, BrokenExecutor, Executor, Future, wait
 from concurrent.futures import ProcessPoolExecutor
-from typing import Any, Iterable, Iterator, Mapping, Sequence
+from typing import Any, Iterable, Iterator, Mapping, NamedTuple, Sequence
 
 import numpy as np
 
@@ -35,7 +38,7 @@ from .errors import InvalidInputError, JointtimeError
 from .limits import Limits
 from .path import JointPath
 from .retime import retime
-from .trajectory import Trajectory
+from .trajectory import Trajectory, TrajectoryInfo
 
 #: Attempts per path when its worker dies or the link to it fails: the first and one retry.
 ATTEMPTS = 2
@@ -48,6 +51,11 @@ class WorkerLostError(JointtimeError):
     that the other paths in flight at the time are not blamed); if that fails
     too, this is its result.
     """
+
+
+def _positive_int(name: str, value: Any) -> None:
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise InvalidInputError(f"{name} must be a positive integer, got {value!r}")
 
 
 def default_workers() -> int:
@@ -65,9 +73,8 @@ def process_pool(workers: int | None = None) -> ProcessPoolExecutor:
     where there is no fork server): fast to start, and safe in a process that
     runs threads (a plain fork can copy a lock held by another thread).
     """
-    if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
-                                or workers < 1):
-        raise InvalidInputError(f"workers must be a positive integer, got {workers!r}")
+    if workers is not None:
+        _positive_int("workers", workers)
     if "forkserver" in multiprocessing.get_all_start_methods():
         ctx = multiprocessing.get_context("forkserver")
         ctx.set_forkserver_preload(["jointtime.batch"])
@@ -76,21 +83,34 @@ def process_pool(workers: int | None = None) -> ProcessPoolExecutor:
     return ProcessPoolExecutor(max_workers=workers or default_workers(), mp_context=ctx)
 
 
-def _retime_one(path: np.ndarray | JointPath, limits: Limits, kwargs: dict, own: dict,
-                attempt: int) -> Any:
-    """Runs on the worker: the path's Trajectory, or the exception it raised (as a value).
+class _Done(NamedTuple):
+    """A worker's answer for a retimed path: what rebuilds the Trajectory on the caller's side.
+
+    The Trajectory's limits stay out: the caller has them already, and with torque
+    limits they carry the arm's Pinocchio model (about 20 kB for the Panda).
+    """
+
+    path: JointPath
+    law: Any
+    info: TrajectoryInfo
+
+
+def _retime_one(path: np.ndarray | JointPath, limits: Any, kwargs: dict, own: dict,
+                attempt: int) -> _Done | Exception:
+    """Runs on the worker: the retimed path, or the exception it raised (as a value).
 
     ``own`` are the path's own retime() arguments, over the batch's ``kwargs``.
     ``attempt`` is unused here: it makes a retry a new task for executors that
     name tasks by their arguments (Dask's ``pure=True`` default would hand
-    back the first attempt's failure).
-    Returning the exception keeps "retime said no" apart from "the worker
-    failed", which is what raises out of the future.
+    back the first attempt's failure).  Returning the exception keeps "retime
+    said no" apart from "the worker failed", which is what raises out of the
+    future.
     """
     try:
         if not isinstance(path, JointPath):
             path = JointPath.from_waypoints(path)
-        return retime(path, limits, **{**kwargs, **own})
+        traj = retime(path, limits, **{**kwargs, **own})
+        return _Done(traj.path, traj.law, traj.info)
     except Exception as e:  # every error of this path is its result
         return e
 
@@ -167,7 +187,7 @@ class _Executors:
             ex.shutdown(wait=False, cancel_futures=True)
 
 
-def _check_picklable(limits: Limits, kwargs: dict) -> None:
+def _check_picklable(limits: Any, kwargs: dict) -> None:
     try:
         pickle.dumps((limits, kwargs))
     except Exception as e:
@@ -176,36 +196,42 @@ def _check_picklable(limits: Limits, kwargs: dict) -> None:
 
 def retime_as_completed(
     paths: Iterable[Any],
-    limits: Limits,
+    limits: Limits | Sequence[Any],
     *,
     executor: Executor | None = None,
     progress: bool = False,
+    in_flight: int | None = None,
     **retime_kwargs: Any,
 ) -> Iterator[tuple[int, Trajectory | Exception]]:
     """Retime many paths; yield ``(index, result)`` as each one finishes.
 
     Same arguments as :func:`retime_many`, which collects these into a list
-    in input order.  ``paths`` may be a generator: only a few paths per
-    worker are in flight at any time.  Closing the iterator early cancels the
+    in input order.  ``paths`` may be a generator: only ``in_flight`` paths
+    (default two per worker) are submitted at any time.  Closing the iterator early cancels the
     paths not yet run.
     """
-    if not isinstance(limits, Limits):
-        raise InvalidInputError(f"limits must be a Limits, got {type(limits).__name__}")
+    if not (isinstance(limits, Limits) or (isinstance(limits, (list, tuple)) and limits)):
+        raise InvalidInputError(
+            f"limits must be a Limits or a sequence of limit objects, got {type(limits).__name__}")
+    if in_flight is not None:
+        _positive_int("in_flight", in_flight)
     _check_picklable(limits, retime_kwargs)
     total = len(paths) if isinstance(paths, Sequence) else None
-    pools = _Executors(executor)
     bar = None
     if progress:
-        from tqdm.auto import tqdm
-
+        try:
+            from tqdm.auto import tqdm
+        except ImportError as e:
+            raise InvalidInputError("progress=True needs tqdm: pip install 'jointtime[batch]'") from e
         bar = tqdm(total=total, unit="path", file=sys.stderr, dynamic_ncols=True)
+    pools = _Executors(executor)
     todo = enumerate(paths)
     inflight: dict[Future, tuple[int, Any, Executor]] = {}
     suspects: deque[tuple[int, Any]] = deque()  # in flight when a worker died
     attempts: dict[int, int] = {}
     failed = 0
     exhausted = False
-    window = 2 * _capacity(pools.current)
+    window = in_flight or 2 * _capacity(pools.current)
 
     def lost(i: int, payload: Any, err: BaseException, ready: list) -> None:
         """Count a failed attempt: retry the path later, or give it its final result."""
@@ -264,7 +290,9 @@ def retime_as_completed(
                             pools.renew(ex)
                         lost(i, payload, e, ready)
             for i, res in ready:
-                if not isinstance(res, Trajectory):
+                if isinstance(res, _Done):  # the same construction as retime()'s own
+                    res = Trajectory(res.path, res.law, limits, res.info)
+                else:
                     failed += 1
                 if bar is not None:
                     bar.update(1)
@@ -281,10 +309,11 @@ def retime_as_completed(
 
 def retime_many(
     paths: Iterable[Any],
-    limits: Limits,
+    limits: Limits | Sequence[Any],
     *,
     executor: Executor | None = None,
     progress: bool = False,
+    in_flight: int | None = None,
     **retime_kwargs: Any,
 ) -> list[Trajectory | Exception]:
     """Retime many paths in parallel; one bad path never stops the batch.
@@ -297,8 +326,9 @@ def retime_many(
         mapping ``{"waypoints": W, **own}`` (or ``{"path": P, **own}``) whose
         ``own`` retime() arguments (e.g. ``start_velocity``) override
         ``retime_kwargs`` for that path.
-    limits : Limits
-        The same limits for every path.
+    limits : Limits or sequence of limit objects
+        The same limits for every path, as :func:`jointtime.retime` takes them
+        (torque limits included: they pickle with their Pinocchio model).
     executor : concurrent.futures.Executor, optional
         Where to run.  Default: a local process pool on all cores, shut down
         afterwards.  For Dask: ``distributed.Client(...).get_executor()``.
@@ -306,6 +336,10 @@ def retime_many(
         with the same settings.
     progress : bool
         Show a tqdm progress bar (paths/s and failures) on stderr.
+    in_flight : int, optional
+        Paths submitted ahead of their results.  Default: twice the
+        executor's workers (a process pool's ``max_workers``, a Dask
+        cluster's threads; this machine's cores for other executors).
     **retime_kwargs
         Passed to :func:`jointtime.retime` for every path (``method``,
         ``start_velocity``, ``segments``, ...).
@@ -323,11 +357,11 @@ def retime_many(
     Raises
     ------
     InvalidInputError
-        ``limits`` is not a :class:`Limits`, ``executor`` not an Executor, or
-        ``limits`` / options do not pickle.
+        ``limits`` is neither a :class:`Limits` nor a non-empty sequence,
+        ``executor`` not an Executor, or ``limits`` / options do not pickle.
     """
     results: dict[int, Trajectory | Exception] = {}
     for i, res in retime_as_completed(paths, limits, executor=executor, progress=progress,
-                                      **retime_kwargs):
+                                      in_flight=in_flight, **retime_kwargs):
         results[i] = res
     return [results[i] for i in range(len(results))]

@@ -198,3 +198,23 @@ def test_installed_command_exit_code(tmp_path):
     assert p.stdout == ""
     assert p.stderr.startswith("jointtime retime: error: ") and "none.csv" in p.stderr
     assert "Traceback" not in p.stderr
+
+
+def test_torque_limits_held(tmp_path, capsys, panda, waypoints, reference):
+    """--torque-scale: the torques of the written samples, from Pinocchio's RNEA here, hold
+    the scaled URDF efforts (and the limit is active: the motion is slower than without)."""
+    import pinocchio as pin
+
+    f = tmp_path / "w.npy"
+    np.save(f, waypoints)
+    out = tmp_path / "t.npz"
+    assert main(["retime", str(f), "--robot", "panda", "--torque-scale", "0.55", "--dt", str(DT),
+                 "-o", str(out)]) == 0
+    assert "torque ratio" in capsys.readouterr().err
+    s = io.read_trajectory(out)
+    check_written(s, waypoints, panda.limits, DT)
+    data = panda.model.createData()
+    tau = np.array([pin.rnea(panda.model, data, q, qd, qdd) for q, qd, qdd in zip(s.q, s.qd, s.qdd)])
+    ratio = np.abs(tau / (0.55 * panda.effort)).max()
+    assert 0.99 < ratio <= 1 + TOL["limit"]
+    assert s.t[-1] > reference.duration
