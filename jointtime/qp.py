@@ -46,6 +46,12 @@ class QPSolver:
         return tuple((m.shape, m.indptr.tobytes(), m.indices.tobytes()) for m in mats)
 
     @staticmethod
+    def _upper(P: sp.csc_matrix) -> bool:
+        """Whether the CSC matrix ``P`` holds its upper triangle only (PIQP reads that part)."""
+        col = np.repeat(np.arange(P.shape[1]), np.diff(P.indptr))
+        return bool((P.indices <= col).all())
+
+    @staticmethod
     def _normalise_rows(M, rhs):
         """Rows scaled to unit max-norm (the same set, better conditioned).
 
@@ -69,7 +75,9 @@ class QPSolver:
         return M, rhs / norm
 
     def solve(self, P, c, A, b, G, h) -> QPResult:
-        P = sp.triu(sp.csc_matrix(P), format="csc")
+        P = sp.csc_matrix(P)
+        if not self._upper(P):
+            P = sp.triu(P, format="csc")
         A, b = self._normalise_rows(A, np.asarray(b, dtype=float))
         G, h = self._normalise_rows(G, np.asarray(h, dtype=float))
         A, G = sp.csc_matrix(A), sp.csc_matrix(G)

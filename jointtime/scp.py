@@ -205,6 +205,7 @@ class _Problem:
         seg, tau = self._initial_samples()
         self.pts = self._points(seg, tau, np.ones(len(seg)))
         self._paper = None
+        self._gram = None
 
     def _reachable_speed(self) -> float:
         """``log`` of a path speed the motion cannot exceed, times e (a finite cap where the
@@ -312,9 +313,11 @@ class _Problem:
             return sp.diags(w) + reg, c
         e = self.wq * np.exp(-(self.Lq @ x + self.lcq))
         T = e.sum()
-        H = (self.Lq.T @ sp.diags(e / T) @ self.Lq).tocsc()
-        grad = -(self.Lq.T @ e) / T
-        return H + reg, grad - H @ x
+        if self._gram is None:
+            self._gram = _WeightedGram(self.Lq, 1e-9)
+        H = self._gram(e / T)  # upper triangle of Lq' diag(e / T) Lq + 1e-9 I
+        grad = -(self._gram.MT @ e) / T
+        return H, grad - self._gram.product(x)
 
     def initial_x(self):
         """A first profile: constant path acceleration from/to the boundary speeds, capped.
@@ -373,6 +376,59 @@ class _Problem:
         _, pick = np.unique(chk.piece_cell[hit], return_index=True)
         tau = chk.piece_tau[hit[pick]]
         return per, worst, tau
+
+
+class _WeightedGram:
+    """``M' diag(w) M + reg I`` for many weight vectors ``w``, on one fixed pattern.
+
+    The Newton model of the traversal time (``T = sum w exp(-(M x + c))``) needs
+    this matrix at every iteration; its pattern depends on ``M`` only.  Every
+    row of ``M`` (a quadrature point) touches at most three unknowns, so the
+    pairs of entries per row are listed once, and each call is one weighted
+    ``bincount`` onto the upper triangle in CSC order (what PIQP reads) instead
+    of two sparse products and a format conversion.
+    """
+
+    def __init__(self, M: sp.csr_matrix, reg: float):
+        M = M.tocsr()
+        M.sum_duplicates()
+        P, nx = M.shape
+        self.MT = M.T.tocsr()
+        nnz = np.diff(M.indptr)
+        w = max(int(nnz.max(initial=0)), 1)
+        pos = M.indptr[:-1, None] + np.arange(w)[None, :]
+        valid = np.arange(w)[None, :] < nnz[:, None]
+        pos = np.where(valid, pos, 0)
+        cols = np.where(valid, M.indices[pos] if M.nnz else 0, -1)
+        vals = np.where(valid, M.data[pos] if M.nnz else 0.0, 0.0)
+        a = np.repeat(cols, w, axis=1).ravel()  # (P, w * w): entry i of the row ...
+        b = np.tile(cols, (1, w)).ravel()  # ... with entry j
+        v = (np.repeat(vals, w, axis=1) * np.tile(vals, (1, w))).ravel()
+        row = np.repeat(np.arange(P), w * w)
+        keep = (a >= 0) & (b >= 0) & (a <= b)
+        a, b, v, row = a[keep], b[keep], v[keep], row[keep]
+        diag = np.arange(nx)
+        keys = np.r_[b * nx + a, diag * nx + diag]  # CSC order: column, then row
+        uniq, self._slot = np.unique(keys, return_inverse=True)
+        self._row, self._v = row, v
+        self._w = np.r_[np.zeros(len(v)), np.full(nx, reg)]  # pair weights, then the diagonal's reg
+        self._n = len(uniq)
+        self._reg_data = np.bincount(self._slot, weights=self._w, minlength=self._n)
+        self._indices = (uniq % nx).astype(np.int32)
+        self._indptr = np.r_[0, np.cumsum(np.bincount(uniq // nx, minlength=nx))].astype(np.int32)
+        self._shape = (nx, nx)
+
+    def __call__(self, weights: np.ndarray) -> sp.csc_matrix:
+        self._w[:len(self._v)] = weights[self._row] * self._v
+        data = np.bincount(self._slot, weights=self._w, minlength=self._n)
+        self._last = sp.csc_matrix((data - self._reg_data, self._indices, self._indptr), shape=self._shape)
+        return sp.csc_matrix((data, self._indices.copy(), self._indptr.copy()), shape=self._shape)
+
+    def product(self, x: np.ndarray) -> np.ndarray:
+        """``M' diag(w) M x`` for the last call's ``w``, without ``reg``: unknowns that no
+        row touches (fixed ones) may hold anything, and do not enter."""
+        U = self._last
+        return U @ x + U.T @ x - U.diagonal() * x
 
 
 def _boundary_values(limits, path, boundary):
@@ -460,6 +516,8 @@ class _State:
     t_rows: float = 0.0
     t_model: float = 0.0
     t_check: float = 0.0
+    warmed_up: bool = False  # eq. (28) was run first (see _warm_up)
+    checked: tuple | None = None  # (x, points, dense check result) of the last dense check
     history: list = field(default_factory=list)
     durations: list = field(default_factory=list)
     phases: list = field(default_factory=list)
@@ -537,11 +595,32 @@ def _poor_start(st: _State, prob: _Problem, t_guess: float) -> bool:
     return st.phase == "time" and prob.time(st.x) > np.e * t_guess
 
 
-def _refine(st: _State, prob: _Problem, refine_above: float) -> bool:
+def _checked(st: _State, prob: _Problem, points: int):
+    """:meth:`_Problem.dense_check` of the current iterate with ``points`` per piece, run once per iterate."""
+    if st.checked is None or st.checked[1] != points or not np.array_equal(st.checked[0], st.x):
+        t0 = time.perf_counter()
+        st.checked = (st.x.copy(), points, prob.dense_check(prob.param.profile(st.x), points))
+        st.t_check += time.perf_counter() - t0
+    return st.checked[2]
+
+
+def _warm_up(st: _State) -> bool:
+    """Switch a run of the time objective to eq. (28) until that converges, once.
+
+    Far from the optimum (a poor start, see :func:`_poor_start`, or a first QP
+    PIQP cannot solve: its Newton model weighs points by ``exp(-l)``, which spans
+    many orders of magnitude near a slowly moving end) eq. (28), scale-free and
+    without a step limit, gets the SCP close first.  Returns whether it switched.
+    """
+    if st.phase != "time" or st.warmed_up:
+        return False
+    st.phase, st.warmed_up, st.elastic, st.prev = "paper", True, False, None
+    return True
+
+
+def _refine(st: _State, prob: _Problem, refine_above: float, points: int) -> bool:
     """Step 4: dense check of a feasible iterate; refine the cells that exceed a limit."""
-    t0 = time.perf_counter()
-    _, worst, where = prob.dense_check(prob.param.profile(st.x))
-    st.t_check += time.perf_counter() - t0
+    _, worst, where = _checked(st, prob, points)
     bad = np.flatnonzero(worst > 1 + refine_above)
     if not bad.size:
         return False
@@ -573,6 +652,7 @@ def solve(path, limits, method: str, opts: Options, boundary) -> tuple:
     # then runs to convergence first (see _poor_start).
     st = _State(x=prob.initial_x(), qp=QPSolver(), phase=opts.objective)
     t_guess = prob.time(st.x)
+    gate_points = max(opts.check_points, DENSE_POINTS)
     # a uniform slow-down would break moving boundary states, so refine fully there
     can_scale = boundary[0] == 0 and boundary[2] == 0
     refine_above = opts.refine_above if can_scale else 1e-7
@@ -594,6 +674,8 @@ def solve(path, limits, method: str, opts: Options, boundary) -> tuple:
         st.t_rows += t1 - t0
         st.t_model += time.perf_counter() - t1
         x_qp, tried = _solve_qp(st, prob, rows, active, P, c)  # 2. solve the QP
+        if x_qp is None and not st.feasible and _warm_up(st):
+            continue  # the time model failed far from the optimum: eq. (28) first
         if x_qp is None:
             what = f"SCP iteration {it + 1}: PIQP returned " + ", then ".join(tried)
             if not st.feasible:
@@ -604,12 +686,15 @@ def solve(path, limits, method: str, opts: Options, boundary) -> tuple:
             fail(f"{st.elastic_iterations} elastic SCP iterations still break a linearised limit")
         _accept(st, prob, x_qp)  # 3. accept
         if it == 0 and _poor_start(st, prob, t_guess):
-            st.phase = "paper"
+            _warm_up(st)
         obj = st.history[-1]
         tol = opts.tol if st.phase == opts.objective else 10 * opts.tol  # (28) only warms up "time"
         converged = st.feasible and st.prev is not None and abs(obj - st.prev) <= tol * max(abs(obj), 1e-12)
         st.prev = obj
-        if st.feasible and st.refinements < opts.max_refinements and _refine(st, prob, refine_above):
+        # a converged iterate is checked as densely as retime's final gate will
+        # check it, so that the gate finds nothing the refinement could still fix
+        points = gate_points if converged else opts.check_points
+        if st.feasible and st.refinements < opts.max_refinements and _refine(st, prob, refine_above, points):
             continue  # 4. refined: the iterate is no longer feasible at the new points
         if not converged:  # 5. decide
             continue
@@ -621,11 +706,9 @@ def solve(path, limits, method: str, opts: Options, boundary) -> tuple:
     if not st.feasible:
         fail(f"no feasible iterate in {len(st.history)} SCP iterations")
     profile = prob.param.profile(st.x)
-    t0 = time.perf_counter()
     # the last check decides the slow-down: at least as dense as retime's final gate
     # (Trajectory.dense_check), so that a peak the gate would see is not left out
-    per_limit, worst, _ = prob.dense_check(profile, max(opts.check_points, DENSE_POINTS))
-    st.t_check += time.perf_counter() - t0
+    per_limit, worst, _ = _checked(st, prob, gate_points)
     worst_ratio = float(worst.max())
     shift = 0.0
     if worst_ratio > 1.0:
