@@ -82,6 +82,9 @@ def main(argv=None) -> int:
          ["torque active (slower than kinematic-only)", f"{sum(r['torque_active'] for r in rows)} of {n}", ""],
          ["duration / TOPP-RA: median (range)",
           f"{np.median(ratio):.4f} ({ratio.min():.4f}-{ratio.max():.4f})" if len(ratio) else "n/a", "1"],
+         ["duration / TOPP-RA where torque is active: median (range)",
+          (lambda a: f"{np.median(a):.4f} ({a.min():.4f}-{a.max():.4f})" if len(a) else "n/a")(
+              np.array([r["ratio"] for r in good if r["torque_active"]])), "1"],
          [f"worst torque ratio (rnea, {INSTANTS} instants)", f"1 {ours_tr.max() - 1:+.2e}" if len(ours_tr) else "n/a",
           f"1 {ref_tr.max() - 1:+.2e}" if len(ref_tr) else "n/a"],
          ["wall time: median", f"{np.median([r['wall'] for r in rows]) * 1e3:.0f} ms",

@@ -374,7 +374,9 @@ def _rows_order1(pts: Points, cf: Coefficients, lin) -> Rows:
     l_max = log_speed_limit(cf)
     p = np.flatnonzero(np.isfinite(l_max) & pts.free)
     one = np.ones(len(p))
-    return Rows(p, one, 0 * one, (l_max + np.log(pts.margin) - pts.lc)[p], np.exp(lin[0] - l_max)[p])
+    with np.errstate(over="ignore"):  # a first guess far above the limit scores inf: fine
+        score = np.exp(lin[0] - l_max)[p]
+    return Rows(p, one, 0 * one, (l_max + np.log(pts.margin) - pts.lc)[p], score)
 
 
 def _rows_order2(pts: Points, cf: Coefficients, lin, slack=None) -> Rows:
@@ -403,8 +405,8 @@ def _rows_order2(pts: Points, cf: Coefficients, lin, slack=None) -> Rows:
     with np.errstate(divide="ignore", invalid="ignore"):
         beta = sign * a[None] / J
         h = 1.0 + np.log(bounds / J) - 2.0 * pts.lc[None, :, None] - sign * g0[None] / J
-    value = g * np.exp(2.0 * lin[0])[:, None]
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+        value = g * np.exp(2.0 * lin[0])[:, None]
         score = np.stack([value / cf.up, -value / cf.down])
     keep = (pts.free & ((np.abs(a) + np.abs(b)) > _TINY).any(axis=1))[None, :, None] \
         & ((np.abs(a) + np.abs(b)) > _TINY)[None] & np.isfinite(bounds) & (J > 0)

@@ -470,6 +470,7 @@ def _solve_qp(st: _State, prob: _Problem, rows: Rows, active, P, c):
     """
     tried = []
     everything = ~rows.redundant(prob.pts)  # "all rows" below: all that can bind
+    active &= everything
     while True:
         if st.elastic:  # all rows: the slack must see every broken one
             active |= everything
