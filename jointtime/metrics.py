@@ -37,3 +37,21 @@ def summary(traj: Trajectory, samples: int = 20001) -> dict[str, float]:
         "end_acceleration": float((np.abs(ends) / a).max()),
         "solve_time": traj.info.solve_time,
     }
+
+
+def polyline_distance(points, waypoints) -> np.ndarray:
+    """Exact Euclidean distance of each point to the polyline through ``waypoints`` [rad].
+
+    ``points`` (m, dof), ``waypoints`` (n, dof); the minimum over segments of the
+    point-to-segment distance (projection clipped to the segment).  Independent
+    of how a path was built, so tests and comparisons use it as the oracle.
+    """
+    P = np.asarray(points, dtype=float)
+    W = np.asarray(waypoints, dtype=float)
+    best = np.full(len(P), np.inf)
+    for a, b in zip(W[:-1], W[1:]):
+        ab = b - a
+        n2 = float(ab @ ab)
+        f = np.zeros(len(P)) if n2 == 0 else np.clip((P - a) @ ab / n2, 0.0, 1.0)
+        best = np.minimum(best, np.linalg.norm(P - (a + f[:, None] * ab), axis=1))
+    return best

@@ -23,8 +23,13 @@ The control points are ``P_j = gamma(xi_j)``, where ``gamma(s)`` is the
 polyline parametrised by arc length ``s``.  By (G) the spline *is* the
 polyline, at unit speed, on every span whose ``d + 1`` control points lie on
 one segment; only spans whose control points straddle a corner are curved, and
-by (H) each lies in the triangle spanned by the corner and its control
-points on the two adjacent segments.
+by (H) each lies in the hull of its control points on the corner's two
+adjacent segments.  Cut into short pieces and written in Bezier form (whose
+hull is tighter, and shrinks onto the curve as the pieces get shorter), each
+curved span gets a proven bound of its distance to the polyline, since the
+distance to a segment is a convex function and so is largest at a vertex of
+the hull.  The same hull property keeps the path inside any box that holds
+the waypoints.
 """
 
 from __future__ import annotations
@@ -46,7 +51,7 @@ DEFAULT_CHECK_STEP = 0.05
 
 #: A corner's blend takes at most this fraction of each adjacent segment, so the blends
 #: of neighbouring corners never share a knot (which would lower the continuity there).
-ZONE_FRACTION = 0.45
+ZONE_FRACTION = 0.49
 
 
 def as_points(x, name: str = "u") -> np.ndarray:
@@ -60,6 +65,21 @@ def as_points(x, name: str = "u") -> np.ndarray:
     if not np.isfinite(arr).all():
         raise InvalidInputError(f"{name} contains NaN or inf")
     return arr
+
+
+def _path_points(u, order: int, interval: tuple[float, float]) -> np.ndarray:
+    """Check a path evaluation's arguments; ``u`` as a 1-D array clipped to ``interval``.
+
+    ``u`` may stray past the ends by rounding (1e-12 relative at the start, 1e-9 at
+    the end, where a time law's last step accumulates); further is an error.
+    """
+    if order not in (0, 1, 2, 3):
+        raise InvalidInputError(f"order must be 0, 1, 2 or 3, got {order!r}")
+    u = as_points(u)
+    u0, uf = interval
+    if u.size and (u.min() < u0 - 1e-12 * max(1.0, abs(u0)) or u.max() > uf + 1e-9 * max(1.0, uf)):
+        raise InvalidInputError(f"u outside the path interval [{u0}, {uf}]")
+    return np.clip(u, u0, uf)
 
 
 def _merge_duplicates(w: np.ndarray) -> np.ndarray:
@@ -148,27 +168,44 @@ def _positive(name: str, value, allow_inf: bool = False) -> float:
 
 # ----------------------------------------------------------------- corner blend
 
+def _corner_pattern(degree: int) -> np.ndarray:
+    """The knots of a corner's blend on [-1, 1] (times ``rho``, around the corner's ``s``).
+
+    ``3 d - 1`` of them (:func:`_knots_per_corner`), symmetric, with a wide gap in
+    the middle: the knots of each side run from 0.8 to 1, denser outwards (plus
+    a knot at 0 when their number is odd).  One polynomial piece then turns
+    the corner, and the blend uses its whole width.  Measured on a right-angle
+    corner of the quintic, per unit ``rho``, against 14 uniform knots: largest
+    ``|q''|`` 0.87 instead of 3.1, ``|q'''|`` 1.9 instead of 15.8 (the passing
+    distance grows from 0.07 to 0.23, so under a binding ``max_deviation`` the
+    blend is narrower, but no sharper).
+    """
+    m = _knots_per_corner(degree)
+    n = m // 2
+    side = 1.0 - 0.2 * (np.arange(n - 1, -1, -1) / (n - 1)) ** 2  # 0.8 .. 1
+    return np.r_[-side[::-1], [0.0] * (m % 2), side]
+
+
 def _knots_per_corner(degree: int) -> int:
-    """``3 d - 1`` uniform knots per corner give ``2 d`` Greville points made of that
+    """``3 d - 1`` knots per corner give ``2 d`` Greville points made of that
     corner's knots alone, ``d`` on each side, so that every window of ``d + 1``
     control points that straddles the corner uses only those points."""
     return 3 * degree - 1
 
 
-def _corner_shape(degree: int) -> tuple[float, float]:
-    """``(a, b)`` of the unit corner (knots ``linspace(-1, 1, 3d - 1)`` around 0).
+def _corner_shape(degree: int) -> float:
+    """``a`` of the unit corner (knots :func:`_corner_pattern` around 0).
 
-    ``b``: the Greville points of the straddling windows lie within ``b rho`` of the
-    corner.  ``a``: the spline at the corner's own parameter is ``W + a rho (e_out -
-    e_in)``, i.e. at distance ``a rho |e_out - e_in|`` from the waypoint (by the
-    symmetry of the knots the two sides have equal weights).
+    The spline at the corner's own parameter is ``W + a rho (e_out - e_in)``, i.e.
+    at distance ``a rho |e_out - e_in|`` from the waypoint: by the symmetry of the
+    knots the two sides' control points have equal weights.
     """
     d = degree
-    tau = np.linspace(-1.0, 1.0, _knots_per_corner(d))
+    tau = _corner_pattern(d)
     t = np.r_[np.full(d + 1, -10.0), tau, np.full(d + 1, 10.0)]  # far ends do not matter
     xi = sliding_window_view(t[1:-1], d).mean(axis=1)
     hinge = BSpline(t, np.maximum(xi, 0.0), d)  # sum of the right side's weights x distance
-    return float(hinge(0.0)), float(1.0 - (d - 1) / (len(tau) - 1))
+    return float(hinge(0.0))
 
 
 class _Corners:
@@ -193,31 +230,25 @@ class _Corners:
 
 
 def _blend_spline(c: _Corners, rho: np.ndarray, d: int):
-    """B-spline of degree ``d`` with ``3d - 1`` knots on ``s_i + rho_i [-1, 1]`` per corner.
+    """B-spline of degree ``d`` with knots ``s_i + rho_i * _corner_pattern(d)`` per corner.
 
-    ``rho[i]`` belongs to interior waypoint ``i + 1``; a zero skips the corner (it
-    is straight).  Returns ``(spline, t, xi)``.
+    ``rho[i]`` belongs to interior waypoint ``i + 1``.  Returns ``(spline, t, xi)``.
     """
-    tau = np.linspace(-1.0, 1.0, _knots_per_corner(d))
-    inner = [c.s[i + 1] + r * tau for i, r in enumerate(rho) if r > 0]
+    tau = _corner_pattern(d)
+    inner = [c.s[i + 1] + r * tau for i, r in enumerate(rho)]
     t = np.r_[np.full(d + 1, c.s[0]), *inner, np.full(d + 1, c.s[-1])]
     xi = sliding_window_view(t[1:-1], d).mean(axis=1)  # Greville abscissae, (G)
     xi[0], xi[-1] = c.s[0], c.s[-1]  # exactly: clamped ends interpolate W[0] and W[-1]
     return BSpline(t, c.gamma(xi), d), t, xi
 
 
-def _hull_bounds(c: _Corners, t: np.ndarray, xi: np.ndarray, d: int):
-    """Proven distance bounds of the spline to the polyline, per corner, from (H).
+def _curved_spans(c: _Corners, t: np.ndarray, xi: np.ndarray, d: int) -> np.ndarray:
+    """The spans that are not on the polyline: rows ``(u_lo, u_hi, i)``, ``i`` the corner.
 
-    Every span's window of ``d + 1`` Greville points either lies on one segment
-    (then the span is on the polyline, by (G)) or straddles exactly one corner
-    ``W`` with all points within ``r`` of it on the adjacent segments.  The span
-    then lies in the triangle ``conv(W - r e_in, W, W + r e_out)``, whose points
-    are within ``(r / 2) sin(theta)`` of the two legs (theta: the interior angle;
-    the farthest point is the midpoint of the third side).
-
-    Returns ``(bound, reach, spans)``: ``bound[i]`` and ``reach[i]`` (the ``r``)
-    per interior waypoint, and ``spans``, rows ``(u_lo, u_hi, i)`` of the curved spans.
+    By (G), a span whose window of ``d + 1`` Greville points lies on one segment
+    is that segment.  The others straddle exactly one corner (the blends of
+    neighbouring corners are kept apart, :data:`ZONE_FRACTION`), with all their
+    control points on its two adjacent segments.
     """
     win = sliding_window_view(xi, d + 1)  # span k = [t_{k+d}, t_{k+d+1}] uses row k
     lo, hi = win[:, 0], win[:, -1]
@@ -226,35 +257,83 @@ def _hull_bounds(c: _Corners, t: np.ndarray, xi: np.ndarray, d: int):
     count = np.searchsorted(interior, hi, side="left") - first
     if (count > 1).any():  # the construction keeps blends apart: a bug if not
         raise AssertionError("a B-spline window straddles two corners")
-    bound = np.zeros(len(interior))
-    reach = np.zeros(len(interior))
     rows = np.flatnonzero(count == 1)
-    corner = first[rows]
-    r = np.maximum(interior[corner] - lo[rows], hi[rows] - interior[corner])
-    np.maximum.at(reach, corner, r)
-    sin = np.sqrt(np.maximum(0.0, 1.0 - c.cos**2))
-    bound = 0.5 * reach * sin
-    spans = np.c_[t[rows + d], t[rows + d + 1], corner]
-    return bound, reach, spans[spans[:, 1] > spans[:, 0]]
+    spans = np.c_[t[rows + d], t[rows + d + 1], first[rows]]
+    return spans[spans[:, 1] > spans[:, 0]]
+
+
+def _bernstein(spline: BSpline, a: np.ndarray, b: np.ndarray, d: int) -> np.ndarray:
+    """Bezier control points of the polynomial pieces on ``[a_p, b_p]``, shape (P, d + 1, dof).
+
+    Each interval lies inside one knot span.  Taylor coefficients at the midpoint
+    (exact for a polynomial of degree ``d``) are shifted to the interval's start
+    and mapped to the Bernstein basis, ``b_i = sum_{k <= i} C(i, k) / C(d, k) a_k``.
+    """
+    from math import comb, factorial
+
+    h, m = b - a, 0.5 * (a + b)
+    # Taylor coefficients c_k h^k in tau - 1/2, tau in [0, 1]: (P, d + 1, dof)
+    c = np.stack([spline.derivative(k)(m) / factorial(k) * (h**k)[:, None] if k else spline(m)
+                  for k in range(d + 1)], axis=1)
+    shift = np.array([[comb(k, j) * (-0.5) ** (k - j) if k >= j else 0.0 for k in range(d + 1)]
+                      for j in range(d + 1)])
+    to_bern = np.array([[comb(i, k) / comb(d, k) if k <= i else 0.0 for k in range(d + 1)]
+                        for i in range(d + 1)])
+    return np.einsum("ik,kj,pjn->pin", to_bern, shift, c)
+
+
+def _segment_distance(P: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distance of points ``P`` (..., dof) to the segments ``[a, b]`` (broadcast)."""
+    ab = b - a
+    f = np.clip(np.einsum("...n,...n->...", P - a, ab) / np.einsum("...n,...n->...", ab, ab), 0.0, 1.0)
+    return np.linalg.norm(P - (a + f[..., None] * ab), axis=-1)
+
+
+#: Sub-intervals per curved knot span for :func:`_deviation_bounds` (4: the bound is
+#: within a few percent of the true largest distance).
+BOUND_PIECES = 4
+
+
+def _deviation_bounds(c: _Corners, spline: BSpline, spans: np.ndarray, d: int) -> np.ndarray:
+    """Proven upper bound, per interior waypoint, of the blend's distance to the polyline.
+
+    Each curved span is cut into ``BOUND_PIECES`` intervals and written in
+    Bezier form; each piece lies in the hull of its ``d + 1`` Bezier points (H).
+    The distance to a segment is a convex function, so on that hull it is at
+    most its largest value at the points; the piece's distance to the polyline
+    is at most the smaller of these maxima for the corner's two segments.
+    """
+    bound = np.zeros(len(c.s) - 2)
+    if not len(spans):
+        return bound
+    f = np.linspace(0.0, 1.0, BOUND_PIECES + 1)
+    lo = (spans[:, :1] + (spans[:, 1:2] - spans[:, :1]) * f[:-1]).ravel()
+    hi = (spans[:, :1] + (spans[:, 1:2] - spans[:, :1]) * f[1:]).ravel()
+    corner = np.repeat(spans[:, 2].astype(int), BOUND_PIECES)
+    B = _bernstein(spline, lo, hi, d)  # (P, d + 1, dof)
+    w = c.w
+    seg_in = _segment_distance(B, w[corner][:, None], w[corner + 1][:, None]).max(axis=1)
+    seg_out = _segment_distance(B, w[corner + 1][:, None], w[corner + 2][:, None]).max(axis=1)
+    np.maximum.at(bound, corner, np.minimum(seg_in, seg_out))
+    return bound
 
 
 def _corner_radii(c: _Corners, max_deviation: float, d: int) -> np.ndarray:
-    """Largest ``rho`` per corner meeting both distance conditions and the segment caps.
+    """First guess of the blend half-width ``rho`` per corner.
 
-    With ``(a, b)`` from :func:`_corner_shape`: the curve passes the waypoint at
-    ``a rho |e_out - e_in| <= delta`` and stays within ``(b rho / 2) sin(theta) <=
-    delta`` of the polyline; the blend takes at most ``ZONE_FRACTION`` of each
-    adjacent segment.  A straight-on corner (cos = 1) gets 0: nothing to blend.
+    With ``a`` from :func:`_corner_shape`, the blend passes the waypoint at
+    ``a rho |e_out - e_in|``; ``rho`` makes that ``max_deviation``, capped at
+    ``ZONE_FRACTION`` of each adjacent segment.  :meth:`JointPath._blend` then
+    shrinks it where the proven distance bound is larger.  A straight-on corner
+    (cos = 1 in floating point) gets the segment caps: it still has its blend, so
+    that no window of control points straddles two corners (the proof's
+    premise), but the blend is straight.
     """
-    a, b = _corner_shape(d)
+    a = _corner_shape(d)
     gap = np.sqrt(np.maximum(0.0, 2.0 - 2.0 * c.cos))  # |e_out - e_in|
-    sin = np.sqrt(np.maximum(0.0, 1.0 - c.cos**2))
     with np.errstate(divide="ignore"):
-        rho = np.minimum.reduce([
-            ZONE_FRACTION * c.L[:-1], ZONE_FRACTION * c.L[1:],
-            max_deviation / (a * gap), 2.0 * max_deviation / (b * sin),
-        ])
-    rho[gap == 0.0] = 0.0
+        rho = np.minimum.reduce([ZONE_FRACTION * c.L[:-1], ZONE_FRACTION * c.L[1:],
+                                 max_deviation / (a * gap)])
     return rho
 
 
@@ -303,7 +382,7 @@ class JointPath:
         *,
         check_step: float = DEFAULT_CHECK_STEP,
         max_tightenings: int = 10,
-        degree: int = 3,
+        degree: int = 5,
     ) -> "JointPath":
         """A path through or along waypoints, parametrised by joint-space arc length.
 
@@ -339,8 +418,9 @@ class JointPath:
             [rad] Euclidean distance in joint space (as MoveIt's TOTG measures
             it).  The path stays within this distance of the polyline at every
             ``u`` and passes within it of every interior waypoint.  Both are
-            proven per corner (triangle bound of (H); the waypoint distance is
-            evaluated exactly) and recorded in ``deviation_bound``.  ``None``:
+            proven per corner (the hull bound of :func:`_deviation_bounds`; the
+            waypoint distance is evaluated exactly, no sampling), and the
+            largest bound is recorded in ``deviation_bound``.  ``None``:
             the blends are limited only by the segment lengths (each takes at
             most ``ZONE_FRACTION`` of its two segments).
         position_limits : (lower, upper), optional
@@ -408,7 +488,8 @@ class JointPath:
             path, spans = cls._blend(corners, rho, int(degree), delta, box)
             if is_valid is None:
                 return path
-            bad = _first_invalid_per_corner(path, spans, is_valid, step)
+            bad = _first_invalid_per_corner(path, spans[corners.cos[spans[:, 2].astype(int)] < 1.0],
+                                            is_valid, step)
             if not bad:
                 return path
             straight = [u for i, u in bad.items() if i < 0]
@@ -446,24 +527,35 @@ class JointPath:
         """The corner blend for radii ``rho``, its guarantee verified; returns ``(path, spans)``.
 
         ``rho`` is shrunk (in place) where rounding makes a proven bound exceed
-        ``delta``; ``spans`` are the curved spans of :func:`_hull_bounds`.
+        ``delta``; ``spans`` are the curved spans of :func:`_curved_spans`.
         """
         interior = corners.s[1:-1]
-        while True:
+        for _ in range(60):
             spline, t, xi = _blend_spline(corners, rho, d)
             if box is not None:
                 # the control points are convex combinations of waypoints inside the
                 # box; clipping only removes rounding of the last bit
                 spline.c[:] = np.clip(spline.c, box[0], box[1])
-            bound, _, spans = _hull_bounds(corners, t, xi, d)
+            spans = _curved_spans(corners, t, xi, d)
+            # margin for the rounding of the Bezier conversion (~1e-15 rad)
+            bound = _deviation_bounds(corners, spline, spans, d) + 1e-12
             # the distance at which the path passes each interior waypoint, exactly
             # (de Boor evaluation, no sampling)
             passing = np.linalg.norm(spline(interior) - corners.w[1:-1], axis=1) if len(interior) else bound
-            over = (bound > delta) | (passing > delta)
+            worst = np.maximum(bound, passing)
+            target = delta * (1.0 - 1e-9)  # so that another evaluation's rounding stays below delta
+            over = worst > target
             if not over.any():
                 break
-            rho[over] *= 1.0 - 1e-9
-        knots = np.unique(np.r_[t, interior])
+            # a blend not capped by its segments scales with rho (its control points
+            # are all its own), so one rescaling nearly always suffices
+            rho[over] *= np.minimum(target / worst[over], 1.0 - 1e-9)
+        else:  # pragma: no cover - the rescaling converges geometrically
+            raise AssertionError("corner blend: the deviation bound did not converge")
+        # dense checks cut at the knots of the blends that bend (a straight-on
+        # corner's blend is a straight line: its knots change nothing)
+        bends = np.repeat(corners.cos < 1.0, _knots_per_corner(d))
+        knots = np.unique(np.r_[corners.s[0], t[d + 1:-d - 1][bends], interior, corners.s[-1]])
         path = cls(spline, corners.w, knots, corner_radii=rho.copy(),
                    deviation_bound=float(bound.max(initial=0.0)))
         return path, spans
@@ -483,19 +575,21 @@ class JointPath:
 
     def __call__(self, u, order: int = 0) -> np.ndarray:
         """Evaluate ``d^order q / du^order`` at ``u``; returns shape (len(u), dof)."""
-        if order not in (0, 1, 2, 3):
-            raise InvalidInputError(f"order must be 0, 1, 2 or 3, got {order!r}")
-        u = as_points(u)
+        u = _path_points(u, order, self.interval)
         u0, uf = self.interval
-        if u.size and (u.min() < u0 - 1e-12 * max(1.0, abs(u0)) or u.max() > uf + 1e-9 * max(1.0, uf)):
-            raise InvalidInputError(f"u outside the path interval [{u0}, {uf}]")
-        out = self._derivs[order](np.clip(u, u0, uf))
-        return out.reshape(u.size, self.dof)
+        out = self._derivs[order](u).reshape(u.size, self.dof)
+        if order == 0:
+            # both constructions interpolate the end waypoints; the B-spline sum
+            # leaves the last bit to rounding, so the ends are returned exactly
+            out[u <= u0] = self.waypoints[0]
+            out[u >= uf] = self.waypoints[-1]
+        return out
 
 
 def _first_invalid_per_corner(path: JointPath, spans: np.ndarray, is_valid, step: float) -> dict:
-    """``{corner index: u}`` of the first failing ``is_valid`` sample in each blend;
-    key ``-1`` for a failing sample on a straight part (the polyline itself)."""
+    """``{corner index: u}`` of the first failing ``is_valid`` sample in each blend of
+    ``spans`` (the bending ones); key ``-1`` for a failing sample elsewhere, which is
+    on the polyline itself."""
     u0, uf = path.interval
     u = np.linspace(u0, uf, int(np.ceil((uf - u0) / step)) + 1)
     q = path(u)
@@ -513,3 +607,89 @@ def _invalid_message(corners: _Corners, path: JointPath, u: float, where: str) -
     k = int(np.clip(np.searchsorted(corners.s, u, side="right") - 1, 0, len(corners.L) - 1))
     q = np.array2string(path(u)[0], precision=4, separator=", ")
     return (f"is_valid(q) is False at u = {u:.6g} (between waypoints {k} and {k + 1}, q = {q}) {where}")
+
+
+class ProtocolPath:
+    """Any path with toppra's geometric-path protocol, seen as a :class:`JointPath`.
+
+    toppra's paths (``toppra.SplineInterpolator``, ``toppra.PolynomialPath``,
+    or any object with ``path_interval`` and ``__call__(s, order)``) answer
+    ``(N, dof)`` for an array of ``s`` and ``(dof,)`` for a scalar; this
+    adapter gives them :class:`JointPath`'s interface, so that
+    :func:`jointtime.retime` accepts them unchanged.
+
+    ``knots_u`` (where dense checks cut) are the path's own breakpoints when it
+    exposes them (``ss_waypoints``, as toppra's spline interpolator does), else
+    ``DEFAULT_PIECES`` equal pieces of the interval.  ``waypoints`` are the path
+    at ``knots_u`` (used only to see which joints move).  Order 3 is passed on;
+    toppra's interpolators stop at order 2, so a jerk query raises
+    :class:`InvalidInputError` naming the path's type.
+    """
+
+    DEFAULT_PIECES = 100
+
+    def __init__(self, path):
+        self.base = path
+        name = type(path).__name__
+        try:
+            u0, uf = (float(x) for x in np.asarray(path.path_interval, dtype=float).reshape(2))
+        except (TypeError, ValueError) as e:
+            raise InvalidInputError(f"{name}.path_interval must be two numbers (s0, sf): {e}") from e
+        if not (np.isfinite(u0) and np.isfinite(uf) and uf > u0):
+            raise InvalidInputError(f"{name}.path_interval must be finite with sf > s0, got ({u0}, {uf})")
+        self._interval = (u0, uf)
+        knots = getattr(path, "ss_waypoints", None)
+        try:
+            knots = np.unique(np.clip(np.asarray(knots, dtype=float).reshape(-1), u0, uf))
+        except (TypeError, ValueError):
+            knots = None
+        if knots is None or knots.size < 2 or not np.isfinite(knots).all():
+            knots = np.linspace(u0, uf, self.DEFAULT_PIECES + 1)
+        self.knots_u = np.unique(np.r_[u0, knots, uf])
+        q = self._eval(self.knots_u, 0)
+        if q.ndim != 2 or q.shape[1] == 0:
+            raise InvalidInputError(f"{name}({self.knots_u.size} positions) must return (N, dof), got shape {q.shape}")
+        self.waypoints = q
+
+    def _eval(self, u: np.ndarray, order: int) -> np.ndarray:
+        name = type(self.base).__name__
+        try:
+            out = np.asarray(self.base(u, order), dtype=float)
+        except Exception as e:  # the protocol does not promise every order
+            raise InvalidInputError(f"{name} cannot evaluate derivative order {order}: {e}") from e
+        out = out.reshape(u.size, -1)
+        if not np.isfinite(out).all():
+            raise InvalidInputError(f"{name} returned non-finite values at order {order}")
+        return out
+
+    @property
+    def dof(self) -> int:
+        return int(self.waypoints.shape[1])
+
+    @property
+    def interval(self) -> tuple[float, float]:
+        return self._interval
+
+    @property
+    def length(self) -> float:
+        return self._interval[1] - self._interval[0]
+
+    def __call__(self, u, order: int = 0) -> np.ndarray:
+        """Evaluate ``d^order q / ds^order`` at ``u``; returns shape (len(u), dof)."""
+        u = _path_points(u, order, self.interval)
+        return self._eval(u, order) if u.size else np.zeros((0, self.dof))
+
+
+def as_path(path) -> "JointPath | ProtocolPath":
+    """``path`` itself if a :class:`JointPath`, else wrapped in :class:`ProtocolPath`.
+
+    Raises :class:`InvalidInputError` if it has neither interface.
+    """
+    if isinstance(path, (JointPath, ProtocolPath)):
+        return path
+    if hasattr(path, "path_interval") and callable(path):
+        return ProtocolPath(path)
+    raise InvalidInputError(
+        f"path must be a JointPath or follow toppra's geometric-path protocol (path_interval and "
+        f"__call__(s, order)), got {type(path).__name__}"
+    )

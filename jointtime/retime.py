@@ -10,7 +10,7 @@ import numpy as np
 from . import scp
 from .errors import InfeasibleError, InvalidInputError, SolverError
 from .limits import Limits
-from .path import JointPath
+from .path import JointPath, as_path
 from .trajectory import Trajectory, TrajectoryInfo, dense_check
 
 METHODS = ("continuous", "discontinuous", "toppra")
@@ -159,8 +159,11 @@ def retime(
 
     Parameters
     ----------
-    path : JointPath
-        The geometric path, e.g. ``JointPath.from_waypoints(q)``.
+    path : JointPath or a toppra geometric path
+        The geometric path, e.g. ``JointPath.from_waypoints(q)``; or any object
+        with toppra's geometric-path protocol (``path_interval``,
+        ``__call__(s, order)``), e.g. ``toppra.SplineInterpolator`` (see
+        :class:`jointtime.path.ProtocolPath`).
     limits : Limits
         Per-joint velocity and acceleration bounds, shape (dof,) each.
     method : {"continuous", "discontinuous", "toppra"}
@@ -208,8 +211,7 @@ def retime(
         The numerical solver failed, or its result did not pass the check.
     """
     t0 = time.perf_counter()
-    if not isinstance(path, JointPath):
-        raise InvalidInputError(f"path must be a JointPath, got {type(path).__name__}")
+    path = as_path(path)  # a JointPath, or a toppra-style path seen as one
     if not isinstance(limits, Limits):
         raise InvalidInputError(f"limits must be a Limits, got {type(limits).__name__}")
     if limits.dof != path.dof:

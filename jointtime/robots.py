@@ -42,6 +42,31 @@ class Robot:
         pad = margin * (hi - lo)
         return rng.uniform(lo + pad, hi - pad, size=(n, self.dof))
 
+    def random_polyline(self, n: int, rng: np.random.Generator, step: tuple[float, float] = (0.3, 1.0),
+                        margin: float = 0.05) -> np.ndarray:
+        """``n`` waypoints of a random walk inside the joint ranges, like a sampling planner's output.
+
+        The first is drawn as in :meth:`random_waypoints`; each next one is a step
+        of uniform length in ``step`` [rad] (Euclidean, joint space) in a uniform
+        random direction, redrawn until it lands inside the ranges shrunk by
+        ``margin``.  Raises :class:`InvalidInputError` if 1000 draws in a row miss.
+        """
+        lo = np.maximum(self.lower, -np.pi)
+        hi = np.minimum(self.upper, np.pi)
+        pad = margin * (hi - lo)
+        lo, hi = lo + pad, hi - pad
+        W = [rng.uniform(lo, hi)]
+        while len(W) < n:
+            for _ in range(1000):
+                d = rng.normal(size=self.dof)
+                q = W[-1] + rng.uniform(*step) * d / np.linalg.norm(d)
+                if (q >= lo).all() and (q <= hi).all():
+                    break
+            else:
+                raise InvalidInputError(f"no step of {step} rad from {W[-1]} stays inside the joint ranges")
+            W.append(q)
+        return np.array(W)
+
 
 def _robot_files() -> dict[str, Path]:
     """``robots/*.toml``: installed as the package ``jointtime.robot_data``, or the

@@ -176,6 +176,29 @@ class Trajectory:
         d3 = self.path(s, 3)
         return (d3 * (sd**3)[:, None] + 3 * d2 * (sd * sdd)[:, None] + d1 * sddd[:, None])
 
+    # toppra's trajectory interface (``instance.compute_trajectory()`` returns a
+    # geometric path in time): a scalar time gives (dof,), an array (N, dof)
+    @property
+    def path_interval(self) -> np.ndarray:
+        """``[0, duration]``, as toppra's trajectories report it."""
+        return np.array([0.0, self.duration])
+
+    def _toppra_style(self, t, order: int) -> np.ndarray:
+        out = self(t, order)
+        return out[0] if np.ndim(t) == 0 else out
+
+    def eval(self, t) -> np.ndarray:
+        """Joint positions at ``t`` (toppra's ``eval``): shape (dof,) for a scalar, else (N, dof)."""
+        return self._toppra_style(t, 0)
+
+    def evald(self, t) -> np.ndarray:
+        """Joint velocities at ``t`` (toppra's ``evald``)."""
+        return self._toppra_style(t, 1)
+
+    def evaldd(self, t) -> np.ndarray:
+        """Joint accelerations at ``t`` (toppra's ``evaldd``)."""
+        return self._toppra_style(t, 2)
+
     def sample(self, dt: float):
         """Sample at a fixed period: returns ``(t, q, qdot, qddot)``; the last sample is at T."""
         if not (np.isfinite(dt) and dt > 0):
