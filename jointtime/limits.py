@@ -6,7 +6,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import InvalidInputError
+from .errors import InfeasibleError, InvalidInputError
+
+#: [rad] A path may exceed a position limit by this much (rounding of the spline's
+#: evaluation) before :meth:`Limits.check_positions` calls it outside.
+POSITION_TOL = 1e-9
 
 
 def _as_bound(name: str, value, dof: int | None) -> np.ndarray:
@@ -28,6 +32,28 @@ def _as_bound(name: str, value, dof: int | None) -> np.ndarray:
     return arr
 
 
+def _as_range(value, dof: int) -> tuple[np.ndarray, np.ndarray]:
+    """Validate a position range ``(lower, upper)``: shape (dof,) each, no NaN, lower <= upper."""
+    try:
+        lower, upper = value
+        lo, hi = np.array(lower, dtype=float), np.array(upper, dtype=float)
+    except (TypeError, ValueError) as e:
+        raise InvalidInputError(f"position limits must be a pair (lower, upper) of arrays, got {value!r}") from e
+    for name, b in (("lower", lo), ("upper", hi)):
+        if b.shape != (dof,):
+            raise InvalidInputError(f"position limits: {name} has shape {b.shape}, expected ({dof},)")
+        bad = np.flatnonzero(np.isnan(b))
+        if bad.size:
+            raise InvalidInputError(f"joint {bad[0]}: {name} position limit is NaN")
+    bad = np.flatnonzero(lo > hi)
+    if bad.size:
+        j = bad[0]
+        raise InvalidInputError(f"joint {j}: lower position limit {lo[j]} is above the upper {hi[j]}")
+    lo.setflags(write=False)
+    hi.setflags(write=False)
+    return lo, hi
+
+
 @dataclass(frozen=True)
 class Limits:
     """Per-joint bounds: ``|qdot_j| <= velocity[j]``, ``|qddot_j| <= acceleration[j]``, optionally torque.
@@ -47,6 +73,12 @@ class Limits:
         rigid-body dynamics of ``model`` (gravity included).
     model : pinocchio.Model, optional
         Required with ``torque``; its ``nv`` must equal the dof.
+    position : (lower, upper), optional
+        Joint position range [rad], shape (dof,) each, ``lower <= upper``;
+        ``-np.inf`` / ``np.inf`` for an open side.  :func:`jointtime.retime`
+        refuses a path that leaves it (:meth:`check_positions`), since no time
+        law can bring it back: build the path inside (``JointPath.from_waypoints(W,
+        position_limits=...)``).
 
     ``np.inf`` means "unbounded" for that joint; every bound must be > 0 and
     not NaN.  At least one velocity, acceleration or torque bound must be
@@ -61,6 +93,7 @@ class Limits:
     jerk: np.ndarray | None = None
     torque: np.ndarray | None = None
     model: object = None
+    position: tuple | None = None
 
     def __post_init__(self) -> None:
         v = _as_bound("velocity", self.velocity, None)
@@ -80,6 +113,8 @@ class Limits:
                 raise InvalidInputError(f"model has nv = {nv} joints but the limits have {v.size}")
         elif self.model is not None:
             raise InvalidInputError("a model was given without torque limits (it is only used for torque)")
+        if self.position is not None:
+            object.__setattr__(self, "position", _as_range(self.position, v.size))
         bounded = [v, a] + ([self.torque] if self.torque is not None else [])
         if not any(np.isfinite(b).any() for b in bounded):
             kinds = "velocity, acceleration and torque" if self.torque is not None else "velocity and acceleration"
@@ -102,4 +137,27 @@ class Limits:
     def scaled(self, velocity: float = 1.0, acceleration: float = 1.0, torque: float = 1.0) -> "Limits":
         """Return limits with velocity, acceleration (and torque) multiplied by the given factors."""
         tau = None if self.torque is None else self.torque * torque
-        return Limits(self.velocity * velocity, self.acceleration * acceleration, self.jerk, tau, self.model)
+        return Limits(self.velocity * velocity, self.acceleration * acceleration, self.jerk, tau, self.model,
+                      self.position)
+
+    def check_positions(self, path) -> None:
+        """Raise :class:`InfeasibleError` if ``path`` leaves :attr:`position` anywhere.
+
+        The path's own extremes per joint (:meth:`jointtime.JointPath.position_extremes`:
+        exact for the spline paths, from their critical points) are compared with
+        the range, ``POSITION_TOL`` allowed for rounding; the message names the
+        joint, the ``u`` and the excess.  Nothing to check without ``position``.
+        """
+        if self.position is None:
+            return
+        lo, hi = self.position
+        (qmin, umin), (qmax, umax) = path.position_extremes()
+        over, under = qmax - hi, lo - qmin
+        j = int(np.argmax(np.maximum(over, under)))
+        if max(over[j], under[j]) > POSITION_TOL:
+            side, u, q, b = (("upper", umax[j], qmax[j], hi[j]) if over[j] >= under[j]
+                             else ("lower", umin[j], qmin[j], lo[j]))
+            raise InfeasibleError(
+                f"the path leaves joint {j}'s position range at u = {u:.6g}: q = {q:.6g} is beyond its "
+                f"{side} limit {b:.6g} by {abs(q - b):.3g} rad; no timing can fix that (build the path "
+                "with JointPath.from_waypoints(W, position_limits=...) to stay inside)")

@@ -38,7 +38,7 @@ from typing import Callable
 
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
-from scipy.interpolate import BSpline, make_interp_spline
+from scipy.interpolate import BSpline, PPoly, make_interp_spline
 
 from .errors import InfeasibleError, InvalidInputError
 
@@ -124,27 +124,13 @@ def _check_waypoints(waypoints) -> np.ndarray:
 
 
 def _check_position_limits(position_limits, w: np.ndarray, original) -> tuple[np.ndarray, np.ndarray]:
-    """``(lower, upper)``, shape (dof,) each; every waypoint inside, else the joint is named."""
-    dof = w.shape[1]
+    """``(lower, upper)``, shape (dof,) each; every waypoint inside, else the first outside is named."""
+    from .limits import _as_range
+
     try:
-        lower, upper = position_limits
-        lo = np.array(lower, dtype=float).reshape(-1)
-        hi = np.array(upper, dtype=float).reshape(-1)
-    except (TypeError, ValueError) as e:
-        raise InvalidInputError(
-            f"position_limits must be a pair (lower, upper) of arrays of numbers, got {position_limits!r}"
-        ) from e
-    for name, b in (("lower", lo), ("upper", hi)):
-        if b.size != dof:
-            raise InvalidInputError(
-                f"position_limits: {name} has {b.size} entries, expected {dof} (one per joint)")
-        if np.isnan(b).any():
-            raise InvalidInputError(f"position_limits: joint {int(np.flatnonzero(np.isnan(b))[0])}: "
-                                    f"{name} limit is NaN")
-    bad = np.flatnonzero(lo > hi)
-    if bad.size:
-        j = bad[0]
-        raise InvalidInputError(f"position_limits: joint {j}: lower {lo[j]} is above upper {hi[j]}")
+        lo, hi = _as_range(position_limits, w.shape[1])
+    except InvalidInputError as e:
+        raise InvalidInputError(f"position_limits: {e}") from None
     W = np.asarray(original, dtype=float)  # report the caller's waypoint numbers, not the merged ones
     out = (W < lo) | (W > hi)
     if out.any():
@@ -372,6 +358,16 @@ class JointPath:
         self.corner_radii = corner_radii
         self.deviation_bound = deviation_bound
 
+    def __setstate__(self, state: dict) -> None:
+        # unpickling: fresh copies of the spline's arrays, since a deserialiser may
+        # hand back unaligned buffers (Dask's do), which scipy's compiled evaluation
+        # refuses ("Expected a 1-dim C contiguous array")
+        self.__dict__.update(state)
+        sp = self._spline
+        spline = BSpline(np.array(sp.t, dtype=float), np.array(sp.c, dtype=float), sp.k)
+        self._spline = spline
+        self._derivs = [spline] + [spline.derivative(m) for m in range(1, 4)]
+
     @classmethod
     def from_waypoints(
         cls,
@@ -560,6 +556,25 @@ class JointPath:
                    deviation_bound=float(bound.max(initial=0.0)))
         return path, spans
 
+    def position_extremes(self):
+        """``((qmin, u_of_min), (qmax, u_of_max))`` per joint over the whole path, each shape (dof,).
+
+        Exact up to rounding: a spline's extremes are at the ends or where its
+        derivative (a spline of one degree less) vanishes, and those roots are
+        found piece by piece as polynomial roots (``scipy.interpolate.PPoly``).
+        """
+        u0, uf = self.interval
+        out = np.empty((4, self.dof))
+        for j in range(self.dof):
+            # a contiguous copy of the column: scipy's compiled evaluation refuses strided views
+            one = BSpline(self._spline.t, np.ascontiguousarray(self._spline.c[:, j]), self._spline.k)
+            crit = PPoly.from_spline(one.derivative()).roots(extrapolate=False)
+            u = np.r_[u0, uf, crit[(crit >= u0) & (crit <= uf)]]
+            q = self(u)[:, j]
+            lo, hi = int(np.argmin(q)), int(np.argmax(q))
+            out[:, j] = q[lo], u[lo], q[hi], u[hi]
+        return (out[0], out[1]), (out[2], out[3])
+
     @property
     def dof(self) -> int:
         return int(self.waypoints.shape[1])
@@ -661,6 +676,27 @@ class ProtocolPath:
         if not np.isfinite(out).all():
             raise InvalidInputError(f"{name} returned non-finite values at order {order}")
         return out
+
+    def position_extremes(self, points: int = 64):
+        """Like :meth:`JointPath.position_extremes`, but sampled (the path is a black box):
+        ``points`` per piece between ``knots_u``, then each joint's extremes refined by
+        a bounded scalar search around the best sample."""
+        from scipy.optimize import minimize_scalar
+
+        a, w = self.knots_u[:-1], np.diff(self.knots_u)
+        u = np.unique(np.r_[(a[:, None] + w[:, None] * np.linspace(0, 1, points)).ravel(), self.knots_u])
+        q = self(u)
+        out = np.empty((4, self.dof))
+        for j in range(self.dof):
+            for row, sign in ((0, 1.0), (2, -1.0)):
+                k = int(np.argmin(sign * q[:, j]))
+                lo, hi = u[max(k - 1, 0)], u[min(k + 1, len(u) - 1)]
+                res = minimize_scalar(lambda x: sign * self(x)[0, j], bounds=(lo, hi), method="bounded")
+                if res.fun < sign * q[k, j]:  # the search found a more extreme value
+                    out[row, j], out[row + 1, j] = sign * float(res.fun), float(res.x)
+                else:
+                    out[row, j], out[row + 1, j] = q[k, j], u[k]
+        return (out[0], out[1]), (out[2], out[3])
 
     @property
     def dof(self) -> int:

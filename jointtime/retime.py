@@ -249,7 +249,8 @@ def retime(
         Wrong shapes, non-finite values, unknown method or option, an option
         of the wrong type or range, or every moving joint unbounded.
     InfeasibleError
-        A boundary state violates the limits (or sits at a velocity limit
+        The path leaves ``limits.position`` (naming the joint, ``u`` and the
+        excess), a boundary state violates the limits (or sits at a velocity limit
         while accelerating past it), or no motion meets them.
     SolverError
         The numerical solver failed, or its result did not pass the check.
@@ -257,6 +258,8 @@ def retime(
     t0 = time.perf_counter()
     path = as_path(path)  # a JointPath, or a toppra-style path seen as one
     constraints = _check_constraints(path, limits)
+    if isinstance(limits, Limits):
+        limits.check_positions(path)  # geometry alone: refuse before any solving
     if method not in METHODS:
         raise InvalidInputError(f"unknown method {method!r}; choose one of {METHODS}")
     bc = [_boundary_value(n, v) for n, v in (

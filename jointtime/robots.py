@@ -35,12 +35,29 @@ class Robot:
     def dof(self) -> int:
         return int(self.model.nv)
 
-    def random_waypoints(self, n: int, rng: np.random.Generator, margin: float = 0.05) -> np.ndarray:
-        """``n`` random configurations inside the joint ranges (shrunk by ``margin``, capped to +-pi)."""
+    def random_waypoints(self, n: int, rng: np.random.Generator, margin: float = 0.05,
+                         spline_inside: bool = True) -> np.ndarray:
+        """``n`` random configurations inside the joint ranges (shrunk by ``margin``, capped to +-pi).
+
+        With ``spline_inside`` (default) and ``n >= 2``, the whole set is redrawn
+        until the default path through it (:meth:`JointPath.from_waypoints`, which
+        can bulge by more than a radian) stays inside the URDF ranges too, so that
+        it can be retimed with :attr:`limits`, which carry them.  A first draw that
+        is inside is returned as it is (the same numbers as without the check).
+        """
+        from .path import JointPath
+
         lo = np.maximum(self.lower, -np.pi)
         hi = np.minimum(self.upper, np.pi)
         pad = margin * (hi - lo)
-        return rng.uniform(lo + pad, hi - pad, size=(n, self.dof))
+        for _ in range(1000):
+            W = rng.uniform(lo + pad, hi - pad, size=(n, self.dof))
+            if not spline_inside or n < 2:
+                return W
+            (qmin, _), (qmax, _) = JointPath.from_waypoints(W).position_extremes()
+            if (qmin >= self.lower).all() and (qmax <= self.upper).all():
+                return W
+        raise InvalidInputError(f"no {n} random waypoints in 1000 draws have a default spline inside the ranges")
 
     def random_polyline(self, n: int, rng: np.random.Generator, step: tuple[float, float] = (0.3, 1.0),
                         margin: float = 0.05) -> np.ndarray:
@@ -108,7 +125,10 @@ def load_robot(name: str) -> Robot:
     acc = np.array(spec["acceleration"]["values"], dtype=float)
     if acc.size != model.nv:
         raise InvalidInputError(f"robots/{name}.toml lists {acc.size} accelerations for {model.nv} joints")
-    limits = Limits(np.array(model.velocityLimit, dtype=float), acc)
+    lower = np.array(model.lowerPositionLimit, dtype=float)
+    upper = np.array(model.upperPositionLimit, dtype=float)
+    # the URDF's position range too: retime refuses paths that leave it
+    limits = Limits(np.array(model.velocityLimit, dtype=float), acc, position=(lower, upper))
     sources = {k: spec[k]["source"] for k in ("velocity", "acceleration", "jerk") if k in spec}
     jerk = np.array(spec["jerk"]["values"], dtype=float) if "jerk" in spec else None
     if jerk is not None:
@@ -118,7 +138,7 @@ def load_robot(name: str) -> Robot:
         model=model,
         limits=limits,
         joint_names=tuple(model.names[1:]),
-        lower=np.array(model.lowerPositionLimit, dtype=float),
-        upper=np.array(model.upperPositionLimit, dtype=float),
+        lower=lower,
+        upper=upper,
         sources=sources,
     )

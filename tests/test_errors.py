@@ -16,7 +16,9 @@ from jointtime import (InfeasibleError, InvalidInputError, JointPath, JointtimeE
 from jointtime import qp as qp_module
 
 PANDA = jointtime.load_robot("panda")
-LIM = PANDA.limits
+# kinematic limits only: these synthetic paths start at q = 0, which is outside the
+# Panda's joint-4 range (position limits are tested in tests/test_planner_paths.py)
+LIM = Limits(PANDA.limits.velocity, PANDA.limits.acceleration)
 Z = np.zeros(7)
 E = np.eye(7)
 

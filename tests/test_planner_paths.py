@@ -66,7 +66,7 @@ def test_100_rrt_like_paths_stay_within_the_deviation_and_the_ranges(block):
 def test_deviation_holds_for_small_and_large_bounds_and_wide_paths(delta):
     rng = np.random.default_rng(int(delta * 1e4))
     for _ in range(10):
-        W = PANDA.random_waypoints(int(rng.integers(3, 9)), rng, margin=0.02)  # wide, sharp corners
+        W = PANDA.random_waypoints(int(rng.integers(3, 9)), rng, margin=0.02, spline_inside=False)  # wide
         path = JointPath.from_waypoints(W, max_deviation=delta, position_limits=BOX)
         q = dense(path)
         assert polyline_distance(q, W).max() <= delta
@@ -77,7 +77,7 @@ def test_position_limits_alone_keep_wide_paths_inside_where_the_default_spline_l
     rng = np.random.default_rng(7)
     left = 0
     for _ in range(20):
-        W = PANDA.random_waypoints(int(rng.integers(3, 9)), rng, margin=0.02)
+        W = PANDA.random_waypoints(int(rng.integers(3, 9)), rng, margin=0.02, spline_inside=False)
         q0 = dense(JointPath.from_waypoints(W), n=4001)
         left += not ((q0 >= PANDA.lower).all() and (q0 <= PANDA.upper).all())
         q = dense(JointPath.from_waypoints(W, position_limits=BOX))
@@ -128,7 +128,8 @@ def test_straight_and_two_point_paths_are_the_polyline_itself():
 
 
 def test_reversal_stops_at_the_turn_and_retimes():
-    W = np.array([[0.0] * 7, [0.5] * 7, [0.0] * 7])
+    home = 0.5 * (PANDA.lower + PANDA.upper)
+    W = home + np.array([[0.0] * 7, [0.1] * 7, [0.0] * 7])
     path = JointPath.from_waypoints(W, max_deviation=0.02)
     s = path.knots_u[np.argmin(np.abs(path.knots_u - path.length / 2))]
     np.testing.assert_allclose(path(s, 1), 0.0, atol=1e-12)  # q' = 0 at the turn
@@ -201,9 +202,9 @@ def test_is_valid_that_no_tightening_satisfies_raises_after_the_budget():
     ({"max_deviation": 0.0}, "max_deviation"), ({"max_deviation": -1}, "max_deviation"),
     ({"max_deviation": np.nan}, "max_deviation"), ({"max_deviation": "x"}, "max_deviation"),
     ({"position_limits": [0, 1]}, "position_limits"),
-    ({"position_limits": (np.zeros(3), np.ones(3))}, "3 entries, expected 2"),
-    ({"position_limits": (np.ones(2), np.zeros(2))}, "joint 0: lower 1.0 is above upper 0.0"),
-    ({"position_limits": ([np.nan, 0], [1, 1])}, "joint 0: lower limit is NaN"),
+    ({"position_limits": (np.zeros(3), np.ones(3))}, r"lower has shape \(3,\), expected \(2,\)"),
+    ({"position_limits": (np.ones(2), np.zeros(2))}, "joint 0: lower position limit 1.0 is above the upper 0.0"),
+    ({"position_limits": ([np.nan, 0], [1, 1])}, "joint 0: lower position limit is NaN"),
     ({"is_valid": 3}, "callable"), ({"max_deviation": 1, "check_step": 0}, "check_step"),
     ({"max_deviation": 1, "degree": 2}, "degree"), ({"max_deviation": 1, "degree": 3.0}, "degree"),
     ({"max_deviation": 1, "max_tightenings": -1}, "max_tightenings"),
@@ -211,3 +212,64 @@ def test_is_valid_that_no_tightening_satisfies_raises_after_the_budget():
 def test_bad_options_name_what_is_wrong(kwargs, match):
     with pytest.raises(InvalidInputError, match=match):
         JointPath.from_waypoints([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]], **kwargs)
+
+
+# ------------------------------------------------------------------ position limits in Limits
+
+def _wide_path(seed):
+    """Like the issue's 200 wide paths: 3-8 waypoints over 2-98 % of the ranges, default spline."""
+    rng = np.random.default_rng([20, seed])
+    W = PANDA.random_waypoints(int(rng.integers(3, 9)), rng, margin=0.02, spline_inside=False)
+    return JointPath.from_waypoints(W)
+
+
+def test_a_wide_path_that_leaves_the_ranges_is_refused_naming_joint_u_and_excess():
+    refused = 0
+    for seed in range(12):
+        path = _wide_path(seed)
+        u = np.linspace(*path.interval, 200001)
+        q = path(u)
+        excess = np.maximum(q - PANDA.upper, PANDA.lower - q)  # the oracle: dense sampling
+        if excess.max() <= 0:
+            assert retime(path, PANDA.limits).duration > 0
+            continue
+        refused += 1
+        with pytest.raises(InfeasibleError, match="position range") as err:
+            retime(path, PANDA.limits)
+        i, j = np.unravel_index(np.argmax(excess), excess.shape)
+        msg = str(err.value)
+        assert f"joint {j}'s" in msg
+        reported_u = float(msg.split("at u = ")[1].split(":")[0])
+        reported = float(msg.split(" by ")[1].split(" rad")[0])
+        assert reported_u == pytest.approx(u[i], abs=1e-3)
+        assert reported == pytest.approx(excess.max(), rel=1e-2)
+    assert refused >= 3  # the family does leave the ranges
+
+
+def test_robot_limits_carry_the_urdf_ranges_and_scaled_keeps_them():
+    lo, hi = PANDA.limits.position
+    np.testing.assert_array_equal(lo, PANDA.model.lowerPositionLimit)
+    np.testing.assert_array_equal(hi, PANDA.model.upperPositionLimit)
+    half = PANDA.limits.scaled(0.5, 0.5)
+    np.testing.assert_array_equal(half.position[0], lo)
+    np.testing.assert_array_equal(half.position[1], hi)
+    np.testing.assert_array_equal(half.velocity, 0.5 * PANDA.limits.velocity)
+
+
+def test_a_blend_with_the_ranges_of_a_wide_path_is_accepted():
+    for seed in range(3):
+        W = _wide_path(seed).waypoints
+        traj = retime(JointPath.from_waypoints(W, position_limits=BOX), PANDA.limits)
+        q = traj(np.linspace(0, traj.duration, 20001))
+        assert (q >= PANDA.lower).all() and (q <= PANDA.upper).all()
+
+
+@pytest.mark.parametrize("position, match", [
+    ((np.zeros(6), np.ones(7)), r"lower has shape \(6,\)"),
+    ((np.ones(7), np.zeros(7)), "joint 0: lower position limit 1.0 is above the upper 0.0"),
+    ((np.full(7, np.nan), np.ones(7)), "joint 0: lower position limit is NaN"),
+    (np.zeros(7), "pair"),
+])
+def test_bad_position_limits_name_what_is_wrong(position, match):
+    with pytest.raises(InvalidInputError, match=match):
+        jointtime.Limits(PANDA.limits.velocity, PANDA.limits.acceleration, position=position)

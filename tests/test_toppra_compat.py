@@ -15,9 +15,10 @@ PANDA = jointtime.load_robot("panda")
 
 
 def toppra_spline(seed=0, n=5):
-    """The path of toppra's tutorial: a SplineInterpolator on s in [0, 1]."""
+    """The path of toppra's tutorial: a SplineInterpolator on s in [0, 1] (waypoints in the
+    middle of the ranges, so that toppra's cubic stays inside them: retime checks)."""
     rng = np.random.default_rng(seed)
-    return toppra.SplineInterpolator(np.linspace(0, 1, n), PANDA.random_waypoints(n, rng))
+    return toppra.SplineInterpolator(np.linspace(0, 1, n), PANDA.random_waypoints(n, rng, margin=0.3))
 
 
 def toppra_trajectory(path):
@@ -50,7 +51,8 @@ def test_toppra_code_runs_unchanged_on_our_trajectory():
 
 @pytest.mark.parametrize("make", [
     lambda: toppra_spline(1, 6),
-    lambda: toppra.PolynomialPath(np.random.default_rng(2).uniform(-0.5, 0.5, (7, 4))),
+    lambda: toppra.PolynomialPath(np.c_[0.5 * (PANDA.lower + PANDA.upper),
+                                        np.random.default_rng(2).uniform(-0.2, 0.2, (7, 3))]),
 ], ids=["SplineInterpolator", "PolynomialPath"])
 def test_retime_follows_a_toppra_path_within_the_limits(make):
     path = make()
@@ -95,3 +97,12 @@ def test_objects_without_the_protocol_are_rejected_by_name():
             return np.zeros((np.size(s), 7))
     with pytest.raises(InvalidInputError, match="sf > s0"):
         retime(Backwards(), PANDA.limits)
+
+
+def test_a_toppra_path_leaving_the_ranges_is_refused():
+    W = PANDA.random_waypoints(6, np.random.default_rng(5), margin=0.02, spline_inside=False)
+    path = toppra.SplineInterpolator(np.linspace(0, 1, 6), W)
+    q = path(np.linspace(0, 1, 100001))
+    assert ((q < PANDA.lower) | (q > PANDA.upper)).any()  # the oracle: it does leave
+    with pytest.raises(jointtime.InfeasibleError, match="position range"):
+        retime(path, PANDA.limits)
