@@ -9,10 +9,13 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import importlib.util
 import json
 import re
+import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -20,6 +23,7 @@ import numpy as np
 
 from . import io, load_robot, retime
 from .errors import InvalidInputError, JointtimeError
+from .limits import Limits
 from .metrics import summary
 from .path import JointPath
 from .retime import METHODS
@@ -114,24 +118,34 @@ def _setup(args) -> tuple:
     robot = load_robot(args.robot)
     limits = robot.limits.scaled(_scale("velocity-scale", args.velocity_scale),
                                  _scale("acceleration-scale", args.acceleration_scale))
+    if args.torque_scale is not None:
+        limits = Limits(limits.velocity, limits.acceleration,
+                        torque=_scale("torque-scale", args.torque_scale) * robot.effort,
+                        model=robot.model)
     kwargs = {"method": args.method, "start_velocity": args.start_velocity,
               "end_velocity": args.end_velocity}
     return robot, limits, kwargs
 
 
 def ratios(traj: Trajectory) -> dict[str, float]:
-    """Worst ``|value| / limit`` of the final dense check retime() ran (its own sampling otherwise)."""
+    """Worst ``|value| / limit`` per limit kind, from the final dense check retime() ran
+    (from :meth:`Trajectory.limit_ratio` if there is none)."""
     check = traj.info.details.get("check")
     if check is None:
         return traj.limit_ratio()
-    return {"velocity": float(check["velocity"]), "acceleration": float(check["acceleration"])}
+    return {k: float(v) for k, v in check.items() if k != "samples"}
+
+
+def limit_kinds(limits) -> list[str]:
+    """The ratio names a result line carries: one per limit kind."""
+    return ["velocity", "acceleration"] + (["torque"] if limits.torque is not None else [])
 
 
 def summary_line(traj: Trajectory) -> str:
-    r = ratios(traj)
-    return (f"duration {traj.duration:.6f} s, velocity ratio {r['velocity']:.6f}, acceleration ratio "
-            f"{r['acceleration']:.6f} (worst |value|/limit, dense check), {traj.info.iterations} "
-            f"iterations, solve time {1e3 * traj.info.solve_time:.1f} ms, {traj.info.status}")
+    r = ", ".join(f"{k} ratio {v:.6f}" for k, v in ratios(traj).items())
+    return (f"duration {traj.duration:.6f} s, {r} (worst |value|/limit, dense check), "
+            f"{traj.info.iterations} iterations, solve time {1e3 * traj.info.solve_time:.1f} ms, "
+            f"{traj.info.status}")
 
 
 def cmd_retime(args) -> int:
@@ -154,15 +168,15 @@ def cmd_retime(args) -> int:
     return 0
 
 
-def result_record(key, res) -> dict:
-    """One line of a batch's results file."""
+def result_record(key, res, kinds: list[str]) -> dict:
+    """One line of a batch's results file; ``<kind>_ratio`` for each of ``kinds``."""
     if isinstance(res, Trajectory):
         r = ratios(res)
         return {"id": key, "status": "ok", "duration": res.duration, "iterations": res.info.iterations,
-                "solve_time": res.info.solve_time, "velocity_ratio": r["velocity"],
-                "acceleration_ratio": r["acceleration"], "message": res.info.status}
+                "solve_time": res.info.solve_time, **{f"{k}_ratio": r.get(k) for k in kinds},
+                "message": res.info.status}
     return {"id": key, "status": type(res).__name__, "duration": None, "iterations": None,
-            "solve_time": None, "velocity_ratio": None, "acceleration_ratio": None, "message": str(res)}
+            "solve_time": None, **{f"{k}_ratio": None for k in kinds}, "message": str(res)}
 
 
 def trajectory_names(ids, fmt: str) -> dict:
@@ -204,7 +218,7 @@ def batch_executor(scheduler: str | None, workers: int | None, local: str = "das
         if distributed is None:
             raise InvalidInputError("--scheduler needs Dask: pip install 'jointtime[batch]'")
         try:
-            client = distributed.Client(scheduler, timeout=30)
+            client = distributed.Client(scheduler, timeout=10)
         except (OSError, TimeoutError) as e:
             raise InvalidInputError(f"cannot reach the Dask scheduler at {scheduler}: {e}") from e
         with client:
@@ -218,11 +232,16 @@ def batch_executor(scheduler: str | None, workers: int | None, local: str = "das
             yield pool, f"local process pool ({n} workers)"
         return
     import logging
+    import warnings
 
-    with distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                  dashboard_address=None, silence_logs=logging.ERROR,
-                                  scheduler_kwargs={"allowed_failures": 0}) as cluster, \
-            distributed.Client(cluster) as client:
+    with warnings.catch_warnings():
+        # without a dashboard the scheduler still serves HTTP (health checks) and warns
+        # when another cluster holds its default port; it takes a free one
+        warnings.filterwarnings("ignore", message="Port .* is already in use")
+        cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
+                                           dashboard_address=None, silence_logs=logging.ERROR,
+                                           scheduler_kwargs={"allowed_failures": 0})
+    with cluster, distributed.Client(cluster) as client:
         yield client.get_executor(), f"local Dask cluster ({n} worker processes)"
 
 
@@ -231,6 +250,8 @@ def cmd_batch(args) -> int:
 
     if args.workers is not None and args.workers < 1:
         raise InvalidInputError(f"--workers must be >= 1, got {args.workers}")
+    if args.workers is not None and args.scheduler is not None:
+        raise InvalidInputError("--workers sets local workers; with --scheduler the cluster has its own")
     robot, limits, kwargs = _setup(args)
     items = io.read_paths(args.paths)
     out = Path(args.out)
@@ -258,12 +279,13 @@ def cmd_batch(args) -> int:
             executor, what = stack.enter_context(batch_executor(args.scheduler, args.workers, args.local))
             print(f"running on {what} (started in {time.perf_counter() - t0:.1f} s)", file=sys.stderr)
         t0 = time.perf_counter()  # throughput below: from the first path sent, start-up excluded
+        progress = not args.quiet and importlib.util.find_spec("tqdm") is not None
         results = stack.enter_context(contextlib.closing(retime_as_completed(
-            [w for _, w in todo], limits, executor=executor, progress=not args.quiet, **kwargs))) \
+            [w for _, w in todo], limits, executor=executor, progress=progress, **kwargs))) \
             if todo else ()
         for i, res in results:
             key = todo[i][0]
-            rec = result_record(key, res)
+            rec = result_record(key, res, limit_kinds(limits))
             if names is not None and isinstance(res, Trajectory):
                 target = args.trajectories / names[key]
                 io.write_trajectory(res, target, args.dt, robot.joint_names, args.trajectory_format)
@@ -291,10 +313,17 @@ def _add_retime_options(p: argparse.ArgumentParser) -> None:
                    help="multiply the velocity limits by F in (0, 1] (as MoveIt's scaling factor)")
     p.add_argument("--acceleration-scale", type=float, default=1.0, metavar="F",
                    help="multiply the acceleration limits by F in (0, 1]")
+    p.add_argument("--torque-scale", type=float, default=None, metavar="F",
+                   help="also limit joint torques (Pinocchio dynamics, gravity included) to F in "
+                        "(0, 1] times the URDF effort limits; default: no torque limits")
     p.add_argument("--start-velocity", type=float, default=0.0, metavar="UDOT",
                    help="path speed du/dt at the start [1/s] (u: joint-space chord length); 0 = at rest")
     p.add_argument("--end-velocity", type=float, default=0.0, metavar="UDOT",
                    help="path speed du/dt at the end [1/s]; 0 = at rest")
+
+
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt
 
 
 def main(argv=None) -> int:
@@ -339,6 +368,11 @@ def main(argv=None) -> int:
     c.add_argument("--only", nargs="+", choices=COMPARISONS, help="run only these comparisons")
     c.add_argument("--out", type=Path, default=None, help="write every output here instead")
     args = parser.parse_args(argv)
+    previous = None
+    if args.command == "batch" and threading.current_thread() is threading.main_thread():
+        # SIGTERM (a job scheduler's time limit) unwinds like Ctrl-C, so that the local
+        # workers are shut down and the results file ends on a whole line
+        previous = signal.signal(signal.SIGTERM, _interrupt)
     try:
         if args.command == "retime":
             return cmd_retime(args)
@@ -352,6 +386,9 @@ def main(argv=None) -> int:
               + ("; run it again with --resume to continue" if args.command == "batch" else ""),
               file=sys.stderr)
         return 130
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
     if args.command == "demo":
         demo(args.out, args.robot)
     elif args.command == "compare":

@@ -103,6 +103,20 @@ def test_mixed_batch_on_dask(client, panda):
         assert_same(res, in_process(entry, panda.limits))
 
 
+def test_torque_limits_on_dask(client, panda):
+    """Limits carrying the Pinocchio model go to the workers; the results come back
+    without a copy of them (rebuilt around the caller's own Limits), bit-identical."""
+    lim = jointtime.Limits(panda.limits.velocity, panda.limits.acceleration,
+                           torque=0.55 * panda.effort, model=panda.model)
+    paths = [panda.random_waypoints(4, np.random.default_rng(11)), *good_paths(panda, 2, seed=12)]
+    got = retime_many(paths, lim, executor=client.get_executor())
+    for w, res in zip(paths, got):
+        assert_same(res, in_process(w, lim))  # a trajectory, or the same InfeasibleError
+        if isinstance(res, jointtime.Trajectory):
+            assert res.limits is lim
+    assert got[0].limit_ratio()["torque"] > 0.99  # the torque limit is active on the first
+
+
 def test_default_pool_results_identical_and_small(panda):
     paths = good_paths(panda, 3, seed=5)
     got = retime_many(paths, panda.limits, method="discontinuous")  # default: local process pool
@@ -155,7 +169,9 @@ def test_as_completed_yields_every_index_once(panda):
 
 def test_call_level_errors(panda):
     with pytest.raises(jointtime.InvalidInputError, match="limits must be a Limits"):
-        retime_many([np.zeros((2, 7))], (1.0, 1.0))
+        retime_many([np.zeros((2, 7))], "panda")
+    with pytest.raises(jointtime.InvalidInputError, match="in_flight must be a positive integer"):
+        retime_many([np.zeros((2, 7))], panda.limits, in_flight=0)
     with pytest.raises(jointtime.InvalidInputError, match="executor must be"):
         retime_many([np.zeros((2, 7))], panda.limits, executor=object())
     with pytest.raises(jointtime.InvalidInputError, match="must pickle"):
