@@ -14,14 +14,19 @@ rotates from path to path):
 - ``toppra-01``: the same with ``ss = linspace(0, 1, n)`` as in toppra's examples
   (a coarser default grid, since ``propose_gridpoints`` caps segment length at 0.05 in ``ss``);
 - ``toppra-1000``: ``jointtime.retime(path, limits, method="toppra")``, TOPP-RA
-  with 1000 grid points on our own path.
+  with 1000 grid points on our own path;
+- ``toppra-grid``: the same with as many grid points as our grid has nodes;
+- ``copp-grid``: COPP's TOPP2-RA (``copp-py``, ``pip install ".[compare]"``), the
+  fastest bang-bang peer, on our path at the same stations count (sampling included).
 
 Prints the median of the per-path time ratios and where our time goes
 (``info.details["timings"]``: QP rows, objective model, PIQP; the rest of the
 SCP is set-up, dense limit checks and refinement; the rest of ``retime`` is
 input checks and building the Trajectory).
 
-    python comparisons/benchmark.py [--quick] [--paths N] [--seed S] [--out DIR]
+    python comparisons/benchmark.py [--quick] [--paths N] [--seed S] [--robots panda,ur5] [--out DIR]
+
+Every path gets its own line with the ratios (``benchmark.md``, ``benchmark.json``).
 """
 
 from __future__ import annotations
@@ -35,7 +40,7 @@ import numpy as np
 import common
 import jointtime
 
-CALLS = ("ours", "toppra", "toppra-01", "toppra-1000")
+CALLS = ("ours", "toppra", "toppra-01", "toppra-1000", "toppra-grid", "copp-grid")
 
 
 def toppra_own(W, limits, ss):
@@ -58,11 +63,11 @@ def toppra_own(W, limits, ss):
     return duration, elapsed, len(instance.gridpoints), t_interp
 
 
-def run(n_paths: int, seed: int):
+def run(n_paths: int, seed: int, robots=common.ROBOTS):
     logging.getLogger("toppra").setLevel(logging.ERROR)
     rows = []
     for i in range(n_paths):
-        rob, _ = common.random_case(i, seed)
+        rob, _ = common.random_case(i, seed, robots)
         # rebuild the same waypoints, timing our path construction
         rng = np.random.default_rng([seed, i])
         W = rob.random_waypoints(int(rng.integers(2, 9)), rng)
@@ -71,7 +76,9 @@ def run(n_paths: int, seed: int):
         t_path = time.perf_counter() - t0
         chord = path.knots_u
         row = {"index": i, "robot": rob.name, "waypoints": len(W), "path_build": t_path}
-        order = CALLS[i % 4:] + CALLS[: i % 4]
+        nodes = common.grid_nodes(path)
+        k = i % len(CALLS)
+        order = CALLS[k:] + CALLS[:k]
         for c in order:
             if c == "ours":
                 t0 = time.perf_counter()
@@ -83,20 +90,24 @@ def run(n_paths: int, seed: int):
                           "scp": d.get("solve_time"), "qp_time": d.get("qp_time"),
                           "timings": dict(d.get("timings", {})), "grid_points": d.get("grid_points"),
                           "sample_points": d.get("sample_points"), "refinements": d.get("refinements")}
-            elif c == "toppra-1000":
+            elif c == "copp-grid":
+                dur, wall = common.copp_topp2(path, rob.limits, nodes)
+                row[c] = {"time": wall, "duration": dur, "grid_points": nodes}
+            elif c in ("toppra-1000", "toppra-grid"):
                 t0 = time.perf_counter()
-                tr = jointtime.retime(path, rob.limits, "toppra")
+                tr = jointtime.retime(path, rob.limits, "toppra", grid_points=1000 if c == "toppra-1000" else nodes)
                 row[c] = {"time": time.perf_counter() - t0, "duration": tr.duration,
-                          "toppra_time": tr.info.details.get("toppra_time"), "info_time": tr.info.solve_time}
+                          "toppra_time": tr.info.details.get("toppra_time"), "info_time": tr.info.solve_time,
+                          "grid_points": tr.info.details.get("grid_points")}
             else:
                 ss = chord if c == "toppra" else np.linspace(0.0, 1.0, len(W))
                 dur, wall, grid, t_interp = toppra_own(W, rob.limits, ss)
                 row[c] = {"time": wall, "duration": dur, "grid_points": grid, "interp_build": t_interp}
+        row["ratios"] = {c: row["ours"]["time"] / row[c]["time"] for c in CALLS[1:]}
         rows.append(row)
-        print(f"[{i + 1:3d}/{n_paths}] {rob.name:9s} {len(W)} wp  ours {1e3 * row['ours']['time']:6.1f} ms  "
-              f"toppra {1e3 * row['toppra']['time']:6.1f} ms ({row['toppra']['grid_points']} pts)  "
-              f"toppra-01 {1e3 * row['toppra-01']['time']:6.1f} ms ({row['toppra-01']['grid_points']} pts)  "
-              f"toppra-1000 {1e3 * row['toppra-1000']['time']:6.1f} ms", flush=True)
+        print(f"[{i + 1:3d}/{n_paths}] {rob.name:9s} {len(W)} wp  ours {1e3 * row['ours']['time']:6.1f} ms "
+              f"({row['ours']['iterations']} its)  " + "  ".join(
+                  f"{c} {1e3 * row[c]['time']:6.1f} ms ({row['ratios'][c]:.2f}x)" for c in CALLS[1:]), flush=True)
     return rows
 
 
@@ -104,15 +115,18 @@ def main(argv=None) -> int:
     def extra(p):
         p.add_argument("--paths", type=int, default=None, help="number of paths (default 60, quick 4)")
         p.add_argument("--seed", type=int, default=7)
+        p.add_argument("--robots", default="panda", help="comma-separated, in turn (default panda)")
 
     args = common.parse_args(__doc__.splitlines()[0], argv, extra)
     n = args.paths or (4 if args.quick else 60)
-    # warm-up (imports, first PIQP set-up, toppra's solver wrapper): not timed
-    rob, path = common.random_case(0, args.seed + 1)
+    robots = tuple(args.robots.split(","))
+    # warm-up (imports, first PIQP set-up, toppra's solver wrapper, COPP): not timed
+    rob, path = common.random_case(0, args.seed + 1, robots)
     jointtime.retime(path, rob.limits)
     jointtime.retime(path, rob.limits, "toppra")
     toppra_own(path.waypoints, rob.limits, path.knots_u)
-    rows = run(n, args.seed)
+    common.copp_topp2(path, rob.limits, 100)
+    rows = run(n, args.seed, robots)
 
     t = {c: np.array([r[c]["time"] for r in rows]) for c in CALLS}
     ratio = {c: t["ours"] / t[c] for c in CALLS[1:]}
@@ -123,8 +137,8 @@ def main(argv=None) -> int:
         fails = sum(d is None for d in dur)
         grid = [r[c].get("grid_points") for r in rows if r[c].get("grid_points") is not None]
         table.append([c, f"{1e3 * np.median(t[c]):.1f}", f"{1e3 * np.percentile(t[c], 90):.1f}",
-                      "1" if c == "ours" else f"{np.median(ratio[c]):.1f}",
-                      "–" if c == "ours" else f"{ratio[c].min():.1f} .. {ratio[c].max():.1f}",
+                      "1" if c == "ours" else f"{np.median(ratio[c]):.2f}",
+                      "–" if c == "ours" else f"{ratio[c].min():.2f} .. {ratio[c].max():.2f}",
                       f"{int(np.median(grid))}" if grid else ("1000" if c == "toppra-1000" else "–"),
                       str(fails)])
     # our duration relative to each toppra variant (different spline for the toppra-own rows)
@@ -132,7 +146,7 @@ def main(argv=None) -> int:
                for c in CALLS[1:]}
 
     # where our time goes
-    keys = ["rows", "objective", "qp"]
+    keys = ["rows", "objective", "qp", "check"]
     parts = {k: np.array([r["ours"]["timings"].get(k, np.nan) for r in rows]) for k in keys}
     scp = np.array([r["ours"]["scp"] for r in rows])
     total = t["ours"]
@@ -140,8 +154,9 @@ def main(argv=None) -> int:
     outside = total - scp
     frac = [["QP rows (constraint assembly)", parts["rows"]], ["objective model", parts["objective"]],
             ["PIQP (set-up + solve)", parts["qp"]],
-            ["rest of the SCP (grid, dense checks, refinement)", scp_other],
-            ["outside the SCP (checks, Trajectory)", outside]]
+            ["dense checks in the SCP", parts["check"]],
+            ["rest of the SCP (grid, sample points, refinement, line search)", scp_other],
+            ["outside the SCP (input checks, final gate, Trajectory)", outside]]
     split = [[name, f"{1e3 * np.median(v):.1f}", f"{100 * np.median(v / total):.0f}%"] for name, v in frac]
     its = np.array([r["ours"]["iterations"] for r in rows])
     solves = [r["ours"]["timings"].get("qp_solves") for r in rows]
@@ -165,9 +180,11 @@ def main(argv=None) -> int:
     print("  " + inner)
     pb = np.median([r["path_build"] for r in rows])
     ib = np.median([r["toppra"]["interp_build"] for r in rows])
-    summary_line = (f"median time ratio ours/toppra(own defaults) = {np.median(ratio['toppra']):.1f}x, "
-                    f"ours/toppra(ss in [0,1]) = {np.median(ratio['toppra-01']):.1f}x, "
-                    f"ours/toppra(1000 pts, our path) = {np.median(ratio['toppra-1000']):.1f}x")
+    summary_line = (f"median per-path time ratio ours/toppra(own defaults) = {np.median(ratio['toppra']):.2f}x, "
+                    f"ours/toppra(ss in [0,1]) = {np.median(ratio['toppra-01']):.2f}x, "
+                    f"ours/toppra(1000 pts, our path) = {np.median(ratio['toppra-1000']):.2f}x, "
+                    f"ours/toppra(our grid size) = {np.median(ratio['toppra-grid']):.2f}x, "
+                    f"ours/COPP TOPP2-RA(our grid size) = {np.median(ratio['copp-grid']):.2f}x")
     print(summary_line)
     for name, ms, pc in split:
         print(f"  {name:50s} {ms:>7} ms  {pc:>4}")
@@ -175,15 +192,17 @@ def main(argv=None) -> int:
 
     md = ["# Benchmark: solve time of jointtime against TOPP-RA", "",
           common.provenance("benchmark.py", args.argv), "",
-          f"{n} seeded random paths (panda, ur5, talos_arm in turn, 2..8 waypoints, "
-          f"`np.random.default_rng([{args.seed}, i])`), the four calls alternating in one process after an "
+          f"{n} seeded random paths ({', '.join(robots)} in turn, 2..8 waypoints, "
+          f"`np.random.default_rng([{args.seed}, i])`), the {len(CALLS)} calls alternating in one process after an "
           "untimed warm-up. Times are wall-clock per call; ratios are ours / that call, per path, then the "
           "median. `toppra` is TOPP-RA as its documentation uses it: `SplineInterpolator(ss, waypoints)` with "
           "`ss` the chord length (the same parametrisation as ours), default constraints "
           "(`JointAccelerationConstraint` with interpolation discretisation), default grid from "
           "`propose_gridpoints`, `compute_trajectory()`; `toppra-01` uses `ss = linspace(0, 1, n)` as in "
           "toppra's examples; `toppra-1000` is `retime(path, limits, method=\"toppra\")` (1000 grid points, our "
-          "quintic path, our constant-acceleration evaluation).", "",
+          "quintic path, our constant-acceleration evaluation); `toppra-grid` the same with as many grid points as "
+          "our grid has nodes; `copp-grid` is COPP's TOPP2-RA (`copp-py`) on our path at that many stations "
+          "(path sampling included).", "",
           common.md_table(["call", "median [ms]", "90th pct [ms]", "ours / this (median)", "ours / this (range)",
                            "grid points (median)", "failures"], table), "",
           f"**{summary_line}.**", "", inner, "",
@@ -194,7 +213,12 @@ def main(argv=None) -> int:
           f"`toppra.SplineInterpolator` {1e3 * ib:.2f} ms (medians).", "",
           "## Where our time goes (medians over the paths)", "",
           common.md_table(["part of `retime()`", "median [ms]", "share of the call (median)"], split), "",
-          extra_info]
+          extra_info, "",
+          "## Per path", "",
+          common.md_table(["path", "robot", "waypoints", "ours [ms]", "SCP its", *(f"ours / {c}" for c in CALLS[1:])],
+                          [[str(r["index"]), r["robot"], str(r["waypoints"]), f"{1e3 * r['ours']['time']:.1f}",
+                            str(r["ours"]["iterations"]), *(f"{r['ratios'][c]:.2f}" for c in CALLS[1:])]
+                           for r in rows])]
     common.write_text(args.out / "benchmark.md", "\n".join(md))
     common.write_json(args.out / "benchmark.json", {"command": common.command_line("benchmark.py", args.argv),
                                                   "library": common.library_version(), "rows": rows})

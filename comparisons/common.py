@@ -141,6 +141,44 @@ def timed(fn, *args, **kwargs):
     return out, time.perf_counter() - t0
 
 
+def copp_topp2(path, limits, n: int):
+    """COPP's TOPP2-RA (``copp-py``, the ``compare`` extra) on ``n`` uniform stations of ``path``.
+
+    The same quintic path as ours, sampled (``q, q', q''``) at the stations, with the
+    joint velocity and acceleration limits; rest to rest.  Returns ``(duration or None,
+    seconds)``; the time covers the path sampling, the set-up and the solve (what
+    ``retime(method="toppra")`` times as well), not the import.
+    """
+    import copp_py as copp
+
+    t0 = time.perf_counter()
+    s = np.linspace(*path.interval, n)
+    rob = copp.Robot(path.dof)
+    rob.append_s(s)
+    rob.set_q(path(s, 0), path(s, 1), path(s, 2), 0)
+    rob.add_velocity_limits(limits.velocity, -limits.velocity, start_idx_s=0)
+    rob.add_acceleration_limits(limits.acceleration, -limits.acceleration, start_idx_s=0)
+    try:
+        a = copp.solver.topp2_ra.solve(copp.solver.topp2_ra.Problem(rob.constraints, (0, n - 1), (0.0, 0.0)))
+    except copp.CoppError:
+        return None, time.perf_counter() - t0
+    elapsed = time.perf_counter() - t0
+    duration, _ = copp.interpolation.s_to_t_topp2(s, np.maximum(a, 0.0))
+    return float(duration), elapsed
+
+
+def grid_nodes(path, **options) -> int:
+    """Grid nodes of ``retime(path, limits)`` rest to rest with ``options``, without solving
+    (the default ``segments`` rule of :func:`jointtime.retime` and the refinement towards the ends)."""
+    from jointtime.scaling import make_grid
+    from jointtime.scp import Options
+
+    d = Options()
+    segments = options.get("segments", max(d.segments, 2 * (len(path.knots_u) - 1)))
+    ramp = options.get("ramp_fraction", d.ramp_fraction)
+    return len(make_grid(0.0, 1.0, segments, (ramp, ramp), options.get("grading", d.grading), ramp=ramp))
+
+
 def fmt(x, spec=".4f") -> str:
     if x is None or (isinstance(x, float) and not np.isfinite(x)):
         return "n/a"

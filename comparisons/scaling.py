@@ -11,7 +11,11 @@ Joints: synthetic arms with 2..12 joints (per-joint limits drawn in
 [1.5, 3] rad/s and [5, 15] rad/s^2, 5 waypoints uniform in [-2, 2] rad), plus
 the real UR5 (6) and Panda (7), every method with its defaults.
 
-    python comparisons/scaling.py [--quick] [--out DIR] [--cap SECONDS]
+Long paths: Panda random walks of 50 to 10,000 waypoints (100 to 20,000 cells),
+ours against toppra's own defaults, TOPP-RA at our node count and COPP's
+TOPP2-RA at our node count; time per cell and peak RSS.
+
+    python comparisons/scaling.py [--quick] [--out DIR] [--cap SECONDS] [--walks 50,1000]
 """
 
 from __future__ import annotations
@@ -64,6 +68,99 @@ def grid_sweep(n_paths: int, sizes, cap: float, seed: int):
     return rows, capped
 
 
+WALKS = (50, 100, 250, 500, 1000, 2500, 5000, 10_000)
+
+_RSS = """
+import resource, sys, time, numpy as np, jointtime
+n, seed = int(sys.argv[1]), int(sys.argv[2])
+rob = jointtime.load_robot("panda")
+rng = np.random.default_rng(seed)
+w = rob.random_waypoints(1, rng) + np.cumsum(rng.normal(scale=0.01, size=(n, 7)), axis=0)
+path = jointtime.JointPath.from_waypoints(w)
+rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+t0 = time.perf_counter()
+jointtime.retime(path, rob.limits)
+print(time.perf_counter() - t0, rss0 / 1024, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
+"""
+
+
+def walk(n: int, seed: int):
+    """Panda random walk of ``n`` waypoints, steps N(0, 0.01) rad per joint (a planner's dense output)."""
+    rob = common.robot("panda")
+    rng = np.random.default_rng(seed)
+    W = rob.random_waypoints(1, rng) + np.cumsum(rng.normal(scale=0.01, size=(n, 7)), axis=0)
+    return rob, W, jointtime.JointPath.from_waypoints(W)
+
+
+def walk_sweep(sizes, seed: int):
+    """Default ``retime`` on random walks of growing length against toppra (own defaults, and at
+    our grid size on our path) and COPP's TOPP2-RA at our grid size, alternating per size; then
+    ours alone in a fresh process for its peak RSS."""
+    import subprocess
+
+    from benchmark import toppra_own
+
+    rows = []
+    for k, n in enumerate(sizes):
+        rob, W, path = walk(n, seed)
+        nodes = common.grid_nodes(path)
+        row = dict(waypoints=n, nodes=nodes)
+        calls = ["ours", "toppra", "toppra-grid", "copp-grid"]
+        for c in calls[k % 4:] + calls[:k % 4]:
+            if c == "ours":
+                tr, wall = common.timed(jointtime.retime, path, rob.limits)
+                ok = not isinstance(tr, Exception)
+                row[c] = dict(time=wall, ok=ok, duration=tr.duration if ok else None,
+                              iterations=tr.info.iterations if ok else None,
+                              timings=dict(tr.info.details["timings"]) if ok else None,
+                              grid_points=tr.info.details["grid_points"] if ok else None,
+                              error=None if ok else f"{type(tr).__name__}: {tr}")
+            elif c == "toppra":
+                dur, wall, grid, _ = toppra_own(W, rob.limits, path.knots_u)
+                row[c] = dict(time=wall, duration=dur, grid_points=grid)
+            elif c == "toppra-grid":
+                tr, wall = common.timed(jointtime.retime, path, rob.limits, "toppra", grid_points=nodes)
+                ok = not isinstance(tr, Exception)
+                row[c] = dict(time=wall, duration=tr.duration if ok else None,
+                              inner=tr.info.details.get("toppra_time") if ok else None)
+            else:
+                dur, wall = common.copp_topp2(path, rob.limits, nodes)
+                row[c] = dict(time=wall, duration=dur)
+        out = subprocess.run([sys.executable, "-c", _RSS, str(n), str(seed)], capture_output=True, text=True)
+        try:
+            t_alone, rss0, rss = map(float, out.stdout.split())
+            row["alone"] = dict(time=t_alone, rss_after_imports_mb=rss0, peak_rss_mb=rss)
+        except ValueError:
+            row["alone"] = dict(error=out.stderr[-500:])
+        rows.append(row)
+        print(f"walk {n:6d} wp ({nodes} nodes): ours {row['ours']['time']:7.2f} s  toppra "
+              f"{row['toppra']['time']:6.2f} s  toppra-grid {row['toppra-grid']['time']:6.2f} s  copp "
+              f"{row['copp-grid']['time']:6.3f} s  alone {row['alone'].get('time', float('nan')):7.2f} s "
+              f"{row['alone'].get('peak_rss_mb', float('nan')):6.0f} MB", flush=True)
+    return rows
+
+
+def walk_table(rows):
+    """Markdown rows of the walk sweep, and ``(time per cell at the smallest and largest size)``."""
+    table = []
+    for r in rows:
+        o = r["ours"]
+        cells = (o.get("grid_points") or r["nodes"]) - 1
+        tim = o.get("timings") or {}
+        table.append([
+            str(r["waypoints"]), str(cells), f"{o['time']:.2f}" if o["ok"] else "failed",
+            f"{1e6 * o['time'] / cells:.0f}", str(o.get("iterations")),
+            f"{tim.get('qp', float('nan')):.2f}", f"{tim.get('check', float('nan')):.2f}",
+            f"{r['toppra']['time']:.2f}", f"{o['time'] / r['toppra']['time']:.2f}",
+            f"{r['toppra-grid']['time']:.2f}", f"{o['time'] / r['toppra-grid']['time']:.2f}",
+            f"{1e3 * r['copp-grid']['time']:.0f}", f"{o['time'] / r['copp-grid']['time']:.0f}",
+            common.fmt(r["alone"].get("time"), ".2f"), common.fmt(r["alone"].get("peak_rss_mb"), ".0f"),
+            common.fmt(o["duration"] / r["toppra-grid"]["duration"] if o["ok"] and r["toppra-grid"]["duration"]
+                       else None, ".4f"),
+        ])
+    return table
+
+
 def dof_sweep(n_paths: int, dofs, seed: int):
     rows = []
     cases = [(f"synthetic {d}", d, lambda d=d, k=0: synthetic_case(d, k, seed)) for d in dofs]
@@ -92,11 +189,17 @@ def main(argv=None) -> int:
     def extra(p):
         p.add_argument("--cap", type=float, default=60.0, help="seconds per solve beyond which larger grids are skipped")
         p.add_argument("--seed", type=int, default=99)
+        p.add_argument("--walks", default=None, help="comma-separated walk lengths (default "
+                       + ",".join(map(str, WALKS)) + "; quick: 50,500); 0 skips the walk sweep")
 
     args = common.parse_args(__doc__.splitlines()[0], argv, extra)
     sizes = SIZES[:3] if args.quick else SIZES
     dofs = (2, 7, 12) if args.quick else DOFS
     n_grid, n_dof = (1, 1) if args.quick else (6, 5)
+    walks = (50, 500) if args.quick else WALKS
+    if args.walks is not None:
+        walks = tuple(int(w) for w in args.walks.split(",") if int(w) > 0)
+    walk_rows = walk_sweep(walks, 0)
     grid_rows, capped = grid_sweep(n_grid, sizes, args.cap, args.seed)
     dof_rows = dof_sweep(n_dof, dofs, args.seed)
 
@@ -194,6 +297,25 @@ def main(argv=None) -> int:
                + ", ".join(f"path {i} ({rb}) n={n}" for i, rb, n in capped), ""]
     else:
         md += [f"No size was capped (cap: {args.cap:g} s per solve).", ""]
+    if walk_rows:
+        wt = walk_table(walk_rows)
+        md += [f"## Long paths: Panda random walks (steps N(0, 0.01) rad per joint, seed 0)", "",
+               "Default `retime()` (two cells per waypoint gap), alternating per size with toppra as its "
+               "documentation uses it (`toppra`: `SplineInterpolator` on the chord length, default grid, "
+               "`compute_trajectory()`), TOPP-RA at our node count on our path (`retime(method=\"toppra\", "
+               "grid_points=nodes)`, its final dense check included) and COPP's TOPP2-RA at our node count. "
+               "`alone`: ours once more in a fresh process, for its time and peak RSS (resident set, whole "
+               "process, imports included). `QP`/`checks`: `info.details['timings']`. Durations: ours over "
+               "TOPP-RA at the same node count.", "",
+               common.md_table(["waypoints", "cells", "ours [s]", "us per cell", "SCP its", "QP [s]", "checks [s]",
+                                "toppra [s]", "ours / toppra", "toppra-grid [s]", "ours / toppra-grid",
+                                "COPP [ms]", "ours / COPP", "alone [s]", "peak RSS [MB]", "T / T_toppra-grid"], wt),
+               ""]
+        per_cell = [r["ours"]["time"] / ((r["ours"].get("grid_points") or r["nodes"]) - 1)
+                    for r in walk_rows if r["ours"]["ok"]]
+        if per_cell:
+            md += [f"Time per cell: {1e6 * min(per_cell):.0f} to {1e6 * max(per_cell):.0f} us "
+                   f"(max / min {max(per_cell) / min(per_cell):.2f}).", ""]
     md += [f"## Joint count ({n_dof} paths per row, defaults of each method)", "",
            "Synthetic rows: per-joint limits drawn in [1.5, 3] rad/s and [5, 15] rad/s^2, 5 waypoints uniform in "
            "[-2, 2] rad per joint; ur5 and panda: their own limits, 5 random waypoints.", "",
@@ -203,7 +325,8 @@ def main(argv=None) -> int:
     md += ["## Failures", ""] + ([f"- {r}" for r in failures] or ["none"])
     common.write_text(args.out / "scaling.md", "\n".join(md))
     common.write_json(args.out / "scaling.json", {"command": common.command_line("scaling.py", args.argv),
-                                                "library": common.library_version(), "grid": grid_rows,
+                                                "library": common.library_version(), "walk": walk_rows,
+                                                "grid": grid_rows,
                                                 "dof": dof_rows, "capped": capped})
     return 0
 

@@ -91,8 +91,20 @@ class Coefficients:
     def _scales(self):
         """``(1/hi, 1/lo, 1/up, -1/down, c is zero)``: ratios as products (one pass cheaper than
         divisions, and an infinite bound gives an exact 0)."""
-        with np.errstate(divide="ignore"):
-            return (1.0 / self.hi, 1.0 / self.lo, 1.0 / self.up, -1.0 / self.down, not np.any(self.c))
+        c_zero = not np.any(self.c)
+        inv_hi, inv_lo = _reciprocal(self.hi), _reciprocal(self.lo)
+        if c_zero:  # up = hi, down = -lo
+            return inv_hi, inv_lo, inv_hi, inv_lo, True
+        return inv_hi, inv_lo, _reciprocal(self.up), -_reciprocal(self.down), False
+
+
+def _reciprocal(x: np.ndarray) -> np.ndarray:
+    """``1 / x``, computed once per component when ``x`` is one row broadcast over the points
+    (the joint limits of :func:`_box`)."""
+    with np.errstate(divide="ignore"):
+        if x.ndim == 2 and x.strides[0] == 0:
+            return np.broadcast_to(1.0 / x[:1], x.shape)
+        return 1.0 / x
 
 
 class Limit(Protocol):

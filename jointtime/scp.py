@@ -222,22 +222,24 @@ class _Problem:
         return float(finite.max()) + 1.0 if finite.size else 20.0
 
     def _initial_samples(self):
+        """Sample points ``(seg, tau)``, cell by cell: the start node and ``interior_points``
+        evenly spaced inside each exponential cell (the end node too where the next cell is
+        not one, or without continuity), distances 1 .. 0.01 of a ramp from its resting end."""
         p, n = self.param, self.opts.interior_points
-        seg, tau = [], []
-        frac = np.arange(n + 1) / (n + 1)
-        for i in range(p.N):
-            h = p.h[i]
-            if p.kind[i] == EXP:
-                f = frac
-                nxt_exp = i + 1 < p.N and p.kind[i + 1] == EXP
-                if not p.continuous or not nxt_exp:
-                    f = np.r_[f, 1.0]
-            else:  # distance from the resting end; 0 itself is trivially feasible
-                d = np.array([1.0, 0.75, 0.5, 0.25, 0.1, 0.01])
-                f = d if p.kind[i] == RAMP_START else 1.0 - d
-            seg.append(np.full(len(f), i))
-            tau.append(f * h)
-        return np.concatenate(seg), np.concatenate(tau)
+        cells = np.arange(p.N)
+        exp = p.kind == EXP
+        nxt_exp = np.r_[exp[1:], False]
+        ends = exp & (~nxt_exp if p.continuous else True)
+        d = np.array([1.0, 0.75, 0.5, 0.25, 0.1, 0.01])  # ramps: 0 itself is trivially feasible
+        groups = [(cells[exp], np.arange(n + 1) / (n + 1)),
+                  (cells[ends], np.ones(1)),
+                  (cells[p.kind == RAMP_START], d),
+                  (cells[p.kind == RAMP_END], 1.0 - d)]
+        seg = np.concatenate([np.repeat(c, len(f)) for c, f in groups])
+        frac = np.concatenate([np.tile(f, len(c)) for c, f in groups])
+        order = np.argsort(seg, kind="stable")  # cell by cell, each group's order kept
+        seg, frac = seg[order], frac[order]
+        return seg, frac * p.h[seg]
 
     def _points(self, seg, tau, margin, old: Points | None = None) -> Points:
         """Sample points ``(seg, tau)``; the first ``len(old)`` are ``old``'s (coefficients reused)."""
@@ -622,9 +624,12 @@ def _warm_up(st: _State) -> bool:
 def _refine(st: _State, prob: _Problem, refine_above: float, points: int) -> bool:
     """Step 4: dense check of a feasible iterate; refine the cells that exceed a limit."""
     _, worst, where = _checked(st, prob, points)
-    bad = np.flatnonzero(worst > 1 + refine_above)
-    if not bad.size:
+    if not (worst > 1 + refine_above).any():
         return False
+    # a round of refinement costs an SCP iteration: once one is needed, it takes
+    # every cell with any excess (measured: the cells just below refine_above are
+    # the ones that break it at the next iterate, a second round on 45 of 50 paths)
+    bad = np.flatnonzero(worst > 1)
     st.refinements += 1
     prob.refine(bad, where[bad], worst[bad])
     st.feasible = False
