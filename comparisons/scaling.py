@@ -77,19 +77,23 @@ rob = jointtime.load_robot("panda")
 rng = np.random.default_rng(seed)
 w = rob.random_waypoints(1, rng) + np.cumsum(rng.normal(scale=0.01, size=(n, 7)), axis=0)
 path = jointtime.JointPath.from_waypoints(w)
+limits = jointtime.Limits(rob.limits.velocity, rob.limits.acceleration)  # the walk leaves the joint ranges
 rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 t0 = time.perf_counter()
-jointtime.retime(path, rob.limits)
+jointtime.retime(path, limits)
 print(time.perf_counter() - t0, rss0 / 1024, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
 """
 
 
 def walk(n: int, seed: int):
-    """Panda random walk of ``n`` waypoints, steps N(0, 0.01) rad per joint (a planner's dense output)."""
+    """Panda random walk of ``n`` waypoints, steps N(0, 0.01) rad per joint (a planner's dense output).
+
+    Returns ``(limits, W, path)``: the Panda's velocity and acceleration limits without its
+    position ranges, which a long walk leaves (``retime`` refuses such a path)."""
     rob = common.robot("panda")
     rng = np.random.default_rng(seed)
     W = rob.random_waypoints(1, rng) + np.cumsum(rng.normal(scale=0.01, size=(n, 7)), axis=0)
-    return rob, W, jointtime.JointPath.from_waypoints(W)
+    return jointtime.Limits(rob.limits.velocity, rob.limits.acceleration), W, jointtime.JointPath.from_waypoints(W)
 
 
 def walk_sweep(sizes, seed: int):
@@ -102,13 +106,13 @@ def walk_sweep(sizes, seed: int):
 
     rows = []
     for k, n in enumerate(sizes):
-        rob, W, path = walk(n, seed)
+        limits, W, path = walk(n, seed)
         nodes = common.grid_nodes(path)
         row = dict(waypoints=n, nodes=nodes)
         calls = ["ours", "toppra", "toppra-grid", "copp-grid"]
         for c in calls[k % 4:] + calls[:k % 4]:
             if c == "ours":
-                tr, wall = common.timed(jointtime.retime, path, rob.limits)
+                tr, wall = common.timed(jointtime.retime, path, limits)
                 ok = not isinstance(tr, Exception)
                 row[c] = dict(time=wall, ok=ok, duration=tr.duration if ok else None,
                               iterations=tr.info.iterations if ok else None,
@@ -116,15 +120,15 @@ def walk_sweep(sizes, seed: int):
                               grid_points=tr.info.details["grid_points"] if ok else None,
                               error=None if ok else f"{type(tr).__name__}: {tr}")
             elif c == "toppra":
-                dur, wall, grid, _ = toppra_own(W, rob.limits, path.knots_u)
+                dur, wall, grid, _ = toppra_own(W, limits, path.knots_u)
                 row[c] = dict(time=wall, duration=dur, grid_points=grid)
             elif c == "toppra-grid":
-                tr, wall = common.timed(jointtime.retime, path, rob.limits, "toppra", grid_points=nodes)
+                tr, wall = common.timed(jointtime.retime, path, limits, "toppra", grid_points=nodes)
                 ok = not isinstance(tr, Exception)
                 row[c] = dict(time=wall, duration=tr.duration if ok else None,
                               inner=tr.info.details.get("toppra_time") if ok else None)
             else:
-                dur, wall = common.copp_topp2(path, rob.limits, nodes)
+                dur, wall = common.copp_topp2(path, limits, nodes)
                 row[c] = dict(time=wall, duration=dur)
         out = subprocess.run([sys.executable, "-c", _RSS, str(n), str(seed)], capture_output=True, text=True)
         try:

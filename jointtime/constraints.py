@@ -331,12 +331,38 @@ class Points:
         return (np.diff(self.L.indptr) > 0) | ~self.pinned
 
     @property
+    def norms(self):
+        """``(|L_p|_1, |K_p|_1)`` per point (cached): the row norms of :meth:`Rows.redundant`."""
+        if "_norms" not in self.__dict__:
+            _, Lv, Kv, _ = self.pattern
+            object.__setattr__(self, "_norms", (np.abs(Lv).sum(axis=1), np.abs(Kv).sum(axis=1)))
+        return self.__dict__["_norms"]
+
+    @property
     def pattern(self):
         """``(cols, Lv, Kv, nnz)``: each point's columns in ``L`` or ``K`` padded to a
         common width, with ``L`` and ``K`` values on them."""
         if "_pattern" not in self.__dict__:
             object.__setattr__(self, "_pattern", _union_pattern(self.L, self.K))
         return self.__dict__["_pattern"]
+
+
+def sorted_unique(a: np.ndarray, return_inverse: bool = False):
+    """``np.unique`` of an integer array by sorting.
+
+    numpy 2's ``unique`` hashes integer arrays: 2.6 s for 500,000 keys against
+    0.07 s for a sort (measured), the largest single cost of a 10,000-waypoint
+    path.
+    """
+    order = np.argsort(a, kind="stable")
+    s = a[order]
+    first = np.r_[True, s[1:] != s[:-1]] if len(s) else np.zeros(0, bool)
+    uniq = s[first]
+    if not return_inverse:
+        return uniq
+    inv = np.empty(len(a), dtype=np.int64)
+    inv[order] = np.cumsum(first) - 1
+    return uniq, inv
 
 
 def _union_pattern(L: sp.csr_matrix, K: sp.csr_matrix):
@@ -356,7 +382,7 @@ def _union_pattern(L: sp.csr_matrix, K: sp.csr_matrix):
 
     kl, vl = keyed(L)
     kk, vk = keyed(K)
-    keys = np.union1d(kl, kk)
+    keys = sorted_unique(np.concatenate([kl, kk]))
     rows = keys // nx
     nnz = np.bincount(rows, minlength=P)
     w = max(int(nnz.max(initial=0)), 1)
@@ -408,9 +434,8 @@ class Rows:
         acceleration, at a speed far below the cap) can read ``1e-12 x <= 1e4``;
         such rows cost the QP its conditioning and nothing else.
         """
-        _, Lv, Kv, _ = pts.pattern
-        norm = np.abs(self.alpha) * np.abs(Lv[self.point]).sum(axis=1) \
-            + np.abs(self.beta) * np.abs(Kv[self.point]).sum(axis=1)
+        nl, nk = pts.norms
+        norm = np.abs(self.alpha) * nl[self.point] + np.abs(self.beta) * nk[self.point]
         with np.errstate(divide="ignore", invalid="ignore"):
             return self.h > reach * norm
 

@@ -411,7 +411,7 @@ class _WeightedGram:
         a, b, v, row = a[keep], b[keep], v[keep], row[keep]
         diag = np.arange(nx)
         keys = np.r_[b * nx + a, diag * nx + diag]  # CSC order: column, then row
-        uniq, self._slot = np.unique(keys, return_inverse=True)
+        uniq, self._slot = cons.sorted_unique(keys, return_inverse=True)
         self._row, self._v = row, v
         self._w = np.r_[np.zeros(len(v)), np.full(nx, reg)]  # pair weights, then the diagonal's reg
         self._n = len(uniq)
@@ -626,9 +626,9 @@ def _refine(st: _State, prob: _Problem, refine_above: float, points: int) -> boo
     _, worst, where = _checked(st, prob, points)
     if not (worst > 1 + refine_above).any():
         return False
-    # a round of refinement costs an SCP iteration: once one is needed, it takes
-    # every cell with any excess (measured: the cells just below refine_above are
-    # the ones that break it at the next iterate, a second round on 45 of 50 paths)
+    # once a round is needed (an SCP iteration), it takes every cell with any
+    # excess: the slow-down at the end then has less to remove (durations
+    # measured shorter on 50 of 50 Panda paths, median 0.011 %)
     bad = np.flatnonzero(worst > 1)
     st.refinements += 1
     prob.refine(bad, where[bad], worst[bad])
