@@ -323,7 +323,22 @@ def _corner_radii(c: _Corners, max_deviation: float, d: int) -> np.ndarray:
     return rho
 
 
-class JointPath:
+class _PathBase:
+    """What both path types share: ``dof`` from the waypoints, ``length`` from the interval."""
+
+    waypoints: np.ndarray
+
+    @property
+    def dof(self) -> int:
+        return int(self.waypoints.shape[1])
+
+    @property
+    def length(self) -> float:
+        u0, uf = self.interval
+        return uf - u0
+
+
+class JointPath(_PathBase):
     """A geometric path through joint space, ``q(u)`` for ``u`` in ``interval``.
 
     Build one with :meth:`from_waypoints`.  Calling the path evaluates it or its
@@ -576,17 +591,9 @@ class JointPath:
         return (out[0], out[1]), (out[2], out[3])
 
     @property
-    def dof(self) -> int:
-        return int(self.waypoints.shape[1])
-
-    @property
     def interval(self) -> tuple[float, float]:
         """``(u0, uf)``, the range of the path parameter."""
         return float(self.knots_u[0]), float(self.knots_u[-1])
-
-    @property
-    def length(self) -> float:
-        return self.interval[1] - self.interval[0]
 
     def __call__(self, u, order: int = 0) -> np.ndarray:
         """Evaluate ``d^order q / du^order`` at ``u``; returns shape (len(u), dof)."""
@@ -624,7 +631,7 @@ def _invalid_message(corners: _Corners, path: JointPath, u: float, where: str) -
     return (f"is_valid(q) is False at u = {u:.6g} (between waypoints {k} and {k + 1}, q = {q}) {where}")
 
 
-class ProtocolPath:
+class ProtocolPath(_PathBase):
     """Any path with toppra's geometric-path protocol, seen as a :class:`JointPath`.
 
     toppra's paths (``toppra.SplineInterpolator``, ``toppra.PolynomialPath``,
@@ -699,16 +706,8 @@ class ProtocolPath:
         return (out[0], out[1]), (out[2], out[3])
 
     @property
-    def dof(self) -> int:
-        return int(self.waypoints.shape[1])
-
-    @property
     def interval(self) -> tuple[float, float]:
         return self._interval
-
-    @property
-    def length(self) -> float:
-        return self._interval[1] - self._interval[0]
 
     def __call__(self, u, order: int = 0) -> np.ndarray:
         """Evaluate ``d^order q / ds^order`` at ``u``; returns shape (len(u), dof)."""
