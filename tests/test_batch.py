@@ -15,6 +15,7 @@ import signal
 import subprocess
 import sys
 import time
+import warnings
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
@@ -38,10 +39,12 @@ cloudpickle.register_pickle_by_value(batch_saboteur)  # the Dask workers need no
 def client():
     # allowed_failures=0: a task whose worker dies fails at once, so the retry
     # under test is retime_many's own (as in `jointtime batch`'s local cluster)
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=None, silence_logs=logging.ERROR,
-                                  scheduler_kwargs={"allowed_failures": 0}) as cluster, \
-            distributed.Client(cluster) as c:
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="Port .* is already in use")  # another job's cluster
+        cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                           dashboard_address=None, silence_logs=logging.ERROR,
+                                           scheduler_kwargs={"allowed_failures": 0})
+    with cluster, distributed.Client(cluster) as c:
         yield c
 
 
