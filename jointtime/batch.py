@@ -216,7 +216,7 @@ def retime_as_completed(
     if in_flight is not None:
         _positive_int("in_flight", in_flight)
     _check_picklable(limits, retime_kwargs)
-    total = len(paths) if isinstance(paths, Sequence) else None
+    total = len(paths) if hasattr(paths, "__len__") else None  # a list, an array of paths
     bar = None
     if progress:
         try:

@@ -236,10 +236,12 @@ def batch_executor(scheduler: str | None, workers: int | None, local: str = "das
 
     with warnings.catch_warnings():
         # without a dashboard the scheduler still serves HTTP (health checks) and warns
-        # when another cluster holds its default port; it takes a free one
+        # when another cluster holds its default port; it takes a free one.  Dask's own
+        # log stays quiet below CRITICAL: a dead worker or an interrupted batch shows in
+        # the results (WorkerLostError) and in our messages, not as its tracebacks
         warnings.filterwarnings("ignore", message="Port .* is already in use")
         cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                           dashboard_address=None, silence_logs=logging.ERROR,
+                                           dashboard_address=None, silence_logs=logging.CRITICAL,
                                            scheduler_kwargs={"allowed_failures": 0})
     with cluster, distributed.Client(cluster) as client:
         yield client.get_executor(), f"local Dask cluster ({n} worker processes)"
