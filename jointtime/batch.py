@@ -96,11 +96,11 @@ class _Done(NamedTuple):
 
 
 def _retime_one(path: np.ndarray | JointPath, limits: Any, kwargs: dict, own: dict,
-                attempt: int) -> _Done | Exception:
+                path_options: dict, attempt: int) -> _Done | Exception:
     """Runs on the worker: the retimed path, or the exception it raised (as a value).
 
-    ``own`` are the path's own retime() arguments, over the batch's ``kwargs``.
-    ``attempt`` is unused here: it makes a retry a new task for executors that
+    ``own`` are the path's own retime() arguments, over the batch's ``kwargs``;
+    ``path_options`` go to :meth:`JointPath.from_waypoints`.  ``attempt`` is unused here: it makes a retry a new task for executors that
     name tasks by their arguments (Dask's ``pure=True`` default would hand
     back the first attempt's failure).  Returning the exception keeps "retime
     said no" apart from "the worker failed", which is what raises out of the
@@ -108,7 +108,7 @@ def _retime_one(path: np.ndarray | JointPath, limits: Any, kwargs: dict, own: di
     """
     try:
         if not isinstance(path, JointPath):
-            path = JointPath.from_waypoints(path)
+            path = JointPath.from_waypoints(path, **path_options)
         traj = retime(path, limits, **{**kwargs, **own})
         return _Done(traj.path, traj.law, traj.info)
     except Exception as e:  # every error of this path is its result
@@ -201,6 +201,7 @@ def retime_as_completed(
     executor: Executor | None = None,
     progress: bool = False,
     in_flight: int | None = None,
+    path_options: dict | None = None,
     **retime_kwargs: Any,
 ) -> Iterator[tuple[int, Trajectory | Exception]]:
     """Retime many paths; yield ``(index, result)`` as each one finishes.
@@ -215,7 +216,8 @@ def retime_as_completed(
             f"limits must be a Limits or a sequence of limit objects, got {type(limits).__name__}")
     if in_flight is not None:
         _positive_int("in_flight", in_flight)
-    _check_picklable(limits, retime_kwargs)
+    path_options = dict(path_options or {})
+    _check_picklable(limits, {**retime_kwargs, **path_options})
     total = len(paths) if hasattr(paths, "__len__") else None  # a list, an array of paths
     bar = None
     if progress:
@@ -246,7 +248,8 @@ def retime_as_completed(
     def submit(i: int, payload: tuple, ready: list) -> None:
         ex = pools.current
         try:
-            fut = ex.submit(_retime_one, payload[0], limits, retime_kwargs, payload[1], attempts.get(i, 0))
+            fut = ex.submit(_retime_one, payload[0], limits, retime_kwargs, payload[1], path_options,
+                            attempts.get(i, 0))
             inflight[fut] = (i, payload, ex)
         except Exception as e:  # noqa: BLE001  the executor failed, not the path: an attempt
             if isinstance(e, BrokenExecutor):
@@ -314,6 +317,7 @@ def retime_many(
     executor: Executor | None = None,
     progress: bool = False,
     in_flight: int | None = None,
+    path_options: dict | None = None,
     **retime_kwargs: Any,
 ) -> list[Trajectory | Exception]:
     """Retime many paths in parallel; one bad path never stops the batch.
@@ -336,6 +340,11 @@ def retime_many(
         with the same settings.
     progress : bool
         Show a tqdm progress bar (paths/s and failures) on stderr.
+    path_options : dict, optional
+        Keyword arguments of :meth:`JointPath.from_waypoints` for the paths
+        given as waypoints, e.g. ``{"max_deviation": 0.05, "position_limits":
+        (robot.lower, robot.upper)}`` for a planner's polylines (built on the
+        worker; an ``is_valid`` callable must pickle).
     in_flight : int, optional
         Paths submitted ahead of their results.  Default: twice the
         executor's workers (a process pool's ``max_workers``, a Dask
@@ -348,7 +357,7 @@ def retime_many(
     -------
     list
         In input order: a :class:`Trajectory`, bit-identical to what
-        ``retime(JointPath.from_waypoints(w), limits, **retime_kwargs, **own)`` gives
+        ``retime(JointPath.from_waypoints(w, **path_options), limits, **retime_kwargs, **own)`` gives
         in-process, or the exception that path raised
         (:class:`InvalidInputError`, :class:`InfeasibleError`,
         :class:`SolverError`, or :class:`WorkerLostError` when its worker died
@@ -362,6 +371,7 @@ def retime_many(
     """
     results: dict[int, Trajectory | Exception] = {}
     for i, res in retime_as_completed(paths, limits, executor=executor, progress=progress,
-                                      in_flight=in_flight, **retime_kwargs):
+                                      in_flight=in_flight, path_options=path_options,
+                                      **retime_kwargs):
         results[i] = res
     return [results[i] for i in range(len(results))]

@@ -114,7 +114,8 @@ def _scale(name: str, value: float) -> float:
 
 
 def _setup(args) -> tuple:
-    """The robot, its (scaled) limits and the keyword arguments of retime() from the options."""
+    """The robot, its (scaled) limits, the keyword arguments of retime() and of
+    JointPath.from_waypoints() from the options."""
     robot = load_robot(args.robot)
     limits = robot.limits.scaled(_scale("velocity-scale", args.velocity_scale),
                                  _scale("acceleration-scale", args.acceleration_scale))
@@ -124,7 +125,11 @@ def _setup(args) -> tuple:
                         model=robot.model)
     kwargs = {"method": args.method, "start_velocity": args.start_velocity,
               "end_velocity": args.end_velocity}
-    return robot, limits, kwargs
+    path_options = {}
+    if args.max_deviation is not None:
+        # a planner's polyline: corner blends within the bound, inside the joint ranges
+        path_options = {"max_deviation": args.max_deviation, "position_limits": (robot.lower, robot.upper)}
+    return robot, limits, kwargs, path_options
 
 
 def ratios(traj: Trajectory) -> dict[str, float]:
@@ -149,11 +154,11 @@ def summary_line(traj: Trajectory) -> str:
 
 
 def cmd_retime(args) -> int:
-    robot, limits, kwargs = _setup(args)
+    robot, limits, kwargs, path_options = _setup(args)
     w = io.read_waypoints(args.waypoints, robot.joint_names, robot.dof)
     if args.out is not None:  # before the solve: a wrong extension is reported at once
         fmt = args.format or io.file_format(args.out, io.TRAJECTORY_FORMATS, "output file")
-    traj = retime(JointPath.from_waypoints(w), limits, **kwargs)
+    traj = retime(JointPath.from_waypoints(w, **path_options), limits, **kwargs)
     if args.out is None:
         print(summary_line(traj))
         return 0
@@ -254,7 +259,7 @@ def cmd_batch(args) -> int:
         raise InvalidInputError(f"--workers must be >= 1, got {args.workers}")
     if args.workers is not None and args.scheduler is not None:
         raise InvalidInputError("--workers sets local workers; with --scheduler the cluster has its own")
-    robot, limits, kwargs = _setup(args)
+    robot, limits, kwargs, path_options = _setup(args)
     items = io.read_paths(args.paths)
     out = Path(args.out)
     done: set = set()
@@ -283,7 +288,8 @@ def cmd_batch(args) -> int:
         t0 = time.perf_counter()  # throughput below: from the first path sent, start-up excluded
         progress = not args.quiet and importlib.util.find_spec("tqdm") is not None
         results = stack.enter_context(contextlib.closing(retime_as_completed(
-            [w for _, w in todo], limits, executor=executor, progress=progress, **kwargs))) \
+            [w for _, w in todo], limits, executor=executor, progress=progress,
+            path_options=path_options, **kwargs))) \
             if todo else ()
         for i, res in results:
             key = todo[i][0]
@@ -318,6 +324,10 @@ def _add_retime_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--torque-scale", type=float, default=None, metavar="F",
                    help="also limit joint torques (Pinocchio dynamics, gravity included) to F in "
                         "(0, 1] times the URDF effort limits; default: no torque limits")
+    p.add_argument("--max-deviation", type=float, default=None, metavar="RAD",
+                   help="treat the waypoints as a planner's polyline: blend its corners, staying "
+                        "within RAD (joint-space distance) of it and inside the joint ranges; "
+                        "default: a quintic spline through every waypoint")
     p.add_argument("--start-velocity", type=float, default=0.0, metavar="UDOT",
                    help="path speed du/dt at the start [1/s] (u: joint-space chord length); 0 = at rest")
     p.add_argument("--end-velocity", type=float, default=0.0, metavar="UDOT",

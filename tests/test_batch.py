@@ -58,14 +58,15 @@ def good_paths(robot, n, seed=21):
     return [robot.random_waypoints(int(rng.integers(2, 6)), rng) for _ in range(n)]
 
 
-def in_process(entry, limits, **kwargs):
+def in_process(entry, limits, path_options=None, **kwargs):
     """What retime() gives in this process: the Trajectory or the exception."""
     own = {}
     if isinstance(entry, dict):
         own = {k: v for k, v in entry.items() if k != "waypoints"}
         entry = entry["waypoints"]
     try:
-        path = entry if isinstance(entry, jointtime.JointPath) else jointtime.JointPath.from_waypoints(entry)
+        path = entry if isinstance(entry, jointtime.JointPath) else jointtime.JointPath.from_waypoints(
+            entry, **(path_options or {}))
         return jointtime.retime(path, limits, **{**kwargs, **own})
     except jointtime.JointtimeError as e:
         return e
@@ -118,6 +119,16 @@ def test_torque_limits_on_dask(client, panda):
         if isinstance(res, jointtime.Trajectory):
             assert res.limits is lim
     assert got[0].limit_ratio()["torque"] > 0.99  # the torque limit is active on the first
+
+
+def test_planner_paths_on_dask(client, panda):
+    """path_options reach JointPath.from_waypoints on the worker: corner blends, bit-identical."""
+    opts = {"max_deviation": 0.05, "position_limits": (panda.lower, panda.upper)}
+    paths = good_paths(panda, 3, seed=13)
+    got = retime_many(paths, panda.limits, executor=client.get_executor(), path_options=opts)
+    for w, res in zip(paths, got):
+        assert_same(res, in_process(w, panda.limits, path_options=opts))
+    assert got[0].path.deviation_bound <= 0.05
 
 
 def test_default_pool_results_identical_and_small(panda):

@@ -218,3 +218,29 @@ def test_torque_limits_held(tmp_path, capsys, panda, waypoints, reference):
     ratio = np.abs(tau / (0.55 * panda.effort)).max()
     assert 0.99 < ratio <= 1 + TOL["limit"]
     assert s.t[-1] > reference.duration
+
+
+def polyline_distance(q, W):
+    """Distance of each row of ``q`` to the polyline through ``W`` (joint-space Euclidean)."""
+    best = np.full(len(q), np.inf)
+    for a, b in zip(W[:-1], W[1:]):
+        d = b - a
+        s = np.clip((q - a) @ d / (d @ d), 0.0, 1.0)
+        best = np.minimum(best, np.linalg.norm(q - (a + s[:, None] * d), axis=1))
+    return best
+
+
+def test_max_deviation_follows_the_polyline(tmp_path, panda, waypoints):
+    """--max-deviation: the written positions stay within the bound of the waypoints'
+    polyline and inside the joint ranges; ends, times and limits as everywhere."""
+    f = tmp_path / "w.npy"
+    np.save(f, waypoints)
+    out = tmp_path / "t.csv"
+    assert main(["retime", str(f), "--robot", "panda", "--max-deviation", "0.05", "--dt", str(DT),
+                 "-o", str(out)]) == 0
+    s = io.read_trajectory(out)
+    check_written(s, waypoints, panda.limits, DT)
+    dist = polyline_distance(s.q, waypoints)
+    assert dist.max() <= 0.05 + 1e-9
+    assert dist.max() > 0.01  # the corners are cut (the default spline bulges by far more)
+    assert (s.q >= panda.lower).all() and (s.q <= panda.upper).all()
