@@ -46,6 +46,12 @@ class QPSolver:
         return tuple((m.shape, m.indptr.tobytes(), m.indices.tobytes()) for m in mats)
 
     @staticmethod
+    def _upper(P: sp.csc_matrix) -> bool:
+        """Whether the CSC matrix ``P`` holds its upper triangle only (PIQP reads that part)."""
+        col = np.repeat(np.arange(P.shape[1]), np.diff(P.indptr))
+        return bool((P.indices <= col).all())
+
+    @staticmethod
     def _normalise_rows(M, rhs):
         """Rows scaled to unit max-norm (the same set, better conditioned).
 
@@ -56,13 +62,22 @@ class QPSolver:
         M = sp.csr_matrix(M)
         if M.shape[0] == 0:
             return M, rhs
-        norm = abs(M).max(axis=1).toarray().ravel()
+        # row maxima straight from the CSR arrays (scipy's max(axis=1) and a diagonal
+        # product cost more than the QP's own set-up at 100 grid nodes)
+        nnz = np.diff(M.indptr)
+        norm = np.zeros(M.shape[0])
+        has = nnz > 0
+        if has.any():
+            norm[has] = np.maximum.reduceat(np.abs(M.data), M.indptr[:-1][has])
         norm[norm == 0] = 1.0
-        D = sp.diags(1.0 / norm)
-        return D @ M, rhs / norm
+        scale = np.repeat(1.0 / norm, nnz)
+        M = sp.csr_matrix((M.data * scale, M.indices, M.indptr), shape=M.shape)
+        return M, rhs / norm
 
     def solve(self, P, c, A, b, G, h) -> QPResult:
-        P = sp.triu(sp.csc_matrix(P), format="csc")
+        P = sp.csc_matrix(P)
+        if not self._upper(P):
+            P = sp.triu(P, format="csc")
         A, b = self._normalise_rows(A, np.asarray(b, dtype=float))
         G, h = self._normalise_rows(G, np.asarray(h, dtype=float))
         A, G = sp.csc_matrix(A), sp.csc_matrix(G)
