@@ -21,9 +21,9 @@ import os
 import re
 import time
 
+import common
 import numpy as np
 
-import common
 import jointtime
 from jointtime.cli import batch_executor
 

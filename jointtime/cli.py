@@ -279,29 +279,37 @@ def cmd_batch(args) -> int:
           f"{len(todo)} to run", file=sys.stderr)
     counts: dict[str, int] = {}
     out.parent.mkdir(parents=True, exist_ok=True)
-    with contextlib.ExitStack() as stack:
-        f = stack.enter_context(open(out, "a"))
-        t0 = time.perf_counter()
-        if todo:
-            executor, what = stack.enter_context(batch_executor(args.scheduler, args.workers, args.local))
-            print(f"running on {what} (started in {time.perf_counter() - t0:.1f} s)", file=sys.stderr)
-        t0 = time.perf_counter()  # throughput below: from the first path sent, start-up excluded
-        progress = not args.quiet and importlib.util.find_spec("tqdm") is not None
-        results = stack.enter_context(contextlib.closing(retime_as_completed(
-            [w for _, w in todo], limits, executor=executor, progress=progress,
-            path_options=path_options, **kwargs))) \
-            if todo else ()
-        for i, res in results:
-            key = todo[i][0]
-            rec = result_record(key, res, limit_kinds(limits))
-            if names is not None and isinstance(res, Trajectory):
-                target = args.trajectories / names[key]
-                io.write_trajectory(res, target, args.dt, robot.joint_names, args.trajectory_format)
-                rec["trajectory"] = str(target)
-            f.write(json.dumps(rec) + "\n")
-            f.flush()  # one whole line per path as it completes: what --resume relies on
-            counts[rec["status"]] = counts.get(rec["status"], 0) + 1
-        wall = time.perf_counter() - t0
+    try:
+        with contextlib.ExitStack() as stack:
+            f = stack.enter_context(open(out, "a"))
+            t0 = time.perf_counter()
+            if todo:
+                executor, what = stack.enter_context(
+                    batch_executor(args.scheduler, args.workers, args.local))
+                print(f"running on {what} (started in {time.perf_counter() - t0:.1f} s)",
+                      file=sys.stderr)
+            t0 = time.perf_counter()  # throughput below: from the first path sent, start-up excluded
+            progress = not args.quiet and importlib.util.find_spec("tqdm") is not None
+            results = stack.enter_context(contextlib.closing(retime_as_completed(
+                [w for _, w in todo], limits, executor=executor, progress=progress,
+                path_options=path_options, **kwargs))) \
+                if todo else ()
+            for i, res in results:
+                key = todo[i][0]
+                rec = result_record(key, res, limit_kinds(limits))
+                if names is not None and isinstance(res, Trajectory):
+                    target = args.trajectories / names[key]
+                    io.write_trajectory(res, target, args.dt, robot.joint_names,
+                                        args.trajectory_format)
+                    rec["trajectory"] = str(target)
+                f.write(json.dumps(rec) + "\n")
+                f.flush()  # one whole line per path as it completes: what --resume relies on
+                counts[rec["status"]] = counts.get(rec["status"], 0) + 1
+            wall = time.perf_counter() - t0
+    except KeyboardInterrupt:  # Ctrl-C or SIGTERM; the workers are shut down by now
+        print(f"jointtime batch: interrupted after {sum(counts.values())} of {len(todo)} paths "
+              f"(their lines are in {out}); run it again with --resume to continue", file=sys.stderr)
+        return 130
     if not todo:
         print(f"nothing to run: every id is in {out}", file=sys.stderr)
         return 0

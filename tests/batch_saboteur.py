@@ -17,7 +17,7 @@ ALWAYS = 0.987654321
 
 def install(flag_dir: str) -> None:
     """Wrap ``jointtime.batch.retime`` in this process (an initializer / worker plugin)."""
-    import jointtime.batch as batch
+    from jointtime import batch
 
     real = getattr(batch, "_unsabotaged_retime", batch.retime)
     batch._unsabotaged_retime = real
@@ -32,7 +32,7 @@ def install(flag_dir: str) -> None:
 
 
 def uninstall() -> None:
-    import jointtime.batch as batch
+    from jointtime import batch
 
     batch.retime = getattr(batch, "_unsabotaged_retime", batch.retime)
 

@@ -19,18 +19,17 @@ import warnings
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
+import batch_saboteur
 import cloudpickle
 import distributed
 import numpy as np
 import pytest
+from test_cli import check_written
 
-import batch_saboteur
 import jointtime
 from jointtime import io
 from jointtime.batch import WorkerLostError, process_pool, retime_as_completed, retime_many
 from jointtime.cli import main
-
-from test_cli import check_written
 
 cloudpickle.register_pickle_by_value(batch_saboteur)  # the Dask workers need not import it
 
@@ -273,3 +272,19 @@ def test_batch_cli_refuses_bad_files(tmp_path, capsys):
     write_jsonl(src, [{"id": "a", "waypoints": [[0] * 7, [1] * 7]}])
     assert main(["batch", str(src), "--robot", "panda", "-o", str(tmp_path / "r.jsonl")]) == 2
     assert "exists: pass --resume" in capsys.readouterr().err
+
+
+def test_batch_cli_on_a_process_pool(panda, tmp_path):
+    """--local process (also what runs without Dask): same result lines as in-process."""
+    paths = good_paths(panda, 3, seed=14)
+    src, out = tmp_path / "p.jsonl", tmp_path / "r.jsonl"
+    write_jsonl(src, [{"id": f"a/{i}", "waypoints": w.tolist(), "end_velocity": 0.0}
+                      for i, w in enumerate(paths)])
+    assert main(["batch", str(src), "--robot", "panda", "-o", str(out), "--local", "process",
+                 "--workers", "1", "-q"]) == 0
+    rows = {r["id"]: r for r in read_results(out)}
+    assert sorted(rows) == ["a/0", "a/1", "a/2"]
+    for i, w in enumerate(paths):
+        ref = in_process(w, panda.limits)
+        assert rows[f"a/{i}"]["duration"] == ref.duration
+        assert rows[f"a/{i}"]["solve_time"] > 0

@@ -12,12 +12,11 @@ import sys
 
 import numpy as np
 import pytest
+from conftest import TOL
 
 import jointtime
 from jointtime import io
 from jointtime.cli import main
-
-from conftest import TOL
 
 DT = 0.002
 
