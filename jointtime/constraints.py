@@ -8,7 +8,9 @@ coefficients that depend on ``u`` only.  Writing ``k = uddot / udot^2 = dl/du``
 - **order 1** (joint velocity): ``value = udot a(u) + c(u)``;
 - **order 2** (joint acceleration, joint torque): ``value = udot^2 (a(u) k + b(u)) + c(u)``
   (paper eqs. 7-9; for the acceleration ``a = q'``, ``b = q''``, ``c = 0``; for
-  the torque ``a = M q'``, ``b = M q'' + C(q, q') q'``, ``c = g(q)``).
+  the torque ``a = M q'``, ``b = M q'' + C(q, q') q'``, ``c = g(q)``);
+- **order 3** (joint jerk): ``value = udot^3 (a (k' + 2 k^2) + 3 b k + e)`` with
+  ``a = q'``, ``b = q''``, ``e = q^(3)`` and ``k' = dk/du`` (see :func:`_rows_order3`).
 
 and the limit is ``lo(u) <= value <= hi(u)`` per component.  ``c`` is the
 value at rest (gravity for torques); the path can only be followed if
@@ -41,6 +43,7 @@ lives here:
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 from typing import Protocol, Sequence
 
@@ -67,13 +70,15 @@ class Coefficients:
     c: np.ndarray
     lo: np.ndarray
     hi: np.ndarray
+    e: np.ndarray | None = None  # order 3 only: the coefficient of udot^3 alone (q^(3) for jerk)
 
     def __len__(self) -> int:
         return self.a.shape[0]
 
     @staticmethod
     def concat(parts: Sequence["Coefficients"]) -> "Coefficients":
-        return Coefficients(*(np.concatenate([getattr(p, f) for p in parts]) for f in ("a", "b", "c", "lo", "hi")))
+        fields = ("a", "b", "c", "lo", "hi") + (("e",) if parts[0].e is not None else ())
+        return Coefficients(*(np.concatenate([getattr(p, f) for p in parts]) for f in fields))
 
     @property
     def up(self) -> np.ndarray:
@@ -139,6 +144,19 @@ class JointAcceleration:
             discretization_scheme=toppra.constraint.DiscretizationType.Interpolation)
 
 
+class JointJerk:
+    """``|qdddot_j| <= j_j`` [rad/s^3]: order 3, ``qdddot = q' u^(3) + 3 q'' u' u'' + q^(3) u'^3``."""
+
+    name, order = "jerk", 3
+
+    def __init__(self, jmax: np.ndarray):
+        self.jmax = np.asarray(jmax, dtype=float)
+
+    def coefficients(self, path, u: np.ndarray) -> Coefficients:
+        a = path(u, 1)
+        return Coefficients(a, path(u, 2), np.zeros_like(a), *_box(self.jmax, len(u)), e=path(u, 3))
+
+
 class JointTorque:
     """``|tau_j| <= tau_max_j`` [N m] with ``tau = M(q) qddot + C(q, qdot) qdot + g(q)``: order 2.
 
@@ -198,20 +216,24 @@ class JointTorque:
 
 # ---------------------------------------------------------------- generic, per order
 
-def values(limit_order: int, cf: Coefficients, sd: np.ndarray, sdd: np.ndarray) -> np.ndarray:
-    """The limited quantity at points with path speed ``sd`` and acceleration ``sdd``, shape (P, m)."""
+def values(limit_order: int, cf: Coefficients, sd: np.ndarray, sdd: np.ndarray,
+           sddd: np.ndarray | None = None) -> np.ndarray:
+    """The limited quantity at points with path speed ``sd``, acceleration ``sdd`` and jerk
+    ``sddd`` (order 3 only), shape (P, m)."""
     if limit_order == 1:
         return cf.a * sd[:, None] + cf.c
-    return cf.a * sdd[:, None] + cf.b * (sd**2)[:, None] + cf.c
+    if limit_order == 2:
+        return cf.a * sdd[:, None] + cf.b * (sd**2)[:, None] + cf.c
+    return cf.a * sddd[:, None] + 3.0 * cf.b * (sd * sdd)[:, None] + cf.e * (sd**3)[:, None] + cf.c
 
 
-def ratios(limit_order: int, cf: Coefficients, sd, sdd, shifted: bool = False) -> np.ndarray:
+def ratios(limit_order: int, cf: Coefficients, sd, sdd, shifted: bool = False, sddd=None) -> np.ndarray:
     """``value / bound`` on the side the value is on, shape (P, m); NaN/inf values give inf.
 
     ``shifted``: relative to the shifted bounds (``(value - c) / (hi - c)``), which
     scale exactly as ``udot^order`` under a uniform slow-down.
     """
-    v = values(limit_order, cf, sd, sdd)
+    v = values(limit_order, cf, sd, sdd, sddd)
     with np.errstate(invalid="ignore", divide="ignore"):
         if shifted:
             d = v - cf.c
@@ -264,7 +286,8 @@ class Points:
 
     ``seg``/``tau`` locate each point (segment index, offset into it), ``u`` is
     its path parameter; ``L, lc, K, kc`` are the affine maps ``l = L x + lc``,
-    ``k = K x + kc``.  ``coeffs[i]`` are limit ``i``'s coefficients there.
+    ``k = K x + kc``, ``D, dc`` that of ``k' = dk/du``.  ``coeffs[i]`` are limit
+    ``i``'s coefficients there.
     ``l_cap`` is the log of a speed the motion cannot exceed at the point (the
     order-1 limits and the reachable speed), finite everywhere.  ``margin``
     (<= 1) multiplies every shifted bound at a point: the refinement lowers it
@@ -280,6 +303,8 @@ class Points:
     lc: np.ndarray
     K: sp.csr_matrix
     kc: np.ndarray
+    D: sp.csr_matrix  # k' = dk/du = D x + dc (order 3 only)
+    dc: np.ndarray
     coeffs: tuple
     l_cap: np.ndarray
     margin: np.ndarray
@@ -289,7 +314,7 @@ class Points:
 
     @property
     def pinned(self) -> np.ndarray:
-        return np.diff(self.K.indptr) == 0
+        return (np.diff(self.K.indptr) == 0) & (np.diff(self.D.indptr) == 0)
 
     @property
     def free(self) -> np.ndarray:
@@ -298,11 +323,11 @@ class Points:
 
     @property
     def pattern(self):
-        """``(cols, Lv, Kv, nnz)``: each point's columns in ``L`` or ``K`` padded to a
-        common width, with ``L`` and ``K`` values on them."""
+        """``(cols, Lv, Kv, Dv, nnz)``: each point's columns in ``L``, ``K`` or ``D``
+        padded to a common width, with the three maps' values on them."""
         if "_pattern" not in self.__dict__:
             L, K = self.L, self.K
-            LK = (abs(L) + abs(K)).tocsr()
+            LK = (abs(L) + abs(K) + abs(self.D)).tocsr()
             LK.sort_indices()
             nnz = np.diff(LK.indptr)
             w = max(int(nnz.max(initial=0)), 1)
@@ -312,13 +337,14 @@ class Points:
             r = np.arange(len(self))[:, None]
             Lv = np.asarray(L[r, cols].todense()) * valid
             Kv = np.asarray(K[r, cols].todense()) * valid
-            object.__setattr__(self, "_pattern", (cols, Lv, Kv, nnz))
+            Dv = np.asarray(self.D[r, cols].todense()) * valid
+            object.__setattr__(self, "_pattern", (cols, Lv, Kv, Dv, nnz))
         return self.__dict__["_pattern"]
 
 
 @dataclass(frozen=True)
 class Rows:
-    """Linear rows ``(alpha L_p + beta K_p) x <= h`` on sample points ``p``.
+    """Linear rows ``(alpha L_p + beta K_p + gamma D_p) x <= h`` on sample points ``p``.
 
     Every row is a combination of the affine maps of ``l`` and ``k`` at one
     point, so rows are stored by their point and two coefficients;
@@ -332,19 +358,21 @@ class Rows:
     beta: np.ndarray
     h: np.ndarray
     score: np.ndarray
+    gamma: np.ndarray | None = None  # coefficient on k' = dk/du (order 3); None: zeros
 
     @staticmethod
     def concat(parts: list["Rows"]) -> "Rows":
+        parts = [r if r.gamma is not None else dataclasses.replace(r, gamma=np.zeros(len(r))) for r in parts]
         return Rows(*(np.concatenate([getattr(r, f) for r in parts]) for f in
-                      ("point", "alpha", "beta", "h", "score")))
+                      ("point", "alpha", "beta", "h", "score", "gamma")))
 
     def __len__(self) -> int:
         return len(self.h)
 
     def values(self, pts: Points, x: np.ndarray) -> np.ndarray:
         """``G x`` for every row (without building ``G``)."""
-        Lx, Kx = pts.L @ x, pts.K @ x
-        return self.alpha * Lx[self.point] + self.beta * Kx[self.point]
+        Lx, Kx, Dx = pts.L @ x, pts.K @ x, pts.D @ x
+        return self.alpha * Lx[self.point] + self.beta * Kx[self.point] + self.gamma * Dx[self.point]
 
     def redundant(self, pts: Points, reach: float = 1e6) -> np.ndarray:
         """Rows no unknown vector with entries below ``reach`` can break.
@@ -353,17 +381,19 @@ class Rows:
         acceleration, at a speed far below the cap) can read ``1e-12 x <= 1e4``;
         such rows cost the QP its conditioning and nothing else.
         """
-        _, Lv, Kv, _ = pts.pattern
+        _, Lv, Kv, Dv, _ = pts.pattern
         norm = np.abs(self.alpha) * np.abs(Lv[self.point]).sum(axis=1) \
-            + np.abs(self.beta) * np.abs(Kv[self.point]).sum(axis=1)
+            + np.abs(self.beta) * np.abs(Kv[self.point]).sum(axis=1) \
+            + np.abs(self.gamma) * np.abs(Dv[self.point]).sum(axis=1)
         with np.errstate(divide="ignore", invalid="ignore"):
             return self.h > reach * norm
 
     def matrix(self, pts: Points, select: np.ndarray, nx: int) -> sp.csr_matrix:
         """CSR matrix of the rows ``select`` (index or boolean mask)."""
-        cols, Lv, Kv, nnz = pts.pattern
+        cols, Lv, Kv, Dv, nnz = pts.pattern
         p = self.point[select]
-        data = self.alpha[select][:, None] * Lv[p] + self.beta[select][:, None] * Kv[p]
+        data = self.alpha[select][:, None] * Lv[p] + self.beta[select][:, None] * Kv[p] \
+            + self.gamma[select][:, None] * Dv[p]
         valid = np.arange(cols.shape[1])[None, :] < nnz[p][:, None]
         indptr = np.r_[0, np.cumsum(nnz[p])]
         return sp.csr_matrix((data[valid], cols[p][valid], indptr), shape=(len(p), nx))
@@ -374,7 +404,9 @@ def _rows_order1(pts: Points, cf: Coefficients, lin) -> Rows:
     l_max = log_speed_limit(cf)
     p = np.flatnonzero(np.isfinite(l_max) & pts.free)
     one = np.ones(len(p))
-    return Rows(p, one, 0 * one, (l_max + np.log(pts.margin) - pts.lc)[p], np.exp(lin[0] - l_max)[p])
+    with np.errstate(over="ignore"):  # a first guess far above the limit scores inf: fine
+        score = np.exp(lin[0] - l_max)[p]
+    return Rows(p, one, 0 * one, (l_max + np.log(pts.margin) - pts.lc)[p], score)
 
 
 def _rows_order2(pts: Points, cf: Coefficients, lin, slack=None) -> Rows:
@@ -403,8 +435,8 @@ def _rows_order2(pts: Points, cf: Coefficients, lin, slack=None) -> Rows:
     with np.errstate(divide="ignore", invalid="ignore"):
         beta = sign * a[None] / J
         h = 1.0 + np.log(bounds / J) - 2.0 * pts.lc[None, :, None] - sign * g0[None] / J
-    value = g * np.exp(2.0 * lin[0])[:, None]
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+        value = g * np.exp(2.0 * lin[0])[:, None]
         score = np.stack([value / cf.up, -value / cf.down])
     keep = (pts.free & ((np.abs(a) + np.abs(b)) > _TINY).any(axis=1))[None, :, None] \
         & ((np.abs(a) + np.abs(b)) > _TINY)[None] & np.isfinite(bounds) & (J > 0)
@@ -412,12 +444,96 @@ def _rows_order2(pts: Points, cf: Coefficients, lin, slack=None) -> Rows:
     return Rows(point[keep], np.full(int(keep.sum()), 2.0), beta[keep], h[keep], score[keep])
 
 
+def _rows_order3(pts: Points, cf: Coefficients, lin) -> Rows:
+    """Jerk-like limits ``lo <= udot^3 F <= hi`` with ``F = a k' + 2 a k^2 + 3 b k + e``.
+
+    Derivation (the paper's DC scheme, eqs. 26-30, one order up).  For a sign
+    ``s`` and its shifted bound ``B_s`` the limit reads ``3 l + log(s F) <= log B_s``.
+    Split it with a slack: ``s F <= S`` and ``3 l + log S <= log B_s``.
+
+    - ``log S`` is concave: its tangent at ``S^k`` lies above it (eq. 29), so
+      ``3 l + log S^k + (S - S^k) / S^k <= log B_s`` implies the second part.
+    - ``s F`` is linear in ``k'`` and quadratic in ``k`` with curvature ``4 s a``.
+      Where ``s a <= 0`` it is concave in ``k`` and its tangent at ``k^k`` lies
+      above it: ``s F <= s F(k^k) + s F_k(k^k) (k - k^k)``.  Where ``s a > 0``
+      it is convex, and on an interval ``[k_1, k_2]`` the secant lies above it:
+      ``k^2 <= (k_1 + k_2) k - k_1 k_2``; the interval becomes two rows
+      ``k_1 <= k <= k_2`` (a trust region, centred on ``k^k``, as wide as the
+      last step in ``k`` (see below): the secant's
+      excess at ``k^k`` is ``2 s a delta^2``).  ``delta`` lets the excess use
+      half of the room the row has at the iterate, so ``k`` is nearly free where
+      the limit is far from binding, with a floor of the last step in ``k`` (the
+      region follows the iterates and the excess vanishes as they converge).
+
+    Both replacements are upper bounds of ``s F``, so with the slack eliminated
+    (the optimal ``S`` is the linear bound ``s F_lin``) every point that meets
+    the row ``s F_lin / S^k + 3 l <= 1 + log(B_s / S^k)`` meets the true limit:
+    iterates stay feasible at the sample points, as for order 2.  ``S^k`` is
+    chosen as for order 2 (the iterate's own ``|F|``, floored at the bound at the
+    speed cap, capped at the bound at the iterate's speed); at pinned points
+    (``k`` and ``k'`` known: inside a rest ramp, where the path jerk is
+    constant, and at a moving boundary node) ``F`` is a constant and the row
+    ``3 l <= log(B_s / |F|)`` is exact.
+    """
+    l, k, kd, step = lin
+    a, b, e = cf.a, cf.b, cf.e
+    P, m = a.shape
+    bounds = np.stack([cf.up, cf.down]) * pts.margin[None, :, None]  # (2, P, m)
+    sign = np.array([1.0, -1.0])[:, None, None]
+    F = a * (kd + 2.0 * k**2)[:, None] + 3.0 * b * k[:, None] + e
+    with np.errstate(over="ignore"):
+        cap = bounds * np.exp(-3.0 * l)[None, :, None]
+    floor = bounds * np.exp(-3.0 * pts.l_cap)[None, :, None]
+    pinned = pts.pinned
+    convex = (sign * a[None]) > 0  # (2, P, m): where the k^2 term needs a secant
+    # trust region: the secant's excess 2 |a| delta^2 may use half the room the row has
+    # at the iterate (k is nearly free where the limit is far), between 5 % and 100 % of
+    # |k| + 1 (k in units of 1 / path length)
+    sF = np.stack([F, -F])
+    with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+        room = np.where(convex, np.maximum(cap - sF, 0.0) / (4.0 * np.abs(a)[None]), np.inf)
+        delta = np.sqrt(room.min(axis=(0, 2)))
+    scale = np.abs(k) + 1.0
+    delta = np.clip(np.nan_to_num(delta, nan=0.0, posinf=np.inf), 0.05 * scale, scale)
+    k1, k2 = k - delta, k + delta
+    # S^k: the linear bound's value at the iterate (the secant's excess included)
+    sF_lin = sF + np.where(convex, 2.0 * np.abs(a)[None] * (delta**2)[None, :, None], 0.0)
+    S = np.maximum(np.minimum(sF_lin, cap), floor)
+    S = np.where(pinned[None, :, None], np.abs(F)[None], S)
+    with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+        value = F * np.exp(3.0 * l)[:, None]
+        score = np.stack([value / cf.up, -value / cf.down])
+    slope = np.where(convex, (k1 + k2)[None, :, None], (2.0 * k)[None, :, None])  # of the k^2 bound
+    const = np.where(convex, (-k1 * k2)[None, :, None], (-(k**2))[None, :, None])
+    # s F_lin = s (a k' + 2 a (slope k + const) + 3 b k + e) = ck k + cd k' + c0
+    ck = sign * (2.0 * a[None] * slope + 3.0 * b[None])
+    cd = sign * a[None]
+    c0 = sign * (2.0 * a[None] * const + e[None])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        beta, gamma = ck / S, cd / S
+        h = 1.0 + np.log(bounds / S) - 3.0 * pts.lc[None, :, None] \
+            - (c0 + ck * pts.kc[None, :, None] + cd * pts.dc[None, :, None]) / S
+    moves = (np.abs(a) + np.abs(b) + np.abs(e)) > _TINY
+    keep = pts.free[None, :, None] & moves[None] & np.isfinite(bounds) & (S > 0)
+    point = np.broadcast_to(np.arange(P)[None, :, None], keep.shape)
+    out = Rows(point[keep], np.full(int(keep.sum()), 3.0), beta[keep], h[keep], score[keep], gamma[keep])
+    # trust-region rows k1 <= k <= k2 where a secant was used (pinned k needs none)
+    box = np.flatnonzero((convex & keep).any(axis=(0, 2)) & ~pinned)
+    one = np.ones(len(box))
+    box_score = np.repeat(score.max(axis=(0, 2))[box][None], 2, axis=0).ravel()  # with their rows
+    trust = Rows(np.r_[box, box], np.zeros(2 * len(box)), np.r_[one, -one],
+                 np.r_[k2[box] - pts.kc[box], pts.kc[box] - k1[box]], box_score, np.zeros(2 * len(box)))
+    return Rows.concat([out, trust])
+
+
 def rows(limit_order: int, pts: Points, cf: Coefficients, lin, slack=None) -> Rows:
-    """The QP rows of one limit at the points ``pts``, linearised at ``lin = (l, k)``."""
+    """The QP rows of one limit at the points ``pts``, linearised at ``lin = (l, k, k', step in k)``."""
     if limit_order == 1:
         return _rows_order1(pts, cf, lin)
     if limit_order == 2:
         return _rows_order2(pts, cf, lin, slack)
+    if limit_order == 3:
+        return _rows_order3(pts, cf, lin)
     raise ValueError(f"limits of order {limit_order} are not supported")
 
 
@@ -502,19 +618,18 @@ def dense_check(path, law, limits: Sequence[Limit], points: int, cache: dict | N
         tau = (t0[pieces, None] + w[pieces, None] * frac).ravel()
         seg = np.repeat(cell[pieces], frac.shape[1])
         u = np.minimum(nodes[seg] + tau, nodes[-1])
-        sd, sdd, _ = law.derivatives(u, seg, tau)
+        sd, sdd, sddd = law.derivatives(u, seg, tau)
         out = np.zeros((n_lim, len(pieces), frac.shape[1]))
         for i, (lim, cf) in enumerate(zip(limits, coeffs)):
             if cf is None:
                 cf = lim.coefficients(path, u)
-            true = ratios(lim.order, cf, sd, sdd)
+            true = ratios(lim.order, cf, sd, sdd, sddd=sddd)
             p, j = np.unravel_index(int(np.argmax(true)), true.shape)
             if true[p, j] > best[lim.name][0]:
-                v = float(values(lim.order, Coefficients(*(x[p:p + 1] for x in (cf.a, cf.b, cf.c, cf.lo, cf.hi))),
-                                 sd[p:p + 1], sdd[p:p + 1])[0, j])
+                v = float(values(lim.order, cf, sd, sdd, sddd)[p, j])
                 best[lim.name] = (float(true[p, j]), int(j), float(u[p]), v,
                                   float(cf.hi[p, j] if v >= 0 else cf.lo[p, j]))
-            out[i] = ratios(lim.order, cf, sd, sdd, shifted=True).max(axis=1).reshape(len(pieces), -1)
+            out[i] = ratios(lim.order, cf, sd, sdd, shifted=True, sddd=sddd).max(axis=1).reshape(len(pieces), -1)
         return out, tau.reshape(len(pieces), -1)
 
     for lo in range(0, n, per):

@@ -39,9 +39,8 @@ class Limits:
     acceleration : array_like, shape (dof,)
         Joint acceleration limits [rad/s^2].
     jerk : array_like, shape (dof,), optional
-        Joint jerk limits [rad/s^3].  Stored and validated; :func:`jointtime.retime`
-        does not enforce jerk yet and refuses limits that carry it rather than
-        silently ignoring them.
+        Joint jerk limits [rad/s^3], enforced by the ``"continuous"`` method (the
+        other methods cannot hold them and refuse limits that carry them).
     torque : array_like, shape (dof,), optional
         Joint torque limits ``|tau_j| <= torque[j]`` [N m], with ``tau`` from the
         rigid-body dynamics of ``model`` (gravity included).
@@ -91,15 +90,23 @@ class Limits:
 
     @property
     def constraints(self) -> tuple:
-        """The limit objects, one per kind (velocity, acceleration, torque if given)."""
-        from .constraints import JointAcceleration, JointTorque, JointVelocity
+        """The limit objects, one per kind (velocity, acceleration, jerk and torque if given)."""
+        from .constraints import JointAcceleration, JointJerk, JointTorque, JointVelocity
 
         out = [JointVelocity(self.velocity), JointAcceleration(self.acceleration)]
+        if self.jerk is not None and np.isfinite(self.jerk).any():
+            out.append(JointJerk(self.jerk))
         if self.torque is not None:
             out.append(JointTorque(self.torque, self.model))
         return tuple(out)
 
-    def scaled(self, velocity: float = 1.0, acceleration: float = 1.0, torque: float = 1.0) -> "Limits":
-        """Return limits with velocity, acceleration (and torque) multiplied by the given factors."""
+    def scaled(self, velocity: float = 1.0, acceleration: float = 1.0, torque: float = 1.0,
+               jerk: float = 1.0) -> "Limits":
+        """Return limits with velocity, acceleration (and torque, jerk) multiplied by the given factors."""
         tau = None if self.torque is None else self.torque * torque
-        return Limits(self.velocity * velocity, self.acceleration * acceleration, self.jerk, tau, self.model)
+        jk = None if self.jerk is None else self.jerk * jerk
+        return Limits(self.velocity * velocity, self.acceleration * acceleration, jk, tau, self.model)
+
+    def without_jerk(self) -> "Limits":
+        """The same limits without jerk (for the methods that cannot hold it)."""
+        return Limits(self.velocity, self.acceleration, None, self.torque, self.model)

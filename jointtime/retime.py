@@ -74,8 +74,6 @@ def _check_constraints(path: JointPath, limits) -> tuple:
     if isinstance(limits, Limits):
         if limits.dof != path.dof:
             raise InvalidInputError(f"limits are for {limits.dof} joints but the path has {path.dof}")
-        if limits.jerk is not None:
-            raise InvalidInputError("jerk limits are not enforced yet; pass Limits without jerk")
         return limits.constraints
     try:
         items = as_constraints(limits)
@@ -86,11 +84,11 @@ def _check_constraints(path: JointPath, limits) -> tuple:
         raise InvalidInputError("limits is an empty sequence")
     u = np.linspace(*path.interval, 3)
     for i, lim in enumerate(items):
-        if getattr(lim, "order", None) not in (1, 2) or not isinstance(getattr(lim, "name", None), str) \
+        if getattr(lim, "order", None) not in (1, 2, 3) or not isinstance(getattr(lim, "name", None), str) \
                 or not callable(getattr(lim, "coefficients", None)):
             raise InvalidInputError(
                 f"limits must be a Limits or a sequence of limit objects; limits[{i}] "
-                f"({type(lim).__name__}) is not one: it needs a str name, an order of 1 or 2 and "
+                f"({type(lim).__name__}) is not one: it needs a str name, an order of 1, 2 or 3 and "
                 "coefficients(path, u) (see jointtime.constraints)")
         cf = lim.coefficients(path, u)
         shapes = {f: np.shape(getattr(cf, f)) for f in ("a", "b", "c", "lo", "hi")}
@@ -267,6 +265,10 @@ def retime(
         if sd == 0 and sdd != 0:
             raise InvalidInputError(f"{name}_acceleration must be 0 when {name}_velocity is 0 (at rest)")
     _check_moving_joints(path, constraints)
+    if method != "continuous" and any(lim.order == 3 for lim in constraints):
+        raise InvalidInputError(
+            f"method {method!r} cannot hold jerk limits (its acceleration jumps); use method "
+            "'continuous' or pass the limits without jerk (Limits.without_jerk())")
 
     if method == "toppra":
         if options:

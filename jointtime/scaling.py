@@ -389,6 +389,26 @@ class Parametrization:
         K, kc = self._fold(mat(Kr, Kc, Kv), kc)
         return L, lc, K, kc
 
+    def slope_map(self, seg: np.ndarray, tau: np.ndarray):
+        """Affine map ``k' = dk/du = D x + dc`` at points ``(seg, tau)`` (for jerk, eq. of
+        ``qdddot``): ``(k_{i+1} - k_i) / h_i`` in an EXP cell of ``"continuous"``, 0 in one of
+        ``"discontinuous"`` (``k`` is constant there), ``-beta / dist^2`` in a ramp."""
+        P = len(seg)
+        h = self.h[seg]
+        kind = self.kind[seg]
+        dc = np.zeros(P)
+        e = np.flatnonzero(kind == EXP)
+        if self.continuous and e.size:
+            s = seg[e]
+            D = sp.csr_matrix((np.r_[-1.0 / h[e], 1.0 / h[e]], (np.r_[e, e], np.r_[self.ik(s), self.ik(s + 1)])),
+                              shape=(P, self.nx))
+        else:
+            D = sp.csr_matrix((P, self.nx))
+        r = kind != EXP
+        dist = np.where(kind[r] == RAMP_START, tau[r], h[r] - tau[r])
+        dc[r] = -self.beta / dist**2
+        return self._fold(D, dc)
+
     def _equalities(self, sd0: float, sdd0: float, sdf: float, sddf: float):
         """Linear equalities in ``(l, k)``: trapezoid rule, ramp joins and boundary states.
 

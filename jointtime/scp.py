@@ -175,9 +175,11 @@ class _Problem:
     def __init__(self, path: _UnitPath, limits, method: str, opts: Options, boundary):
         sd0, sdd0, sdf, sddf = boundary
         self.path, self.limits, self.opts, self.boundary = path, limits, opts, boundary
-        _, alpha_ends = _order2_caps(limits, path, np.array([0.0, 1.0]))
+        ends = np.array([0.0, 1.0])
+        _, alpha_ends = _order2_caps(limits, path, ends)
+        ramps = self._ramp_lengths(ends, alpha_ends)
 
-        def end_cell(sd, sdd, alpha):
+        def end_cell(sd, sdd, alpha, ramp):
             """The first cell at an end: the rest ramp, or at a moving end the distance over
             which the speed can change by a bounded factor.  From ``udot = sd`` with the path
             acceleration ``alpha`` the joint limits allow, ``udot^2`` changes by ``sd^2`` over
@@ -185,15 +187,15 @@ class _Problem:
             acceleration, ``udot`` changes by ``e^(k h)`` over ``h``.  Both tend to 0 with
             ``sd``, so a slowly moving end gets the grid of a resting one and more."""
             if sd == 0:
-                return opts.ramp_fraction
+                return ramp
             cands = [sd**2 / (2.0 * alpha)] if np.isfinite(alpha) else []
             k = abs(sdd) / sd**2
             if k > 0:
                 cands.append(0.05 / k)
             return min(cands) if cands else None
 
-        grid = make_grid(0.0, 1.0, opts.segments, (end_cell(sd0, sdd0, alpha_ends[0]),
-                                                   end_cell(sdf, sddf, alpha_ends[1])),
+        grid = make_grid(0.0, 1.0, opts.segments, (end_cell(sd0, sdd0, alpha_ends[0], ramps[0]),
+                                                   end_cell(sdf, sddf, alpha_ends[1], ramps[1])),
                          opts.grading, ramp=opts.ramp_fraction)
         self.param = Parametrization(grid, method, boundary)
         self.A, self.b = self.param.equalities()
@@ -203,6 +205,31 @@ class _Problem:
         seg, tau = self._initial_samples()
         self.pts = self._points(seg, tau, np.ones(len(seg)))
         self._paper = None
+
+    def _ramp_lengths(self, ends: np.ndarray, alpha: np.ndarray) -> np.ndarray:
+        """Length of the rest ramp at each end: ``ramp_fraction``, or as far as a jerk-limited
+        start goes.
+
+        The ramp has constant path jerk ``j`` (``udot ~ dist^(2/3)``), which is exactly
+        how a jerk-limited motion leaves rest.  It lasts until the path acceleration
+        reaches ``alpha`` (the order-2 limits: at ``u = alpha^3 / (6 j^2)``) or the speed
+        reaches the order-1 limit ``s`` (at ``u = (2 s)^(3/2) / (6 sqrt(j))``), with ``j``
+        the path jerk the order-3 limits allow at the standstill (``bound / |a|``).  A
+        ramp shorter than ``ramp_fraction`` is not used: jerk limits that do not bind
+        leave the profile as it is without them.
+        """
+        out = np.full(2, self.opts.ramp_fraction)
+        jerk = [lim for lim in self.limits if lim.order == 3]
+        if not jerk:
+            return out
+        cfs = [lim.coefficients(self.path, ends) for lim in self.limits]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            j = np.min([np.where(np.abs(cf.a) > 1e-14, np.minimum(cf.up, cf.down) / np.abs(cf.a), np.inf).min(axis=1)
+                        for lim, cf in zip(self.limits, cfs) if lim.order == 3], axis=0)
+            s = np.exp(_order1_cap(self.limits, cfs))
+            reach = np.minimum(alpha**3 / (6.0 * j**2), (2.0 * s) ** 1.5 / (6.0 * np.sqrt(j)))
+        reach = np.where(np.isfinite(reach), reach, 0.0)
+        return np.clip(reach, self.opts.ramp_fraction, 0.2)
 
     def _reachable_speed(self) -> float:
         """``log`` of a path speed the motion cannot exceed, times e (a finite cap where the
@@ -240,6 +267,7 @@ class _Problem:
         """Sample points ``(seg, tau)``; the first ``len(old)`` are ``old``'s (coefficients reused)."""
         u = self.param.u[seg] + tau
         L, lc, K, kc = self.param.maps(seg, tau)
+        D, dc = self.param.slope_map(seg, tau)
         n_old = 0 if old is None else len(old)
         coeffs = []
         for i, lim in enumerate(self.limits):
@@ -247,7 +275,7 @@ class _Problem:
             cons.check_statically_feasible(lim, new, u[n_old:], self.path.L, self.path.u0)
             coeffs.append(new if old is None else cons.Coefficients.concat([old.coeffs[i], new]))
         l_cap = np.minimum(_order1_cap(self.limits, coeffs), self.l_reach)
-        return Points(seg, tau, u, L, lc, K, kc, tuple(coeffs), l_cap, margin)
+        return Points(seg, tau, u, L, lc, K, kc, D, dc, tuple(coeffs), l_cap, margin)
 
     def refine(self, cells, tau, worst):
         """Add a sample point at ``tau`` in each of ``cells`` and tighten the cells' bounds.
@@ -268,12 +296,15 @@ class _Problem:
                             for lim, cf in zip(self.limits, self.pts.coeffs)])
 
     def lk(self, x):
-        return self.pts.L @ x + self.pts.lc, self.pts.K @ x + self.pts.kc
+        """``(l, k, k')`` at the sample points."""
+        p = self.pts
+        return p.L @ x + p.lc, p.K @ x + p.kc, p.D @ x + p.dc
 
     def ratio_at_points(self, x) -> float:
-        l, k = self.lk(x)
+        l, k, kd = self.lk(x)
         sd = np.exp(l)
-        return max(float(cons.ratios(lim.order, cf, sd, k * sd**2, shifted=True).max())
+        sddd = sd**3 * (kd + 2.0 * k**2)  # d^3u/dt^3 = udot^3 (k' + 2 k^2)
+        return max(float(cons.ratios(lim.order, cf, sd, k * sd**2, shifted=True, sddd=sddd).max())
                    for lim, cf in zip(self.limits, self.pts.coeffs))
 
     def time(self, x) -> float:
@@ -375,6 +406,8 @@ def _boundary_values(limits, path, boundary):
     sd = np.array([boundary[0], boundary[2]])
     sdd = np.array([boundary[1], boundary[3]])
     for lim in limits:
+        if lim.order > 2:  # the boundary state (udot, uddot) does not fix the jerk
+            continue
         cf = lim.coefficients(path, np.array([u0, uf]))
         yield lim, cf, cons.values(lim.order, cf, sd, sdd), cons.ratios(lim.order, cf, sd, sdd)
 
@@ -401,8 +434,8 @@ def _no_motion(path, limits, boundary, what: str):
     """
     from .baselines import toppra_profile
 
-    try:
-        toppra_profile(path, limits, 1000, boundary[0], boundary[2])
+    try:  # (TOPP-RA holds no jerk: without it, a "no motion" verdict still proves one)
+        toppra_profile(path, [lim for lim in limits if lim.order <= 2], 1000, boundary[0], boundary[2])
     except InfeasibleError as e:
         raise InfeasibleError(
             "no velocity profile meets the limits and the boundary states (confirmed by "
@@ -470,6 +503,7 @@ def _solve_qp(st: _State, prob: _Problem, rows: Rows, active, P, c):
     """
     tried = []
     everything = ~rows.redundant(prob.pts)  # "all rows" below: all that can bind
+    active &= everything
     while True:
         if st.elastic:  # all rows: the slack must see every broken one
             active |= everything
@@ -560,9 +594,14 @@ def solve(path, limits, method: str, opts: Options, boundary) -> tuple:
 
     slack = opts.initial_slack  # the paper's J^0, first iteration only
     status = "max_iterations"
+    x_prev = None
     for it in range(opts.max_iterations):
         t0 = time.perf_counter()
-        rows = prob.rows(prob.lk(st.x), slack)  # 1. linearise
+        l, k, kd = prob.lk(st.x)
+        # the last step in k at each point: the trust region of order-3 rows (first: half of k)
+        step = 0.25 * (np.abs(k) + 1.0) if x_prev is None else prob.pts.K @ (st.x - x_prev)
+        x_prev = st.x
+        rows = prob.rows((l, k, kd, step), slack)  # 1. linearise
         # working set: rows far below their bound stay out while the QP keeps them
         active = rows.score >= opts.active_threshold if slack is None else np.ones(len(rows), bool)
         slack = None

@@ -121,8 +121,8 @@ class Trajectory:
         entry per limit); 1.0 means a limit is reached, above 1.0 it is broken.
         """
         t = np.linspace(0.0, self.duration, samples)
-        s, sd, sdd, _ = self.path_state(t)  # the time law once for every limit
-        return {lim.name: float(cons.ratios(lim.order, lim.coefficients(self.path, s), sd, sdd).max())
+        s, sd, sdd, sddd = self.path_state(t)  # the time law once for every limit
+        return {lim.name: float(cons.ratios(lim.order, lim.coefficients(self.path, s), sd, sdd, sddd=sddd).max())
                 for lim in self.constraints}
 
     def dense_check(self, points: int = DENSE_POINTS) -> cons.LimitCheck:
