@@ -460,10 +460,13 @@ def _rows_order3(pts: Points, cf: Coefficients, lin) -> Rows:
       ``k^2 <= (k_1 + k_2) k - k_1 k_2``; the interval becomes two rows
       ``k_1 <= k <= k_2`` (a trust region, centred on ``k^k``, as wide as the
       last step in ``k`` (see below): the secant's
-      excess at ``k^k`` is ``2 s a delta^2``).  ``delta`` lets the excess use
-      half of the room the row has at the iterate, so ``k`` is nearly free where
-      the limit is far from binding, with a floor of the last step in ``k`` (the
-      region follows the iterates and the excess vanishes as they converge).
+      excess at ``k^k`` is ``2 s a delta^2``, which vanishes as the iterates
+      converge).  The secant is used where the row is within 4x of its bound
+      at the iterate (``value / bound >= 0.25``); elsewhere the tangent, which
+      leaves ``k`` free where the limit is far.  A step that makes such a row
+      bind is caught by the feasibility check at the points, and the SCP then
+      backtracks towards the last feasible iterate (``scp._accept``), so that
+      accepted iterates stay feasible at the sample points.
 
     Both replacements are upper bounds of ``s F``, so with the slack eliminated
     (the optimal ``S`` is the linear bound ``s F_lin``) every point that meets
@@ -485,24 +488,18 @@ def _rows_order3(pts: Points, cf: Coefficients, lin) -> Rows:
         cap = bounds * np.exp(-3.0 * l)[None, :, None]
     floor = bounds * np.exp(-3.0 * pts.l_cap)[None, :, None]
     pinned = pts.pinned
-    convex = (sign * a[None]) > 0  # (2, P, m): where the k^2 term needs a secant
-    # trust region: the secant's excess 2 |a| delta^2 may use half the room the row has
-    # at the iterate (k is nearly free where the limit is far), between 5 % and 100 % of
-    # |k| + 1 (k in units of 1 / path length)
-    sF = np.stack([F, -F])
-    with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
-        room = np.where(convex, np.maximum(cap - sF, 0.0) / (4.0 * np.abs(a)[None]), np.inf)
-        delta = np.sqrt(room.min(axis=(0, 2)))
-    scale = np.abs(k) + 1.0
-    delta = np.clip(np.nan_to_num(delta, nan=0.0, posinf=np.inf), 0.05 * scale, scale)
-    k1, k2 = k - delta, k + delta
-    # S^k: the linear bound's value at the iterate (the secant's excess included)
-    sF_lin = sF + np.where(convex, 2.0 * np.abs(a)[None] * (delta**2)[None, :, None], 0.0)
-    S = np.maximum(np.minimum(sF_lin, cap), floor)
-    S = np.where(pinned[None, :, None], np.abs(F)[None], S)
     with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
         value = F * np.exp(3.0 * l)[:, None]
         score = np.stack([value / cf.up, -value / cf.down])
+    # the secant and its trust region where the row may bind (within 4x of its bound)
+    near = (score >= 0.25).any(axis=(0, 2))
+    convex = ((sign * a[None]) > 0) & near[None, :, None]  # (2, P, m)
+    delta = np.maximum(2.0 * np.abs(step), 0.05 * (np.abs(k) + 1.0))  # k in units of 1 / path length
+    k1, k2 = k - delta, k + delta
+    # S^k: the linear bound's value at the iterate (the secant's excess included)
+    sF_lin = np.stack([F, -F]) + np.where(convex, 2.0 * np.abs(a)[None] * (delta**2)[None, :, None], 0.0)
+    S = np.maximum(np.minimum(sF_lin, cap), floor)
+    S = np.where(pinned[None, :, None], np.abs(F)[None], S)
     slope = np.where(convex, (k1 + k2)[None, :, None], (2.0 * k)[None, :, None])  # of the k^2 bound
     const = np.where(convex, (-k1 * k2)[None, :, None], (-(k**2))[None, :, None])
     # s F_lin = s (a k' + 2 a (slope k + const) + 3 b k + e) = ck k + cd k' + c0

@@ -539,7 +539,8 @@ def _solve_qp(st: _State, prob: _Problem, rows: Rows, active, P, c):
 
 
 def _accept(st: _State, prob: _Problem, x_qp: np.ndarray) -> None:
-    """Step 3: the new iterate; a line search on the true time once feasible in phase "time"."""
+    """Step 3: the new iterate; a line search on the true time once feasible in phase "time",
+    and back towards a feasible iterate if the step left the limits at the points."""
     x_new = x_qp
     if st.feasible and st.phase == "time":
         T_old = prob.time(st.x)
@@ -547,11 +548,20 @@ def _accept(st: _State, prob: _Problem, x_qp: np.ndarray) -> None:
             x_new = st.x + alpha * (x_qp - st.x)
             if prob.time(x_new) <= T_old:
                 break
+    feasible = not st.elastic and prob.ratio_at_points(x_new) <= 1 + 1e-6
+    if st.feasible and not feasible:
+        # only rows linearised by a tangent of a convex function (order 3, far from
+        # binding) can do this: back towards the feasible iterate
+        for alpha in (0.5, 0.25, 0.125):
+            x_try = st.x + alpha * (x_new - st.x)
+            if prob.ratio_at_points(x_try) <= 1 + 1e-6:
+                x_new, feasible = x_try, True
+                break
     st.x = x_new
     st.history.append(prob.objective_value(x_new, st.phase))
     st.durations.append(prob.time(x_new))
     st.phases.append(st.phase)
-    st.feasible = not st.elastic and prob.ratio_at_points(x_new) <= 1 + 1e-6
+    st.feasible = feasible
 
 
 def _refine(st: _State, prob: _Problem, refine_above: float) -> bool:

@@ -351,8 +351,9 @@ def test_bad_method_grid_and_jerk():
         retime(_line(), LIM, "toppra", grid_points=10.5)
     with pytest.raises(InvalidInputError, match="do not apply to method 'toppra'"):
         retime(_line(), LIM, "toppra", segments=10)
-    with pytest.raises(InvalidInputError, match="jerk limits are not enforced"):
-        retime(_line(), Limits(LIM.velocity, LIM.acceleration, np.ones(7)))
+    for method in ("discontinuous", "toppra"):
+        with pytest.raises(InvalidInputError, match=f"method '{method}' cannot hold jerk limits"):
+            retime(_line(), Limits(LIM.velocity, LIM.acceleration, np.ones(7)), method)
 
 
 # ------------------------------------------------------------------ evaluation

@@ -1,0 +1,105 @@
+"""Jerk limits (order 3): checked by finite differences of the acceleration, not only by traj(t, 3)."""
+
+import numpy as np
+import pytest
+from conftest import TOL, motion_ratios
+
+import jointtime
+from jointtime import InvalidInputError, JointPath, Limits, retime
+
+PANDA = jointtime.load_robot("panda")
+#: libfranka's franka::kMaxJointJerk [rad/s^3] (robots/panda.toml)
+FRANKA_JERK = np.array([7500.0, 3750.0, 5000.0, 6250.0, 7500.0, 10000.0, 10000.0])
+JERK_TOL = 1e-3
+
+
+def _path(seed):
+    rng = np.random.default_rng([77, seed])
+    if seed % 3 == 2:  # a short motion: 1e-4 .. 1e-2 rad per joint
+        q0 = PANDA.random_waypoints(1, rng)[0]
+        return JointPath.from_waypoints([q0, q0 + 10 ** rng.uniform(-4, -2) * rng.uniform(-1, 1, 7)])
+    return JointPath.from_waypoints(PANDA.random_waypoints(int(rng.integers(2, 7)), rng))
+
+
+def jerk_ratio_by_finite_differences(traj, jmax, samples=40001):
+    """max |qddot(t + dt) - qddot(t)| / dt / jmax: by the mean value theorem a lower bound of
+    the true peak jerk that converges to it as dt -> 0; time-law nodes are sampled too."""
+    T = traj.duration
+    t = np.unique(np.r_[np.linspace(0.0, T, samples), np.clip(traj.law.t_nodes, 0, T)])
+    a = traj(t, 2)
+    fd = np.abs(np.diff(a, axis=0)) / np.diff(t)[:, None]
+    return float((fd / jmax).max())
+
+
+@pytest.fixture(scope="module")
+def jerk_cases():
+    out = []
+    for seed in range(6):
+        path = _path(seed)
+        free = retime(path, PANDA.limits)
+        for f in (1.0, 0.1, 0.01):
+            jmax = f * FRANKA_JERK
+            lim = Limits(PANDA.limits.velocity, PANDA.limits.acceleration, jerk=jmax)
+            out.append((seed, f, jmax, path, free, retime(path, lim)))
+    return out
+
+
+def test_jerk_holds_by_finite_differences(jerk_cases):
+    for seed, f, jmax, path, free, traj in jerk_cases:
+        assert jerk_ratio_by_finite_differences(traj, jmax) <= 1 + JERK_TOL, (seed, f)
+
+
+def test_reported_jerk_is_the_derivative_of_the_acceleration(jerk_cases):
+    for seed, f, jmax, path, free, traj in jerk_cases[:6]:
+        T = traj.duration
+        t = np.linspace(0.05 * T, 0.95 * T, 57)
+        dt = 1e-7 * T
+        fd = (traj(t + dt, 2) - traj(t - dt, 2)) / (2 * dt)
+        jerk = traj(t, 3)
+        assert np.abs(fd - jerk).max() <= 1e-3 * np.abs(jerk).max() + 1e-6 * jmax.max()
+
+
+def test_velocity_and_acceleration_still_hold(jerk_cases):
+    for seed, f, jmax, path, free, traj in jerk_cases:
+        assert max(motion_ratios(traj, PANDA.limits.velocity, PANDA.limits.acceleration)) <= 1 + TOL["limit"]
+
+
+def test_jerk_costs_time_only_where_it_binds(jerk_cases):
+    for seed, f, jmax, path, free, traj in jerk_cases:
+        # a further limit never shortens the motion beyond the SCP's tolerance (tol = 1e-4)
+        assert traj.duration >= free.duration * (1 - 1e-4)
+    # a tenth of libfranka's jerk binds on long paths, a hundredth everywhere
+    slow = [traj.duration / free.duration for seed, f, _, _, free, traj in jerk_cases if f == 0.01]
+    assert min(slow) > 1.01
+
+
+def test_jerk_limits_that_never_bind_change_nothing():
+    for seed in (0, 1, 3):
+        path = _path(seed)
+        free = retime(path, PANDA.limits)
+        lim = Limits(PANDA.limits.velocity, PANDA.limits.acceleration, jerk=1e3 * FRANKA_JERK)
+        assert retime(path, lim).duration == pytest.approx(free.duration, rel=1e-3)
+
+
+def test_limit_ratio_reports_jerk(jerk_cases):
+    seed, f, jmax, path, free, traj = jerk_cases[2]
+    r = traj.limit_ratio(20001)
+    t = np.linspace(0.0, traj.duration, 20001)
+    assert r["jerk"] == pytest.approx((np.abs(traj(t, 3)) / jmax).max(), rel=1e-9)
+
+
+@pytest.mark.parametrize("jerk, match", [
+    (np.ones(6), "jerk limits have 6 entries, expected 7"),
+    (np.r_[np.ones(6), np.nan], "joint 6: jerk limit is NaN"),
+    (np.r_[np.ones(6), 0.0], "joint 6: jerk limit 0.0 must be positive"),
+    (-np.ones(7), "joint 0: jerk limit -1.0 must be positive"),
+])
+def test_bad_jerk_input(jerk, match):
+    with pytest.raises(InvalidInputError, match=match):
+        Limits(PANDA.limits.velocity, PANDA.limits.acceleration, jerk=jerk)
+
+
+def test_infinite_jerk_means_unbounded():
+    path = _path(0)
+    lim = Limits(PANDA.limits.velocity, PANDA.limits.acceleration, jerk=np.full(7, np.inf))
+    assert retime(path, lim).duration == retime(path, PANDA.limits).duration
