@@ -1,14 +1,57 @@
-"""Geometric joint-space paths ``q(u)``."""
+"""Geometric joint-space paths ``q(u)``.
+
+Two constructions, both parametrised by (about) joint-space arc length ``u``:
+
+- the default: a quintic spline *through* every waypoint (C4, smooth, but it
+  may bulge away from the straight segments between the waypoints);
+- the corner blend (:meth:`JointPath.from_waypoints` with ``max_deviation``,
+  ``position_limits`` or ``is_valid``): a B-spline whose control points lie on
+  the polyline, so that it provably stays within a given distance of the
+  polyline and inside a box of joint limits.  This is the path for a
+  planner's output, whose straight segments have been collision-checked.
+
+The corner blend's guarantee rests on two properties of B-splines (de Boor,
+*A Practical Guide to Splines*, ch. IX and XI):
+
+(H)  *Convex hull*: on a knot span ``[t_k, t_{k+1}]`` a degree-``d`` B-spline
+     is a convex combination of the ``d + 1`` control points ``P_{k-d}..P_k``.
+(G)  *Linear precision*: with the control points ``P_j = f(xi_j)`` at the
+     Greville abscissae ``xi_j = (t_{j+1} + ... + t_{j+d}) / d``, the spline
+     reproduces an affine ``f`` exactly.
+
+The control points are ``P_j = gamma(xi_j)``, where ``gamma(s)`` is the
+polyline parametrised by arc length ``s``.  By (G) the spline *is* the
+polyline, at unit speed, on every span whose ``d + 1`` control points lie on
+one segment; only spans whose control points straddle a corner are curved, and
+by (H) each lies in the hull of its control points on the corner's two
+adjacent segments.  Cut into short pieces and written in Bezier form (whose
+hull is tighter, and shrinks onto the curve as the pieces get shorter), each
+curved span gets a proven bound of its distance to the polyline, since the
+distance to a segment is a convex function and so is largest at a vertex of
+the hull.  The same hull property keeps the path inside any box that holds
+the waypoints.
+"""
 
 from __future__ import annotations
 
-import numpy as np
-from scipy.interpolate import BSpline, make_interp_spline
+from typing import Callable
 
-from .errors import InvalidInputError
+import numpy as np
+from numpy.lib.stride_tricks import sliding_window_view
+from scipy.interpolate import BSpline, PPoly, make_interp_spline
+
+from .errors import InfeasibleError, InvalidInputError
 
 #: Waypoints closer than this (Euclidean norm, [rad]) to the previous kept one are merged.
 DUPLICATE_TOL = 1e-12
+
+#: Default spacing [rad] of the ``is_valid`` samples along a corner-blend path (the
+#: collision-check step of roboplan's RRT and TOPP-RA defaults).
+DEFAULT_CHECK_STEP = 0.05
+
+#: A corner's blend takes at most this fraction of each adjacent segment, so the blends
+#: of neighbouring corners never share a knot (which would lower the continuity there).
+ZONE_FRACTION = 0.49
 
 
 def as_points(x, name: str = "u") -> np.ndarray:
@@ -22,6 +65,21 @@ def as_points(x, name: str = "u") -> np.ndarray:
     if not np.isfinite(arr).all():
         raise InvalidInputError(f"{name} contains NaN or inf")
     return arr
+
+
+def _path_points(u, order: int, interval: tuple[float, float]) -> np.ndarray:
+    """Check a path evaluation's arguments; ``u`` as a 1-D array clipped to ``interval``.
+
+    ``u`` may stray past the ends by rounding (1e-12 relative at the start, 1e-9 at
+    the end, where a time law's last step accumulates); further is an error.
+    """
+    if order not in (0, 1, 2, 3):
+        raise InvalidInputError(f"order must be 0, 1, 2 or 3, got {order!r}")
+    u = as_points(u)
+    u0, uf = interval
+    if u.size and (u.min() < u0 - 1e-12 * max(1.0, abs(u0)) or u.max() > uf + 1e-9 * max(1.0, uf)):
+        raise InvalidInputError(f"u outside the path interval [{u0}, {uf}]")
+    return np.clip(u, u0, uf)
 
 
 def _merge_duplicates(w: np.ndarray) -> np.ndarray:
@@ -39,8 +97,234 @@ def _merge_duplicates(w: np.ndarray) -> np.ndarray:
     return w[keep]
 
 
+def _check_waypoints(waypoints) -> np.ndarray:
+    """``waypoints`` as a finite (n >= 2, dof >= 1) float array, consecutive duplicates merged."""
+    try:
+        w = np.array(waypoints, dtype=float)
+    except (TypeError, ValueError) as e:
+        raise InvalidInputError(f"waypoints must be a numeric (n, dof) array: {e}") from e
+    if w.ndim != 2:
+        raise InvalidInputError(f"waypoints must be a 2-D array (n, dof), got shape {w.shape}")
+    n, dof = w.shape
+    if dof == 0:
+        raise InvalidInputError(f"waypoints have zero joints (shape {w.shape})")
+    if n < 2:
+        raise InvalidInputError(f"need at least 2 waypoints, got {n} (shape {w.shape})")
+    bad = np.argwhere(~np.isfinite(w))
+    if bad.size:
+        i, j = bad[0]
+        raise InvalidInputError(f"waypoint {i}, joint {j} is {w[i, j]} (must be finite)")
+    w = _merge_duplicates(w)
+    if len(w) < 2:
+        raise InvalidInputError(
+            f"all {n} waypoints are identical (within {DUPLICATE_TOL} rad): the path has zero "
+            "length, so there is no motion to retime"
+        )
+    return w
+
+
+def _check_position_limits(position_limits, w: np.ndarray, original) -> tuple[np.ndarray, np.ndarray]:
+    """``(lower, upper)``, shape (dof,) each; every waypoint inside, else the first outside is named."""
+    from .limits import _as_range
+
+    try:
+        lo, hi = _as_range(position_limits, w.shape[1])
+    except InvalidInputError as e:
+        raise InvalidInputError(f"position_limits: {e}") from None
+    W = np.asarray(original, dtype=float)  # report the caller's waypoint numbers, not the merged ones
+    out = (W < lo) | (W > hi)
+    if out.any():
+        i, j = np.argwhere(out)[0]
+        raise InvalidInputError(
+            f"waypoint {i}, joint {j} is {W[i, j]!r}, outside its position range "
+            f"[{lo[j]!r}, {hi[j]!r}]: a path through it cannot stay inside the limits"
+        )
+    return lo, hi
+
+
+def _positive(name: str, value, allow_inf: bool = False) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError) as e:
+        raise InvalidInputError(f"{name} must be a positive number, got {value!r}") from e
+    if not (v > 0 and (np.isfinite(v) or (allow_inf and v == np.inf))):
+        raise InvalidInputError(f"{name} must be a positive{'' if allow_inf else ' finite'} number, got {v}")
+    return v
+
+
+# ----------------------------------------------------------------- corner blend
+
+def _corner_pattern(degree: int) -> np.ndarray:
+    """The knots of a corner's blend on [-1, 1] (times ``rho``, around the corner's ``s``).
+
+    ``3 d - 1`` of them (:func:`_knots_per_corner`), symmetric, with a wide gap in
+    the middle: the knots of each side run from 0.8 to 1, denser outwards (plus
+    a knot at 0 when their number is odd).  One polynomial piece then turns
+    the corner, and the blend uses its whole width.  Measured on a right-angle
+    corner of the quintic, per unit ``rho``, against 14 uniform knots: largest
+    ``|q''|`` 0.87 instead of 3.1, ``|q'''|`` 1.9 instead of 15.8 (the passing
+    distance grows from 0.07 to 0.23, so under a binding ``max_deviation`` the
+    blend is narrower, but no sharper).
+    """
+    m = _knots_per_corner(degree)
+    n = m // 2
+    side = 1.0 - 0.2 * (np.arange(n - 1, -1, -1) / (n - 1)) ** 2  # 0.8 .. 1
+    return np.r_[-side[::-1], [0.0] * (m % 2), side]
+
+
+def _knots_per_corner(degree: int) -> int:
+    """``3 d - 1`` knots per corner give ``2 d`` Greville points made of that
+    corner's knots alone, ``d`` on each side, so that every window of ``d + 1``
+    control points that straddles the corner uses only those points."""
+    return 3 * degree - 1
+
+
+def _corner_shape(degree: int) -> float:
+    """``a`` of the unit corner (knots :func:`_corner_pattern` around 0).
+
+    The spline at the corner's own parameter is ``W + a rho (e_out - e_in)``, i.e.
+    at distance ``a rho |e_out - e_in|`` from the waypoint: by the symmetry of the
+    knots the two sides' control points have equal weights.
+    """
+    d = degree
+    tau = _corner_pattern(d)
+    t = np.r_[np.full(d + 1, -10.0), tau, np.full(d + 1, 10.0)]  # far ends do not matter
+    xi = sliding_window_view(t[1:-1], d).mean(axis=1)
+    hinge = BSpline(t, np.maximum(xi, 0.0), d)  # sum of the right side's weights x distance
+    return float(hinge(0.0))
+
+
+class _Corners:
+    """The polyline and its corners: arc length ``s``, unit directions, turning cosines."""
+
+    def __init__(self, w: np.ndarray):
+        self.w = w
+        self.L = np.linalg.norm(np.diff(w, axis=0), axis=1)
+        if not np.isfinite(self.L).all():
+            raise InvalidInputError("waypoints are so large that the path length overflows")
+        self.s = np.r_[0.0, np.cumsum(self.L)]
+        e = np.diff(w, axis=0) / self.L[:, None]
+        # cosine of the angle between the incoming and the outgoing direction at each
+        # interior waypoint: 1 = straight on, -1 = a full reversal
+        self.cos = np.clip(np.einsum("ij,ij->i", e[:-1], e[1:]), -1.0, 1.0)
+
+    def gamma(self, x: np.ndarray) -> np.ndarray:
+        """The polyline at arc lengths ``x``: each point a convex combination of two waypoints."""
+        k = np.clip(np.searchsorted(self.s, x, side="right") - 1, 0, len(self.L) - 1)
+        f = np.clip((x - self.s[k]) / self.L[k], 0.0, 1.0)
+        return self.w[k] + f[:, None] * (self.w[k + 1] - self.w[k])
+
+
+def _blend_spline(c: _Corners, rho: np.ndarray, d: int):
+    """B-spline of degree ``d`` with knots ``s_i + rho_i * _corner_pattern(d)`` per corner.
+
+    ``rho[i]`` belongs to interior waypoint ``i + 1``.  Returns ``(spline, t, xi)``.
+    """
+    tau = _corner_pattern(d)
+    inner = [c.s[i + 1] + r * tau for i, r in enumerate(rho)]
+    t = np.r_[np.full(d + 1, c.s[0]), *inner, np.full(d + 1, c.s[-1])]
+    xi = sliding_window_view(t[1:-1], d).mean(axis=1)  # Greville abscissae, (G)
+    xi[0], xi[-1] = c.s[0], c.s[-1]  # exactly: clamped ends interpolate W[0] and W[-1]
+    return BSpline(t, c.gamma(xi), d), t, xi
+
+
+def _curved_spans(c: _Corners, t: np.ndarray, xi: np.ndarray, d: int) -> np.ndarray:
+    """The spans that are not on the polyline: rows ``(u_lo, u_hi, i)``, ``i`` the corner.
+
+    By (G), a span whose window of ``d + 1`` Greville points lies on one segment
+    is that segment.  The others straddle exactly one corner (the blends of
+    neighbouring corners are kept apart, :data:`ZONE_FRACTION`), with all their
+    control points on its two adjacent segments.
+    """
+    win = sliding_window_view(xi, d + 1)  # span k = [t_{k+d}, t_{k+d+1}] uses row k
+    lo, hi = win[:, 0], win[:, -1]
+    interior = c.s[1:-1]
+    first = np.searchsorted(interior, lo, side="right")  # corners strictly inside (lo, hi)
+    count = np.searchsorted(interior, hi, side="left") - first
+    if (count > 1).any():  # the construction keeps blends apart: a bug if not
+        raise AssertionError("a B-spline window straddles two corners")
+    rows = np.flatnonzero(count == 1)
+    spans = np.c_[t[rows + d], t[rows + d + 1], first[rows]]
+    return spans[spans[:, 1] > spans[:, 0]]
+
+
+def _bernstein(spline: BSpline, a: np.ndarray, b: np.ndarray, d: int) -> np.ndarray:
+    """Bezier control points of the polynomial pieces on ``[a_p, b_p]``, shape (P, d + 1, dof).
+
+    Each interval lies inside one knot span.  Taylor coefficients at the midpoint
+    (exact for a polynomial of degree ``d``) are shifted to the interval's start
+    and mapped to the Bernstein basis, ``b_i = sum_{k <= i} C(i, k) / C(d, k) a_k``.
+    """
+    from math import comb, factorial
+
+    h, m = b - a, 0.5 * (a + b)
+    # Taylor coefficients c_k h^k in tau - 1/2, tau in [0, 1]: (P, d + 1, dof)
+    c = np.stack([spline.derivative(k)(m) / factorial(k) * (h**k)[:, None] if k else spline(m)
+                  for k in range(d + 1)], axis=1)
+    shift = np.array([[comb(k, j) * (-0.5) ** (k - j) if k >= j else 0.0 for k in range(d + 1)]
+                      for j in range(d + 1)])
+    to_bern = np.array([[comb(i, k) / comb(d, k) if k <= i else 0.0 for k in range(d + 1)]
+                        for i in range(d + 1)])
+    return np.einsum("ik,kj,pjn->pin", to_bern, shift, c)
+
+
+def _segment_distance(P: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Distance of points ``P`` (..., dof) to the segments ``[a, b]`` (broadcast)."""
+    ab = b - a
+    f = np.clip(np.einsum("...n,...n->...", P - a, ab) / np.einsum("...n,...n->...", ab, ab), 0.0, 1.0)
+    return np.linalg.norm(P - (a + f[..., None] * ab), axis=-1)
+
+
+#: Sub-intervals per curved knot span for :func:`_deviation_bounds` (4: the bound is
+#: within a few percent of the true largest distance).
+BOUND_PIECES = 4
+
+
+def _deviation_bounds(c: _Corners, spline: BSpline, spans: np.ndarray, d: int) -> np.ndarray:
+    """Proven upper bound, per interior waypoint, of the blend's distance to the polyline.
+
+    Each curved span is cut into ``BOUND_PIECES`` intervals and written in
+    Bezier form; each piece lies in the hull of its ``d + 1`` Bezier points (H).
+    The distance to a segment is a convex function, so on that hull it is at
+    most its largest value at the points; the piece's distance to the polyline
+    is at most the smaller of these maxima for the corner's two segments.
+    """
+    bound = np.zeros(len(c.s) - 2)
+    if not len(spans):
+        return bound
+    f = np.linspace(0.0, 1.0, BOUND_PIECES + 1)
+    lo = (spans[:, :1] + (spans[:, 1:2] - spans[:, :1]) * f[:-1]).ravel()
+    hi = (spans[:, :1] + (spans[:, 1:2] - spans[:, :1]) * f[1:]).ravel()
+    corner = np.repeat(spans[:, 2].astype(int), BOUND_PIECES)
+    B = _bernstein(spline, lo, hi, d)  # (P, d + 1, dof)
+    w = c.w
+    seg_in = _segment_distance(B, w[corner][:, None], w[corner + 1][:, None]).max(axis=1)
+    seg_out = _segment_distance(B, w[corner + 1][:, None], w[corner + 2][:, None]).max(axis=1)
+    np.maximum.at(bound, corner, np.minimum(seg_in, seg_out))
+    return bound
+
+
+def _corner_radii(c: _Corners, max_deviation: float, d: int) -> np.ndarray:
+    """First guess of the blend half-width ``rho`` per corner.
+
+    With ``a`` from :func:`_corner_shape`, the blend passes the waypoint at
+    ``a rho |e_out - e_in|``; ``rho`` makes that ``max_deviation``, capped at
+    ``ZONE_FRACTION`` of each adjacent segment.  :meth:`JointPath._blend` then
+    shrinks it where the proven distance bound is larger.  A straight-on corner
+    (cos = 1 in floating point) gets the segment caps: it still has its blend, so
+    that no window of control points straddles two corners (the proof's
+    premise), but the blend is straight.
+    """
+    a = _corner_shape(d)
+    gap = np.sqrt(np.maximum(0.0, 2.0 - 2.0 * c.cos))  # |e_out - e_in|
+    with np.errstate(divide="ignore"):
+        rho = np.minimum.reduce([ZONE_FRACTION * c.L[:-1], ZONE_FRACTION * c.L[1:],
+                                 max_deviation / (a * gap)])
+    return rho
+
+
 class JointPath:
-    """A C4 geometric path through joint space, ``q(u)`` for ``u`` in ``interval``.
+    """A geometric path through joint space, ``q(u)`` for ``u`` in ``interval``.
 
     Build one with :meth:`from_waypoints`.  Calling the path evaluates it or its
     derivatives with respect to the path parameter ``u``::
@@ -52,65 +336,173 @@ class JointPath:
     spline : scipy.interpolate.BSpline
         Vector-valued spline ``u -> q``; its coefficients have shape (n, dof).
     waypoints : ndarray, shape (n, dof)
-        The points the path was built through (kept for reference and plots).
-    knots_u : ndarray, shape (n,)
-        Path parameter of each waypoint.
+        The points the path was built from (kept for reference and plots).
+    knots_u : ndarray
+        Path parameters where the path's curvature changes character: the
+        waypoints' for the default spline; the blend's knots and the waypoints'
+        for a corner blend.  Dense limit checks cut their pieces here.
+    corner_radii : ndarray, shape (n - 2,), optional
+        Corner blend only: half-width ``rho`` [rad of ``u``] of the blend at each
+        interior waypoint (0: straight on, not blended).
+    deviation_bound : float, optional
+        Corner blend only: a proven upper bound of the distance [rad] from any
+        point of the path to the polyline through the waypoints.
     """
 
-    def __init__(self, spline: BSpline, waypoints: np.ndarray, knots_u: np.ndarray):
+    def __init__(self, spline: BSpline, waypoints: np.ndarray, knots_u: np.ndarray, *,
+                 corner_radii: np.ndarray | None = None, deviation_bound: float | None = None):
         self._spline = spline
         self._derivs = [spline] + [spline.derivative(m) for m in range(1, 4)]
         self.waypoints = waypoints
         self.knots_u = knots_u
+        self.corner_radii = corner_radii
+        self.deviation_bound = deviation_bound
+
+    def __setstate__(self, state: dict) -> None:
+        # unpickling: fresh copies of the spline's arrays, since a deserialiser may
+        # hand back unaligned buffers (Dask's do), which scipy's compiled evaluation
+        # refuses ("Expected a 1-dim C contiguous array")
+        self.__dict__.update(state)
+        sp = self._spline
+        spline = BSpline(np.array(sp.t, dtype=float), np.array(sp.c, dtype=float), sp.k)
+        self._spline = spline
+        self._derivs = [spline] + [spline.derivative(m) for m in range(1, 4)]
 
     @classmethod
-    def from_waypoints(cls, waypoints) -> "JointPath":
-        """Interpolate waypoints with a quintic spline parametrised by chord length.
+    def from_waypoints(
+        cls,
+        waypoints,
+        max_deviation: float | None = None,
+        position_limits: tuple | None = None,
+        is_valid: Callable[[np.ndarray], bool] | None = None,
+        *,
+        check_step: float = DEFAULT_CHECK_STEP,
+        max_tightenings: int = 10,
+        degree: int = 5,
+    ) -> "JointPath":
+        """A path through or along waypoints, parametrised by joint-space arc length.
 
-        The path parameter ``u`` is the cumulative joint-space distance between
-        waypoints (the chord length, [rad]), so ``u`` starts at 0 and ends at the
-        polyline length, and ``|q'(u)|`` stays close to 1.  The spline is quintic
-        (C4, so jerk and its rate are continuous), passes through every
+        With only ``waypoints`` (the default): a quintic spline through every
+        waypoint.  The path parameter ``u`` is the cumulative joint-space distance
+        between waypoints (the chord length, [rad]), so ``u`` starts at 0 and ends
+        at the polyline length, and ``|q'(u)|`` stays close to 1.  The spline is
+        quintic (C4, so jerk and its rate are continuous), passes through every
         waypoint in order, leaves the first waypoint along the chord to the
         second and arrives at the last along the last chord, with zero
         curvature ``q''`` at both ends.  Two waypoints give a straight line.
-        A joint with the same value at every waypoint does not move: its
-        derivatives are exactly zero.
+        Between waypoints it may bulge away from the straight segments (by
+        about 1 rad on wide random paths) and leave the joint ranges.
+
+        With ``max_deviation``, ``position_limits`` or ``is_valid``: a *corner
+        blend*, the path to use for a planner's output, whose straight segments
+        were collision-checked.  It is a B-spline of ``degree`` (C2 for the
+        default 3, with bounded and piecewise-constant ``q'''``) whose control
+        points lie on the polyline, ``3 degree - 1`` knots around each interior
+        waypoint (module docstring, properties (H) and (G)).  It follows the
+        polyline exactly, at ``|q'| = 1``, except in a blend of half-width
+        ``corner_radii[i]`` around each interior waypoint, where it cuts the
+        corner; everywhere ``|q'(u)| <= 1`` (the derivative's control points
+        are chord slopes of the unit-speed polyline), so ``u`` is an upper bound
+        of the distance travelled.  ``u`` runs from 0 to the polyline length.
+        It starts exactly at ``W[0]`` and ends exactly at ``W[-1]``.
+
+        Parameters
+        ----------
+        waypoints : array_like, shape (n, dof)
+            ``n >= 2`` finite configurations.
+        max_deviation : float, optional
+            [rad] Euclidean distance in joint space (as MoveIt's TOTG measures
+            it).  The path stays within this distance of the polyline at every
+            ``u`` and passes within it of every interior waypoint.  Both are
+            proven per corner (the hull bound of :func:`_deviation_bounds`; the
+            waypoint distance is evaluated exactly, no sampling), and the
+            largest bound is recorded in ``deviation_bound``.  ``None``:
+            the blends are limited only by the segment lengths (each takes at
+            most ``ZONE_FRACTION`` of its two segments).
+        position_limits : (lower, upper), optional
+            Per-joint position range [rad]; ``np.inf`` for none.  A corner blend
+            stays inside the box because every control point is a convex
+            combination of two waypoints (H); the waypoints themselves must be
+            inside, or :class:`InvalidInputError` names the first one outside.
+        is_valid : callable ``q -> bool``, optional
+            E.g. a planner's collision check.  The path is sampled every
+            ``check_step`` of ``u`` (so every ``check_step`` rad or less of joint
+            space, as ``|q'| <= 1``), ends included.  Where a sample fails, the
+            blend of that corner is halved and the path rebuilt, at most
+            ``max_tightenings`` times per call.  A failing sample on a straight
+            part is on the polyline itself, which no blend can change.
+        check_step : float
+            [rad] Sample spacing for ``is_valid``.
+        max_tightenings : int
+            Rounds of halving the failing corners' blends before giving up.
+        degree : int
+            B-spline degree of the corner blend, 3 to 5 (5: C4 like the default
+            spline, with 14 instead of 8 knots per corner, so more grid cells
+            for :func:`jointtime.retime`).
+
+        Use the default for free-space motions whose waypoints are few and far
+        apart and whose bulges do not matter; use a corner blend for planner
+        output, with ``max_deviation`` about the clearance the planner kept, and
+        ``position_limits`` (e.g. ``robot.lower, robot.upper``) whenever the
+        waypoints come near the joint ranges.
 
         A waypoint closer than ``DUPLICATE_TOL`` [rad] to the last one kept is
         dropped (a repeated point carries no geometric information); the last
         waypoint is always kept, so the path ends exactly where asked.
         A path that comes back along itself (``A, B, A``) is allowed: the
-        spline then has ``q'(u) = 0`` at the turning point, so every joint
-        stops there whatever the path speed.
+        path then has ``q'(u) = 0`` at the turning point, so every joint stops
+        there whatever the path speed.  A joint with the same value at every
+        waypoint does not move: its derivatives are exactly zero.
 
         Raises
         ------
         InvalidInputError
             If ``waypoints`` is not a finite (n, dof) array with ``n >= 2`` and
-            ``dof >= 1``, or all its points are identical (zero-length path).
+            ``dof >= 1``, or all its points are identical (zero-length path); an
+            option of the wrong type or range; a waypoint outside
+            ``position_limits`` (naming waypoint and joint).
+        InfeasibleError
+            If ``is_valid`` still fails after ``max_tightenings`` rounds, or fails
+            on the polyline itself; the message gives the ``u``, the waypoints
+            around it and the configuration.
         """
-        try:
-            w = np.array(waypoints, dtype=float)
-        except (TypeError, ValueError) as e:
-            raise InvalidInputError(f"waypoints must be a numeric (n, dof) array: {e}") from e
-        if w.ndim != 2:
-            raise InvalidInputError(f"waypoints must be a 2-D array (n, dof), got shape {w.shape}")
+        w = _check_waypoints(waypoints)
+        blend = max_deviation is not None or position_limits is not None or is_valid is not None
+        if not blend:
+            return cls._quintic(w)
+        delta = np.inf if max_deviation is None else _positive("max_deviation", max_deviation, True)
+        box = None if position_limits is None else _check_position_limits(position_limits, w, waypoints)
+        if is_valid is not None and not callable(is_valid):
+            raise InvalidInputError(f"is_valid must be a callable q -> bool, got {is_valid!r}")
+        step = _positive("check_step", check_step)
+        for name, v, lo, hi in (("max_tightenings", max_tightenings, 0, None), ("degree", degree, 3, 5)):
+            if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < lo or (hi and v > hi):
+                raise InvalidInputError(f"{name} must be an integer in [{lo}, {hi or 'inf'}], got {v!r}")
+        corners = _Corners(w)
+        rho = _corner_radii(corners, delta, int(degree))
+        for _ in range(int(max_tightenings) + 1):
+            path, spans = cls._blend(corners, rho, int(degree), delta, box)
+            if is_valid is None:
+                return path
+            bad = _first_invalid_per_corner(path, spans[corners.cos[spans[:, 2].astype(int)] < 1.0],
+                                            is_valid, step)
+            if not bad:
+                return path
+            straight = [u for i, u in bad.items() if i < 0]
+            if straight:
+                raise InfeasibleError(_invalid_message(corners, path, straight[0], "on the polyline itself "
+                                      "(a straight part of the path), which no corner blend can change"))
+            for i in bad:
+                rho[i] *= 0.5  # halving the blend halves both distance bounds
+        i, u = next(iter(bad.items()))
+        raise InfeasibleError(_invalid_message(
+            corners, path, u, f"in the blend at waypoint {i + 1} after {max_tightenings} tightenings "
+            f"(blend half-width now {rho[i]:.3g} rad)"))
+
+    @classmethod
+    def _quintic(cls, w: np.ndarray) -> "JointPath":
+        """The default path: a quintic interpolating spline by chord length."""
         n, dof = w.shape
-        if dof == 0:
-            raise InvalidInputError(f"waypoints have zero joints (shape {w.shape})")
-        if n < 2:
-            raise InvalidInputError(f"need at least 2 waypoints, got {n} (shape {w.shape})")
-        bad = np.argwhere(~np.isfinite(w))
-        if bad.size:
-            i, j = bad[0]
-            raise InvalidInputError(f"waypoint {i}, joint {j} is {w[i, j]} (must be finite)")
-        w = _merge_duplicates(w)
-        if len(w) < 2:
-            raise InvalidInputError(
-                f"all {n} waypoints are identical (within {DUPLICATE_TOL} rad): the path has zero "
-                "length, so there is no motion to retime"
-            )
         with np.errstate(over="ignore", invalid="ignore"):
             steps = np.linalg.norm(np.diff(w, axis=0), axis=1)
         if not np.isfinite(steps).all():
@@ -125,6 +517,63 @@ class JointPath:
         still = np.ptp(w, axis=0) == 0
         spline.c[:, still] = w[0, still]
         return cls(spline, w, u)
+
+    @classmethod
+    def _blend(cls, corners: _Corners, rho: np.ndarray, d: int, delta: float, box):
+        """The corner blend for radii ``rho``, its guarantee verified; returns ``(path, spans)``.
+
+        ``rho`` is shrunk (in place) where rounding makes a proven bound exceed
+        ``delta``; ``spans`` are the curved spans of :func:`_curved_spans`.
+        """
+        interior = corners.s[1:-1]
+        for _ in range(60):
+            spline, t, xi = _blend_spline(corners, rho, d)
+            if box is not None:
+                # the control points are convex combinations of waypoints inside the
+                # box; clipping only removes rounding of the last bit
+                spline.c[:] = np.clip(spline.c, box[0], box[1])
+            spans = _curved_spans(corners, t, xi, d)
+            # margin for the rounding of the Bezier conversion (~1e-15 rad)
+            bound = _deviation_bounds(corners, spline, spans, d) + 1e-12
+            # the distance at which the path passes each interior waypoint, exactly
+            # (de Boor evaluation, no sampling)
+            passing = np.linalg.norm(spline(interior) - corners.w[1:-1], axis=1) if len(interior) else bound
+            worst = np.maximum(bound, passing)
+            target = delta * (1.0 - 1e-9)  # so that another evaluation's rounding stays below delta
+            over = worst > target
+            if not over.any():
+                break
+            # a blend not capped by its segments scales with rho (its control points
+            # are all its own), so one rescaling nearly always suffices
+            rho[over] *= np.minimum(target / worst[over], 1.0 - 1e-9)
+        else:  # pragma: no cover - the rescaling converges geometrically
+            raise AssertionError("corner blend: the deviation bound did not converge")
+        # dense checks cut at the knots of the blends that bend (a straight-on
+        # corner's blend is a straight line: its knots change nothing)
+        bends = np.repeat(corners.cos < 1.0, _knots_per_corner(d))
+        knots = np.unique(np.r_[corners.s[0], t[d + 1:-d - 1][bends], interior, corners.s[-1]])
+        path = cls(spline, corners.w, knots, corner_radii=rho.copy(),
+                   deviation_bound=float(bound.max(initial=0.0)))
+        return path, spans
+
+    def position_extremes(self):
+        """``((qmin, u_of_min), (qmax, u_of_max))`` per joint over the whole path, each shape (dof,).
+
+        Exact up to rounding: a spline's extremes are at the ends or where its
+        derivative (a spline of one degree less) vanishes, and those roots are
+        found piece by piece as polynomial roots (``scipy.interpolate.PPoly``).
+        """
+        u0, uf = self.interval
+        out = np.empty((4, self.dof))
+        for j in range(self.dof):
+            # a contiguous copy of the column: scipy's compiled evaluation refuses strided views
+            one = BSpline(self._spline.t, np.ascontiguousarray(self._spline.c[:, j]), self._spline.k)
+            crit = PPoly.from_spline(one.derivative()).roots(extrapolate=False)
+            u = np.r_[u0, uf, crit[(crit >= u0) & (crit <= uf)]]
+            q = self(u)[:, j]
+            lo, hi = int(np.argmin(q)), int(np.argmax(q))
+            out[:, j] = q[lo], u[lo], q[hi], u[hi]
+        return (out[0], out[1]), (out[2], out[3])
 
     @property
     def dof(self) -> int:
@@ -141,11 +590,142 @@ class JointPath:
 
     def __call__(self, u, order: int = 0) -> np.ndarray:
         """Evaluate ``d^order q / du^order`` at ``u``; returns shape (len(u), dof)."""
-        if order not in (0, 1, 2, 3):
-            raise InvalidInputError(f"order must be 0, 1, 2 or 3, got {order!r}")
-        u = as_points(u)
+        u = _path_points(u, order, self.interval)
         u0, uf = self.interval
-        if u.size and (u.min() < u0 - 1e-12 * max(1.0, abs(u0)) or u.max() > uf + 1e-9 * max(1.0, uf)):
-            raise InvalidInputError(f"u outside the path interval [{u0}, {uf}]")
-        out = self._derivs[order](np.clip(u, u0, uf))
-        return out.reshape(u.size, self.dof)
+        out = self._derivs[order](u).reshape(u.size, self.dof)
+        if order == 0:
+            # both constructions interpolate the end waypoints; the B-spline sum
+            # leaves the last bit to rounding, so the ends are returned exactly
+            out[u <= u0] = self.waypoints[0]
+            out[u >= uf] = self.waypoints[-1]
+        return out
+
+
+def _first_invalid_per_corner(path: JointPath, spans: np.ndarray, is_valid, step: float) -> dict:
+    """``{corner index: u}`` of the first failing ``is_valid`` sample in each blend of
+    ``spans`` (the bending ones); key ``-1`` for a failing sample elsewhere, which is
+    on the polyline itself."""
+    u0, uf = path.interval
+    u = np.linspace(u0, uf, int(np.ceil((uf - u0) / step)) + 1)
+    q = path(u)
+    bad: dict = {}
+    for uk, qk in zip(u, q):
+        if is_valid(qk.copy()):
+            continue
+        hit = np.flatnonzero((spans[:, 0] <= uk) & (uk <= spans[:, 1]))
+        corner = int(spans[hit[0], 2]) if hit.size else -1
+        bad.setdefault(corner, float(uk))
+    return bad
+
+
+def _invalid_message(corners: _Corners, path: JointPath, u: float, where: str) -> str:
+    k = int(np.clip(np.searchsorted(corners.s, u, side="right") - 1, 0, len(corners.L) - 1))
+    q = np.array2string(path(u)[0], precision=4, separator=", ")
+    return (f"is_valid(q) is False at u = {u:.6g} (between waypoints {k} and {k + 1}, q = {q}) {where}")
+
+
+class ProtocolPath:
+    """Any path with toppra's geometric-path protocol, seen as a :class:`JointPath`.
+
+    toppra's paths (``toppra.SplineInterpolator``, ``toppra.PolynomialPath``,
+    or any object with ``path_interval`` and ``__call__(s, order)``) answer
+    ``(N, dof)`` for an array of ``s`` and ``(dof,)`` for a scalar; this
+    adapter gives them :class:`JointPath`'s interface, so that
+    :func:`jointtime.retime` accepts them unchanged.
+
+    ``knots_u`` (where dense checks cut) are the path's own breakpoints when it
+    exposes them (``ss_waypoints``, as toppra's spline interpolator does), else
+    ``DEFAULT_PIECES`` equal pieces of the interval.  ``waypoints`` are the path
+    at ``knots_u`` (used only to see which joints move).  Order 3 is passed on;
+    toppra's interpolators stop at order 2, so a jerk query raises
+    :class:`InvalidInputError` naming the path's type.
+    """
+
+    DEFAULT_PIECES = 100
+
+    def __init__(self, path):
+        self.base = path
+        name = type(path).__name__
+        try:
+            u0, uf = (float(x) for x in np.asarray(path.path_interval, dtype=float).reshape(2))
+        except (TypeError, ValueError) as e:
+            raise InvalidInputError(f"{name}.path_interval must be two numbers (s0, sf): {e}") from e
+        if not (np.isfinite(u0) and np.isfinite(uf) and uf > u0):
+            raise InvalidInputError(f"{name}.path_interval must be finite with sf > s0, got ({u0}, {uf})")
+        self._interval = (u0, uf)
+        knots = getattr(path, "ss_waypoints", None)
+        try:
+            knots = np.unique(np.clip(np.asarray(knots, dtype=float).reshape(-1), u0, uf))
+        except (TypeError, ValueError):
+            knots = None
+        if knots is None or knots.size < 2 or not np.isfinite(knots).all():
+            knots = np.linspace(u0, uf, self.DEFAULT_PIECES + 1)
+        self.knots_u = np.unique(np.r_[u0, knots, uf])
+        q = self._eval(self.knots_u, 0)
+        if q.ndim != 2 or q.shape[1] == 0:
+            raise InvalidInputError(f"{name}({self.knots_u.size} positions) must return (N, dof), got shape {q.shape}")
+        self.waypoints = q
+
+    def _eval(self, u: np.ndarray, order: int) -> np.ndarray:
+        name = type(self.base).__name__
+        try:
+            out = np.asarray(self.base(u, order), dtype=float)
+        except Exception as e:  # the protocol does not promise every order
+            raise InvalidInputError(f"{name} cannot evaluate derivative order {order}: {e}") from e
+        out = out.reshape(u.size, -1)
+        if not np.isfinite(out).all():
+            raise InvalidInputError(f"{name} returned non-finite values at order {order}")
+        return out
+
+    def position_extremes(self, points: int = 64):
+        """Like :meth:`JointPath.position_extremes`, but sampled (the path is a black box):
+        ``points`` per piece between ``knots_u``, then each joint's extremes refined by
+        a bounded scalar search around the best sample."""
+        from scipy.optimize import minimize_scalar
+
+        a, w = self.knots_u[:-1], np.diff(self.knots_u)
+        u = np.unique(np.r_[(a[:, None] + w[:, None] * np.linspace(0, 1, points)).ravel(), self.knots_u])
+        q = self(u)
+        out = np.empty((4, self.dof))
+        for j in range(self.dof):
+            for row, sign in ((0, 1.0), (2, -1.0)):
+                k = int(np.argmin(sign * q[:, j]))
+                lo, hi = u[max(k - 1, 0)], u[min(k + 1, len(u) - 1)]
+                res = minimize_scalar(lambda x: sign * self(x)[0, j], bounds=(lo, hi), method="bounded")
+                if res.fun < sign * q[k, j]:  # the search found a more extreme value
+                    out[row, j], out[row + 1, j] = sign * float(res.fun), float(res.x)
+                else:
+                    out[row, j], out[row + 1, j] = q[k, j], u[k]
+        return (out[0], out[1]), (out[2], out[3])
+
+    @property
+    def dof(self) -> int:
+        return int(self.waypoints.shape[1])
+
+    @property
+    def interval(self) -> tuple[float, float]:
+        return self._interval
+
+    @property
+    def length(self) -> float:
+        return self._interval[1] - self._interval[0]
+
+    def __call__(self, u, order: int = 0) -> np.ndarray:
+        """Evaluate ``d^order q / ds^order`` at ``u``; returns shape (len(u), dof)."""
+        u = _path_points(u, order, self.interval)
+        return self._eval(u, order) if u.size else np.zeros((0, self.dof))
+
+
+def as_path(path) -> "JointPath | ProtocolPath":
+    """``path`` itself if a :class:`JointPath`, else wrapped in :class:`ProtocolPath`.
+
+    Raises :class:`InvalidInputError` if it has neither interface.
+    """
+    if isinstance(path, (JointPath, ProtocolPath)):
+        return path
+    if hasattr(path, "path_interval") and callable(path):
+        return ProtocolPath(path)
+    raise InvalidInputError(
+        f"path must be a JointPath or follow toppra's geometric-path protocol (path_interval and "
+        f"__call__(s, order)), got {type(path).__name__}"
+    )

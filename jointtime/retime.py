@@ -10,7 +10,7 @@ import numpy as np
 from . import scp
 from .errors import InfeasibleError, InvalidInputError, SolverError
 from .limits import Limits
-from .path import JointPath
+from .path import JointPath, as_path
 from . import constraints as cons
 from .trajectory import Trajectory, TrajectoryInfo, as_constraints
 
@@ -198,8 +198,11 @@ def retime(
 
     Parameters
     ----------
-    path : JointPath
-        The geometric path, e.g. ``JointPath.from_waypoints(q)``.
+    path : JointPath or a toppra geometric path
+        The geometric path, e.g. ``JointPath.from_waypoints(q)``; or any object
+        with toppra's geometric-path protocol (``path_interval``,
+        ``__call__(s, order)``), e.g. ``toppra.SplineInterpolator`` (see
+        :class:`jointtime.path.ProtocolPath`).
     limits : Limits or sequence of limit objects
         Per-joint velocity, acceleration (and torque) bounds, shape (dof,)
         each; or limit objects of :mod:`jointtime.constraints` (``JointVelocity``,
@@ -244,15 +247,17 @@ def retime(
         Wrong shapes, non-finite values, unknown method or option, an option
         of the wrong type or range, or every moving joint unbounded.
     InfeasibleError
-        A boundary state violates the limits (or sits at a velocity limit
+        The path leaves ``limits.position`` (naming the joint, ``u`` and the
+        excess), a boundary state violates the limits (or sits at a velocity limit
         while accelerating past it), or no motion meets them.
     SolverError
         The numerical solver failed, or its result did not pass the check.
     """
     t0 = time.perf_counter()
-    if not isinstance(path, JointPath):
-        raise InvalidInputError(f"path must be a JointPath, got {type(path).__name__}")
+    path = as_path(path)  # a JointPath, or a toppra-style path seen as one
     constraints = _check_constraints(path, limits)
+    if isinstance(limits, Limits):
+        limits.check_positions(path)  # geometry alone: refuse before any solving
     if method not in METHODS:
         raise InvalidInputError(f"unknown method {method!r}; choose one of {METHODS}")
     bc = [_boundary_value(n, v) for n, v in (
