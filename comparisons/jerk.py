@@ -1,7 +1,7 @@
 """Jerk limits: jointtime against COPP's TOPP3-SOCP on the same paths and limits.
 
 Panda paths: ``--paths`` random ones (2-8 waypoints from ``robot.random_waypoints``,
-path ``i`` from ``np.random.default_rng([seed, i])``) and ``--short`` short motions
+path ``i`` from ``np.random.default_rng([43, i])``) and ``--short`` short motions
 (two waypoints, every joint moving by the same amount drawn log-uniformly in
 1e-4..1e-2 rad, random signs).  Velocity and acceleration limits from ``robots/``,
 jerk limits at libfranka's ``kMaxJointJerk`` (``robots/panda.toml``), a tenth and a
@@ -257,6 +257,8 @@ def report(args, rows, n_paths, finished: bool):
         lines += [md_table(["", "retimed", "duration / TOPP-RA", "duration / COPP-1000", "wall (median)",
                             "wall / COPP-1000 per path", "peak jerk", "peak jerk (FD of acc)", "peak vel",
                             "peak acc"], body), ""]
+        nj = [r["ours"] / r["ours_nojerk"] for r in R if r.get("ours") and r["ours_nojerk"]]
+        lines += [f"jointtime with these jerk limits / jointtime without jerk limits: {med(nj)}.", ""]
         # short motions apart
         S = [r for r in R if r["kind"].startswith("short") and r.get("ours") and r.get("copp1000")]
         if S:
