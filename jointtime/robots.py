@@ -36,6 +36,17 @@ class Robot:
     upper: np.ndarray
     sources: dict
     effort: np.ndarray | None = None  # URDF effort (torque) limits [N m]
+    jerk: np.ndarray | None = None  # jerk limits [rad/s^3] where robots/NAME.toml has a source
+
+    @property
+    def controller_limits(self) -> Limits:
+        """``limits`` plus the jerk limits the robot's controller checks (``jerk``), if known.
+
+        Only the ``"continuous"`` method can hold jerk; ``limits`` stays jerk-free so
+        that every method accepts it.
+        """
+        return self.limits if self.jerk is None else Limits(self.limits.velocity, self.limits.acceleration,
+                                                             jerk=self.jerk, position=self.limits.position)
 
     @property
     def dof(self) -> int:
@@ -148,4 +159,5 @@ def load_robot(name: str) -> Robot:
         upper=upper,
         sources=sources,
         effort=np.array(model.effortLimit, dtype=float),
+        jerk=jerk,
     )
