@@ -45,6 +45,7 @@ from __future__ import annotations
 
 import dataclasses
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Protocol, Sequence
 
 import numpy as np
@@ -80,15 +81,23 @@ class Coefficients:
         fields = ("a", "b", "c", "lo", "hi") + (("e",) if parts[0].e is not None else ())
         return Coefficients(*(np.concatenate([getattr(p, f) for p in parts]) for f in fields))
 
-    @property
+    # cached: the dense check and the row builder read them at every iterate
+    @cached_property
     def up(self) -> np.ndarray:
         """Shifted upper bound ``hi - c`` (> 0)."""
         return self.hi - self.c
 
-    @property
+    @cached_property
     def down(self) -> np.ndarray:
         """Shifted lower bound magnitude ``c - lo`` (> 0)."""
         return self.c - self.lo
+
+    @cached_property
+    def _scales(self):
+        """``(1/hi, 1/lo, 1/up, -1/down, c is zero)``: ratios as products (one pass cheaper than
+        divisions, and an infinite bound gives an exact 0)."""
+        with np.errstate(divide="ignore"):
+            return (1.0 / self.hi, 1.0 / self.lo, 1.0 / self.up, -1.0 / self.down, not np.any(self.c))
 
 
 class Limit(Protocol):
@@ -233,14 +242,27 @@ def ratios(limit_order: int, cf: Coefficients, sd, sdd, shifted: bool = False, s
     ``shifted``: relative to the shifted bounds (``(value - c) / (hi - c)``), which
     scale exactly as ``udot^order`` under a uniform slow-down.
     """
-    v = values(limit_order, cf, sd, sdd, sddd)
-    with np.errstate(invalid="ignore", divide="ignore"):
+    return _ratios_of(values(limit_order, cf, sd, sdd, sddd), cf, shifted)
+
+
+def _ratios_of(v: np.ndarray, cf: Coefficients, shifted: bool) -> np.ndarray:
+    """:func:`ratios` for already computed values ``v`` (the dense check needs both kinds of one ``v``).
+
+    With ``lo < c < hi`` the ratio on the side the value is on is the larger of
+    the two signed products ``v / hi`` and ``v / lo`` (shifted: ``d / up`` and
+    ``-d / down``, ``d = v - c``); a finite ``v`` gives a finite product, so a
+    NaN marks a non-finite value (reported as inf).
+    """
+    inv_hi, inv_lo, inv_up, neg_inv_down, c_zero = cf._scales
+    with np.errstate(invalid="ignore"):
         if shifted:
-            d = v - cf.c
-            r = np.where(d >= 0, d / cf.up, -d / cf.down)
+            d = v if c_zero else v - cf.c
+            r = np.maximum(d * inv_up, d * neg_inv_down)
         else:
-            r = np.maximum(v / cf.hi, v / cf.lo)
-    r = np.where(np.isfinite(v), np.nan_to_num(r, nan=0.0), np.inf)
+            r = np.maximum(v * inv_hi, v * inv_lo)
+        bad = np.isnan(r) | np.isinf(r)
+    if bad.any():
+        r[bad] = np.inf
     return r
 
 
@@ -326,20 +348,41 @@ class Points:
         """``(cols, Lv, Kv, Dv, nnz)``: each point's columns in ``L``, ``K`` or ``D``
         padded to a common width, with the three maps' values on them."""
         if "_pattern" not in self.__dict__:
-            L, K = self.L, self.K
-            LK = (abs(L) + abs(K) + abs(self.D)).tocsr()
-            LK.sort_indices()
-            nnz = np.diff(LK.indptr)
-            w = max(int(nnz.max(initial=0)), 1)
-            cols = np.zeros((len(self), w), dtype=np.int64)
-            valid = np.arange(w)[None, :] < nnz[:, None]
-            cols[valid] = LK.indices
-            r = np.arange(len(self))[:, None]
-            Lv = np.asarray(L[r, cols].todense()) * valid
-            Kv = np.asarray(K[r, cols].todense()) * valid
-            Dv = np.asarray(self.D[r, cols].todense()) * valid
-            object.__setattr__(self, "_pattern", (cols, Lv, Kv, Dv, nnz))
+            object.__setattr__(self, "_pattern", _union_pattern(self.L, self.K, self.D))
         return self.__dict__["_pattern"]
+
+
+def _union_pattern(*mats: sp.csr_matrix):
+    """``(cols, *values, nnz)`` of :attr:`Points.pattern`, without sparse fancy indexing.
+
+    Each entry of each matrix is keyed by ``row * ncols + col``; the union of
+    the keys, sorted, is the common pattern, and each matrix's values land on it
+    by a search in the sorted keys (linear in the entries, whatever the size).
+    """
+    P, nx = mats[0].shape
+
+    def keyed(M):
+        M = M.tocsr()
+        M.sum_duplicates()  # also sorts the indices
+        rows = np.repeat(np.arange(P, dtype=np.int64), np.diff(M.indptr))
+        return rows * nx + M.indices, M.data
+
+    parts = [keyed(M) for M in mats]
+    keys = np.unique(np.concatenate([k for k, _ in parts]))
+    rows = keys // nx
+    nnz = np.bincount(rows, minlength=P)
+    w = max(int(nnz.max(initial=0)), 1)
+    start = np.r_[0, np.cumsum(nnz)[:-1]]
+    slot = np.arange(len(keys)) - start[rows]  # position of each entry within its row
+    cols = np.zeros((P, w), dtype=np.int64)
+    cols[rows, slot] = keys % nx
+    vals = []
+    for k, v in parts:
+        out = np.zeros((P, w))
+        at = np.searchsorted(keys, k)
+        out[rows[at], slot[at]] = v
+        vals.append(out)
+    return (cols, *vals, nnz)
 
 
 @dataclass(frozen=True)
@@ -566,6 +609,35 @@ class LimitCheck:
         return max(self.ratios.values())
 
 
+class SamePoints:
+    """``path``, remembering its evaluations at the last ``u`` it was called with.
+
+    Several limits evaluate the path at the same samples (velocity and
+    acceleration both need ``q'``, torque needs ``q, q', q''``); callers that
+    pass one array object to every limit get each derivative evaluated once.
+    The array is recognised by identity, so nothing is hashed; the results are
+    read-only (shared between limits).  Every other attribute is the path's.
+    """
+
+    def __init__(self, path):
+        self._path = path
+        self._u = None
+        self._out: dict = {}
+
+    def __call__(self, u, order: int = 0) -> np.ndarray:
+        if u is not self._u:
+            self._u, self._out = u, {}
+        out = self._out.get(order)
+        if out is None:
+            out = self._path(u, order)
+            out.flags.writeable = False
+            self._out[order] = out
+        return out
+
+    def __getattr__(self, name):
+        return getattr(self._path, name)
+
+
 def _pieces(law, knots: np.ndarray):
     """Pieces between the law's nodes and the knots: ``(cell, tau_start, width)`` in cell offsets
     (a piece that ends at its cell's end node gets the cell's own length, see ``law.h``)."""
@@ -599,6 +671,7 @@ def dense_check(path, law, limits: Sequence[Limit], points: int, cache: dict | N
     checks many profiles on one grid.  Memory stays flat in chunks of
     ``chunk`` samples.
     """
+    path = path if isinstance(path, SamePoints) else SamePoints(path)
     cell, t0, w = _pieces(law, np.asarray(path.knots_u, dtype=float))
     nodes = np.asarray(law.u, dtype=float)
     n = len(cell)
@@ -620,18 +693,21 @@ def dense_check(path, law, limits: Sequence[Limit], points: int, cache: dict | N
         for i, (lim, cf) in enumerate(zip(limits, coeffs)):
             if cf is None:
                 cf = lim.coefficients(path, u)
-            true = ratios(lim.order, cf, sd, sdd, sddd=sddd)
+            v_all = values(lim.order, cf, sd, sdd, sddd)
+            true = _ratios_of(v_all, cf, shifted=False)
+            # no value at rest (c = 0): the shifted bounds are the true ones
+            shifted = true if cf._scales[4] else _ratios_of(v_all, cf, shifted=True)
             p, j = np.unravel_index(int(np.argmax(true)), true.shape)
             if true[p, j] > best[lim.name][0]:
-                v = float(values(lim.order, cf, sd, sdd, sddd)[p, j])
+                v = float(v_all[p, j])
                 best[lim.name] = (float(true[p, j]), int(j), float(u[p]), v,
                                   float(cf.hi[p, j] if v >= 0 else cf.lo[p, j]))
-            out[i] = ratios(lim.order, cf, sd, sdd, shifted=True, sddd=sddd).max(axis=1).reshape(len(pieces), -1)
+            out[i] = shifted.max(axis=1).reshape(len(pieces), -1)
         return out, tau.reshape(len(pieces), -1)
 
     for lo in range(0, n, per):
         pieces = np.arange(lo, min(lo + per, n))
-        key = (lo, len(pieces))
+        key = (points, lo, len(pieces))
         if cache is not None and key in cache:
             coeffs = cache[key]
         else:

@@ -15,6 +15,7 @@ import signal
 import subprocess
 import sys
 import time
+import warnings
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
@@ -38,10 +39,12 @@ cloudpickle.register_pickle_by_value(batch_saboteur)  # the Dask workers need no
 def client():
     # allowed_failures=0: a task whose worker dies fails at once, so the retry
     # under test is retime_many's own (as in `jointtime batch`'s local cluster)
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=None, silence_logs=logging.ERROR,
-                                  scheduler_kwargs={"allowed_failures": 0}) as cluster, \
-            distributed.Client(cluster) as c:
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="Port .* is already in use")  # another job's cluster
+        cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                           dashboard_address=None, silence_logs=logging.ERROR,
+                                           scheduler_kwargs={"allowed_failures": 0})
+    with cluster, distributed.Client(cluster) as c:
         yield c
 
 
@@ -55,14 +58,15 @@ def good_paths(robot, n, seed=21):
     return [robot.random_waypoints(int(rng.integers(2, 6)), rng) for _ in range(n)]
 
 
-def in_process(entry, limits, **kwargs):
+def in_process(entry, limits, path_options=None, **kwargs):
     """What retime() gives in this process: the Trajectory or the exception."""
     own = {}
     if isinstance(entry, dict):
         own = {k: v for k, v in entry.items() if k != "waypoints"}
         entry = entry["waypoints"]
     try:
-        path = entry if isinstance(entry, jointtime.JointPath) else jointtime.JointPath.from_waypoints(entry)
+        path = entry if isinstance(entry, jointtime.JointPath) else jointtime.JointPath.from_waypoints(
+            entry, **(path_options or {}))
         return jointtime.retime(path, limits, **{**kwargs, **own})
     except jointtime.JointtimeError as e:
         return e
@@ -115,6 +119,16 @@ def test_torque_limits_on_dask(client, panda):
         if isinstance(res, jointtime.Trajectory):
             assert res.limits is lim
     assert got[0].limit_ratio()["torque"] > 0.99  # the torque limit is active on the first
+
+
+def test_planner_paths_on_dask(client, panda):
+    """path_options reach JointPath.from_waypoints on the worker: corner blends, bit-identical."""
+    opts = {"max_deviation": 0.05, "position_limits": (panda.lower, panda.upper)}
+    paths = good_paths(panda, 3, seed=13)
+    got = retime_many(paths, panda.limits, executor=client.get_executor(), path_options=opts)
+    for w, res in zip(paths, got):
+        assert_same(res, in_process(w, panda.limits, path_options=opts))
+    assert got[0].path.deviation_bound <= 0.05
 
 
 def test_default_pool_results_identical_and_small(panda):
