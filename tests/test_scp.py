@@ -21,12 +21,12 @@ def test_linearised_rows_are_inner_approximations_at_random_points(robots):
     x0 = prob.initial_x()
     checked = 0
     for _ in range(20):
-        lin = prob.lk(x0 + rng.normal(scale=0.3, size=x0.size))
-        rows = prob.rows(lin)
+        l0, k0, kd0 = prob.lk(x0 + rng.normal(scale=0.3, size=x0.size))
+        rows = prob.rows((l0, k0, kd0, 0.25 * (np.abs(k0) + 1.0)))
         for _ in range(20):
             x = x0 + rng.normal(scale=0.5, size=x0.size)
             ok_rows = rows.values(prob.pts, x) <= rows.h
-            l, k = prob.lk(x)
+            l, k, _ = prob.lk(x)
             sd = np.exp(l)
             # independent: joint accelerations from the path's own derivatives
             acc = unit(prob.pts.u, 2) * (sd**2)[:, None] + unit(prob.pts.u, 1) * (k * sd**2)[:, None]
