@@ -382,6 +382,26 @@ class Parametrization:
         K, kc = self._fold_triplets(Kr, Kc, Kv, P, kc)
         return L, lc, K, kc
 
+    def slope_map(self, seg: np.ndarray, tau: np.ndarray):
+        """Affine map ``k' = dk/du = D x + dc`` at points ``(seg, tau)`` (for jerk, eq. of
+        ``qdddot``): ``(k_{i+1} - k_i) / h_i`` in an EXP cell of ``"continuous"``, 0 in one of
+        ``"discontinuous"`` (``k`` is constant there), ``-beta / dist^2`` in a ramp."""
+        P = len(seg)
+        h = self.h[seg]
+        kind = self.kind[seg]
+        dc = np.zeros(P)
+        e = np.flatnonzero(kind == EXP)
+        if self.continuous and e.size:
+            s = seg[e]
+            D = sp.csr_matrix((np.r_[-1.0 / h[e], 1.0 / h[e]], (np.r_[e, e], np.r_[self.ik(s), self.ik(s + 1)])),
+                              shape=(P, self.nx))
+        else:
+            D = sp.csr_matrix((P, self.nx))
+        r = kind != EXP
+        dist = np.where(kind[r] == RAMP_START, tau[r], h[r] - tau[r])
+        dc[r] = -self.beta / dist**2
+        return self._fold(D, dc)
+
     def _fold_triplets(self, r_, c_, v_, P: int, const: np.ndarray):
         """:meth:`_fold` on the matrix given by triplets (lists of arrays), before it is built:
         one CSR construction instead of column slicing and two sparse products."""
