@@ -336,7 +336,12 @@ class Points:
 
     @property
     def pinned(self) -> np.ndarray:
-        return (np.diff(self.K.indptr) == 0) & (np.diff(self.D.indptr) == 0)
+        return np.diff(self.K.indptr) == 0
+
+    @property
+    def pinned_slope(self) -> np.ndarray:
+        """``k`` and ``k'`` both known (inside a rest ramp): order-3 rows are exact there."""
+        return self.pinned & (np.diff(self.D.indptr) == 0)
 
     @property
     def free(self) -> np.ndarray:
@@ -530,7 +535,7 @@ def _rows_order3(pts: Points, cf: Coefficients, lin) -> Rows:
     with np.errstate(over="ignore"):
         cap = bounds * np.exp(-3.0 * l)[None, :, None]
     floor = bounds * np.exp(-3.0 * pts.l_cap)[None, :, None]
-    pinned = pts.pinned
+    pinned = pts.pinned_slope
     with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
         value = F * np.exp(3.0 * l)[:, None]
         score = np.stack([value / cf.up, -value / cf.down])
@@ -554,11 +559,12 @@ def _rows_order3(pts: Points, cf: Coefficients, lin) -> Rows:
         h = 1.0 + np.log(bounds / S) - 3.0 * pts.lc[None, :, None] \
             - (c0 + ck * pts.kc[None, :, None] + cd * pts.dc[None, :, None]) / S
     moves = (np.abs(a) + np.abs(b) + np.abs(e)) > _TINY
-    keep = pts.free[None, :, None] & moves[None] & np.isfinite(bounds) & (S > 0)
+    free = (np.diff(pts.L.indptr) > 0) | ~pinned  # (at a moving end k' still depends on k_1)
+    keep = free[None, :, None] & moves[None] & np.isfinite(bounds) & (S > 0)
     point = np.broadcast_to(np.arange(P)[None, :, None], keep.shape)
     out = Rows(point[keep], np.full(int(keep.sum()), 3.0), beta[keep], h[keep], score[keep], gamma[keep])
     # trust-region rows k1 <= k <= k2 where a secant was used (pinned k needs none)
-    box = np.flatnonzero((convex & keep).any(axis=(0, 2)) & ~pinned)
+    box = np.flatnonzero((convex & keep).any(axis=(0, 2)) & ~pts.pinned)
     one = np.ones(len(box))
     box_score = np.repeat(score.max(axis=(0, 2))[box][None], 2, axis=0).ravel()  # with their rows
     trust = Rows(np.r_[box, box], np.zeros(2 * len(box)), np.r_[one, -one],
