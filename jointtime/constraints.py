@@ -104,7 +104,7 @@ class Limit(Protocol):
     """What the SCP, the checks and the baseline need from a limit."""
 
     name: str  # "velocity", "acceleration", "torque", ... (used in messages and reports)
-    order: int  # power of udot in the limited quantity: 1 or 2
+    order: int  # power of udot in the limited quantity: 1, 2 or 3
 
     def coefficients(self, path, u: np.ndarray) -> Coefficients: ...
 

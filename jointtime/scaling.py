@@ -101,8 +101,9 @@ class ExponentialProfile:
         object.__setattr__(self, "h", h)
         seg_t = np.empty_like(h)
         e = self.kind == EXP
-        seg_t[e] = h[e] * (_GL_W * np.exp(-self._l_exp(e, h[e][:, None] * _GL_X))).sum(axis=1)
-        seg_t[~e] = h[~e] * np.exp(-self.la[~e]) / (1.0 - self.beta)
+        with np.errstate(over="ignore"):  # a profile at standstill has an infinite duration (checked later)
+            seg_t[e] = h[e] * (_GL_W * np.exp(-self._l_exp(e, h[e][:, None] * _GL_X))).sum(axis=1)
+            seg_t[~e] = h[~e] * np.exp(-self.la[~e]) / (1.0 - self.beta)
         object.__setattr__(self, "h", h)
         object.__setattr__(self, "seg_t", seg_t)
         object.__setattr__(self, "t_nodes", np.r_[0.0, np.cumsum(seg_t)])

@@ -312,7 +312,8 @@ class _Problem:
                    for lim, cf in zip(self.limits, self.pts.coeffs))
 
     def time(self, x) -> float:
-        return float(np.sum(self.wq * np.exp(-(self.Lq @ x + self.lcq))))
+        with np.errstate(over="ignore"):  # a trial point at standstill takes forever: inf, not a warning
+            return float(np.sum(self.wq * np.exp(-(self.Lq @ x + self.lcq))))
 
     def objective_value(self, x, phase: str) -> float:
         if phase == "time":
