@@ -354,8 +354,9 @@ class JointPath(_PathBase):
         The points the path was built from (kept for reference and plots).
     knots_u : ndarray
         Path parameters where the path's curvature changes character: the
-        waypoints' for the default spline; the blend's knots and the waypoints'
-        for a corner blend.  Dense limit checks cut their pieces here.
+        waypoints' for the default spline; for a corner blend the waypoints' and,
+        per bending corner, the blend's ends and its middle piece's ends.  Dense
+        limit checks cut their pieces here.
     corner_radii : ndarray, shape (n - 2,), optional
         Corner blend only: half-width ``rho`` [rad of ``u``] of the blend at each
         interior waypoint (0: straight on, not blended).
@@ -563,10 +564,18 @@ class JointPath(_PathBase):
             rho[over] *= np.minimum(target / worst[over], 1.0 - 1e-9)
         else:  # pragma: no cover - the rescaling converges geometrically
             raise AssertionError("corner blend: the deviation bound did not converge")
-        # dense checks cut at the knots of the blends that bend (a straight-on
-        # corner's blend is a straight line: its knots change nothing)
-        bends = np.repeat(corners.cos < 1.0, _knots_per_corner(d))
-        knots = np.unique(np.r_[corners.s[0], t[d + 1:-d - 1][bends], interior, corners.s[-1]])
+        # dense checks (and retime's default grid, two cells per piece) cut where
+        # the curvature changes character: at each bending blend's ends, where its
+        # middle piece starts and ends, and at the waypoint.  Not at every knot:
+        # the short outer spans only ramp the curvature up (q'' is C3 across them),
+        # and cutting at all 14 knots per corner measured 0.8 % shorter motions
+        # for twice the solve time on 30 RRT-like Panda paths, and 30,000 grid
+        # cells on a 1000-waypoint walk.  (A straight-on blend is a straight line.)
+        m = _knots_per_corner(d)
+        inner = _corner_pattern(d)[[0, m // 2 - 1, m - m // 2, m - 1]]  # -1, -0.8, 0.8, 1
+        bending = corners.cos < 1.0
+        cuts = (interior[bending, None] + rho[bending, None] * inner).ravel()
+        knots = np.unique(np.r_[corners.s[0], cuts, interior, corners.s[-1]])
         path = cls(spline, corners.w, knots, corner_radii=rho.copy(),
                    deviation_bound=float(bound.max(initial=0.0)))
         return path, spans
