@@ -169,7 +169,8 @@ def report(p1, p2, argv) -> str:
     spline_ratio = np.array([r["blend_duration"] / r["spline_duration"] for r in both])
     stop_ratio = np.array([r["blend_duration"] / r["stop_duration"] for r in ok])
     lines = [
-        "# Paths from planners", "", common.provenance("planners.py", argv), "",
+        # (jointtime compare does not run this script: drop that mention)
+        "# Paths from planners", "", common.provenance("planners.py", argv).replace(" (or `jointtime compare`)", ""), "",
         f"## Panda: {len(p1)} RRT-like polylines (4-12 waypoints, steps 0.3-1.0 rad, inside the ranges)", "",
         f"Corner blend with `max_deviation={DELTA}` and the URDF position limits, `retime` default method.", "",
         f"- retimed: {len(ok)} of {len(p1)}"
