@@ -27,9 +27,9 @@ from __future__ import annotations
 
 import time
 
+import common
 import numpy as np
 
-import common
 import jointtime
 from jointtime import JointPath, retime
 from jointtime.metrics import polyline_distance
@@ -148,7 +148,7 @@ def part2(n: int):
             for _ in range(3):  # alternate the methods, keep the median
                 for m, gen in methods.items():
                     t0 = time.perf_counter()
-                    out_1ms = gen(path, 1e-3)
+                    gen(path, 1e-3)
                     walls[m].append(time.perf_counter() - t0)
             row = {"seed": seed, "kind": kind, "waypoints": len(W),
                    "length": float(np.linalg.norm(np.diff(W, axis=0), axis=1).sum())}
@@ -169,8 +169,9 @@ def report(p1, p2, argv) -> str:
     spline_ratio = np.array([r["blend_duration"] / r["spline_duration"] for r in both])
     stop_ratio = np.array([r["blend_duration"] / r["stop_duration"] for r in ok])
     lines = [
-        # (jointtime compare does not run this script: drop that mention)
-        "# Paths from planners", "", common.provenance("planners.py", argv).replace(" (or `jointtime compare`)", ""), "",
+        # jointtime compare does not run this script: drop that mention
+        "# Paths from planners", "",
+        common.provenance("planners.py", argv).replace(" (or `jointtime compare`)", ""), "",
         f"## Panda: {len(p1)} RRT-like polylines (4-12 waypoints, steps 0.3-1.0 rad, inside the ranges)", "",
         f"Corner blend with `max_deviation={DELTA}` and the URDF position limits, `retime` default method.", "",
         f"- retimed: {len(ok)} of {len(p1)}"

@@ -34,7 +34,7 @@ the waypoints.
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
@@ -518,7 +518,7 @@ class JointPath(_PathBase):
     @classmethod
     def _quintic(cls, w: np.ndarray) -> "JointPath":
         """The default path: a quintic interpolating spline by chord length."""
-        n, dof = w.shape
+        dof = w.shape[1]
         with np.errstate(over="ignore", invalid="ignore"):
             steps = np.linalg.norm(np.diff(w, axis=0), axis=1)
         if not np.isfinite(steps).all():
@@ -707,7 +707,8 @@ class ProtocolPath(_PathBase):
             for row, sign in ((0, 1.0), (2, -1.0)):
                 k = int(np.argmin(sign * q[:, j]))
                 lo, hi = u[max(k - 1, 0)], u[min(k + 1, len(u) - 1)]
-                res = minimize_scalar(lambda x: sign * self(x)[0, j], bounds=(lo, hi), method="bounded")
+                res = minimize_scalar(lambda x, s=sign, j=j: s * self(x)[0, j], bounds=(lo, hi),
+                                      method="bounded")
                 if res.fun < sign * q[k, j]:  # the search found a more extreme value
                     out[row, j], out[row + 1, j] = sign * float(res.fun), float(res.x)
                 else:
