@@ -439,7 +439,8 @@ class _WeightedGram:
         row = np.repeat(np.arange(P), w * w)
         keep = (a >= 0) & (b >= 0) & (a <= b)
         a, b, v, row = a[keep], b[keep], v[keep], row[keep]
-        diag = np.arange(nx)
+        diag = np.arange(nx, dtype=np.int64)
+        a, b = a.astype(np.int64), b.astype(np.int64)  # column * nx + row overflows int32 past ~46,000 unknowns
         keys = np.r_[b * nx + a, diag * nx + diag]  # CSC order: column, then row
         uniq, self._slot = np.unique(keys, return_inverse=True)
         self._row, self._v = row, v
