@@ -34,7 +34,7 @@ the waypoints.
 
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
@@ -354,8 +354,9 @@ class JointPath(_PathBase):
         The points the path was built from (kept for reference and plots).
     knots_u : ndarray
         Path parameters where the path's curvature changes character: the
-        waypoints' for the default spline; the blend's knots and the waypoints'
-        for a corner blend.  Dense limit checks cut their pieces here.
+        waypoints' for the default spline; for a corner blend the waypoints' and,
+        per bending corner, the blend's ends and its middle piece's ends.  Dense
+        limit checks cut their pieces here.
     corner_radii : ndarray, shape (n - 2,), optional
         Corner blend only: half-width ``rho`` [rad of ``u``] of the blend at each
         interior waypoint (0: straight on, not blended).
@@ -517,7 +518,7 @@ class JointPath(_PathBase):
     @classmethod
     def _quintic(cls, w: np.ndarray) -> "JointPath":
         """The default path: a quintic interpolating spline by chord length."""
-        n, dof = w.shape
+        dof = w.shape[1]
         with np.errstate(over="ignore", invalid="ignore"):
             steps = np.linalg.norm(np.diff(w, axis=0), axis=1)
         if not np.isfinite(steps).all():
@@ -563,10 +564,18 @@ class JointPath(_PathBase):
             rho[over] *= np.minimum(target / worst[over], 1.0 - 1e-9)
         else:  # pragma: no cover - the rescaling converges geometrically
             raise AssertionError("corner blend: the deviation bound did not converge")
-        # dense checks cut at the knots of the blends that bend (a straight-on
-        # corner's blend is a straight line: its knots change nothing)
-        bends = np.repeat(corners.cos < 1.0, _knots_per_corner(d))
-        knots = np.unique(np.r_[corners.s[0], t[d + 1:-d - 1][bends], interior, corners.s[-1]])
+        # dense checks (and retime's default grid, two cells per piece) cut where
+        # the curvature changes character: at each bending blend's ends, where its
+        # middle piece starts and ends, and at the waypoint.  Not at every knot:
+        # the short outer spans only ramp the curvature up (q'' is C3 across them),
+        # and cutting at all 14 knots per corner measured 0.8 % shorter motions
+        # for twice the solve time on 30 RRT-like Panda paths, and 30,000 grid
+        # cells on a 1000-waypoint walk.  (A straight-on blend is a straight line.)
+        m = _knots_per_corner(d)
+        inner = _corner_pattern(d)[[0, m // 2 - 1, m - m // 2, m - 1]]  # -1, -0.8, 0.8, 1
+        bending = corners.cos < 1.0
+        cuts = (interior[bending, None] + rho[bending, None] * inner).ravel()
+        knots = np.unique(np.r_[corners.s[0], cuts, interior, corners.s[-1]])
         path = cls(spline, corners.w, knots, corner_radii=rho.copy(),
                    deviation_bound=float(bound.max(initial=0.0)))
         return path, spans
@@ -698,7 +707,8 @@ class ProtocolPath(_PathBase):
             for row, sign in ((0, 1.0), (2, -1.0)):
                 k = int(np.argmin(sign * q[:, j]))
                 lo, hi = u[max(k - 1, 0)], u[min(k + 1, len(u) - 1)]
-                res = minimize_scalar(lambda x: sign * self(x)[0, j], bounds=(lo, hi), method="bounded")
+                res = minimize_scalar(lambda x, s=sign, j=j: s * self(x)[0, j], bounds=(lo, hi),
+                                      method="bounded")
                 if res.fun < sign * q[k, j]:  # the search found a more extreme value
                     out[row, j], out[row + 1, j] = sign * float(res.fun), float(res.x)
                 else:
