@@ -122,8 +122,10 @@ class Limit(Protocol):
 
 
 def _box(bound: np.ndarray, P: int) -> tuple[np.ndarray, np.ndarray]:
-    hi = np.broadcast_to(np.asarray(bound, dtype=float), (P, len(bound)))
-    return -hi, hi
+    # both one row broadcast over the points (no (P, m) arrays: the dense check of a
+    # 10,000-waypoint path holds coefficients for half a million samples)
+    b = np.asarray(bound, dtype=float)
+    return np.broadcast_to(-b, (P, len(b))), np.broadcast_to(b, (P, len(b)))
 
 
 class JointVelocity:

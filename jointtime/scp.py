@@ -440,7 +440,11 @@ class _Problem:
 
         ``points`` per piece (default ``opts.check_points``)."""
         points = self.opts.check_points if points is None else points
-        chk = cons.dense_check(self.path, profile, self.limits, points, self._dense_cache)
+        # the coefficients at the first-level samples are kept for the sampling every
+        # iterate is checked with; the denser one of a converged iterate is rarer and
+        # would double that memory (10,000 waypoints: 1.4 GB instead of 0.8 GB)
+        cache = self._dense_cache if points == self.opts.check_points else None
+        chk = cons.dense_check(self.path, profile, self.limits, points, cache)
         first = np.r_[0, np.flatnonzero(np.diff(chk.piece_cell)) + 1]
         per = np.maximum.reduceat(chk.piece_worst, first, axis=1)
         piece_all = chk.piece_worst.max(axis=0)
