@@ -119,10 +119,16 @@ def _setup(args) -> tuple:
     robot = load_robot(args.robot)
     limits = robot.limits.scaled(_scale("velocity-scale", args.velocity_scale),
                                  _scale("acceleration-scale", args.acceleration_scale))
+    jerk = torque = model = None
+    if args.jerk_scale is not None:
+        if robot.jerk is None:
+            raise InvalidInputError(f"--jerk-scale: robots/{robot.name}.toml has no jerk limits")
+        jerk = _scale("jerk-scale", args.jerk_scale) * robot.jerk
     if args.torque_scale is not None:
-        limits = Limits(limits.velocity, limits.acceleration,
-                        torque=_scale("torque-scale", args.torque_scale) * robot.effort,
-                        model=robot.model)
+        torque, model = _scale("torque-scale", args.torque_scale) * robot.effort, robot.model
+    if jerk is not None or torque is not None:  # the position ranges stay
+        limits = Limits(limits.velocity, limits.acceleration, jerk=jerk, torque=torque, model=model,
+                        position=limits.position)
     kwargs = {"method": args.method, "start_velocity": args.start_velocity,
               "end_velocity": args.end_velocity}
     path_options = {}
@@ -142,8 +148,8 @@ def ratios(traj: Trajectory) -> dict[str, float]:
 
 
 def limit_kinds(limits) -> list[str]:
-    """The ratio names a result line carries: one per limit kind."""
-    return ["velocity", "acceleration"] + (["torque"] if limits.torque is not None else [])
+    """The ratio names a result line carries: one per limit kind (as the dense check names them)."""
+    return [c.name for c in limits.constraints]
 
 
 def summary_line(traj: Trajectory) -> str:
@@ -332,6 +338,9 @@ def _add_retime_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--torque-scale", type=float, default=None, metavar="F",
                    help="also limit joint torques (Pinocchio dynamics, gravity included) to F in "
                         "(0, 1] times the URDF effort limits; default: no torque limits")
+    p.add_argument("--jerk-scale", type=float, default=None, metavar="F",
+                   help="also limit joint jerks to F in (0, 1] times the controller's jerk limits "
+                        "(robots/NAME.toml; the Panda's libfranka values); method continuous only")
     p.add_argument("--max-deviation", type=float, default=None, metavar="RAD",
                    help="treat the waypoints as a planner's polyline: blend its corners, staying "
                         "within RAD (joint-space distance) of it and inside the joint ranges; "

@@ -73,12 +73,14 @@ def check_written(s, W, limits, dt):
     np.testing.assert_allclose(qd[[0, -1]], 0.0, atol=1e-9)
     assert np.abs(qd / limits.velocity).max() <= 1 + TOL["limit"]
     assert np.abs(qdd / limits.acceleration).max() <= 1 + TOL["limit"]
-    # written velocities are the slope of the written positions (central differences,
-    # error dt^2 jerk / 6 << 1e-2 vmax), and the accelerations that of the velocities
+    # written velocities are the slope of the written positions, and the accelerations that
+    # of the velocities: catches swapped, shifted or mis-scaled columns (errors of order 1).
+    # A central difference is the mean over [t - dt, t + dt], within dt * max|jerk| (resp.
+    # dt^2 max|snap| / 6) of the value at t: up to 0.05 amax at 2 ms after a rest ramp
     fd = (q[2:-1] - q[:-3]) / (2 * dt)
     assert np.abs((fd - qd[1:-2]) / limits.velocity).max() < 1e-2
     fdd = (qd[2:-1] - qd[:-3]) / (2 * dt)
-    assert np.abs((fdd - qdd[1:-2]) / limits.acceleration).max() < 5e-2
+    assert np.abs((fdd - qdd[1:-2]) / limits.acceleration).max() < 0.2
 
 
 @pytest.mark.parametrize("out_fmt", io.TRAJECTORY_FORMATS)
@@ -243,3 +245,19 @@ def test_max_deviation_follows_the_polyline(tmp_path, panda, waypoints):
     assert dist.max() <= 0.05 + 1e-9
     assert dist.max() > 0.01  # the corners are cut (the default spline bulges by far more)
     assert (s.q >= panda.lower).all() and (s.q <= panda.upper).all()
+
+
+def test_jerk_limits_held(tmp_path, capsys, panda, waypoints):
+    """--jerk-scale: the jerk of the written samples, from differences of the written
+    accelerations (the mean jerk over each step, so at most its peak), holds the limit."""
+    f = tmp_path / "w.npy"
+    np.save(f, waypoints)
+    out = tmp_path / "t.json"
+    assert main(["retime", str(f), "--robot", "panda", "--jerk-scale", "0.1", "--dt", str(DT),
+                 "-o", str(out)]) == 0
+    assert "jerk ratio" in capsys.readouterr().err
+    s = io.read_trajectory(out)
+    check_written(s, waypoints, panda.limits, DT)
+    mean_jerk = np.diff(s.qdd, axis=0) / np.diff(s.t)[:, None]
+    ratio = np.abs(mean_jerk / (0.1 * panda.jerk)).max()
+    assert 0.9 < ratio <= 1 + TOL["limit"]
