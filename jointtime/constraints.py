@@ -96,8 +96,20 @@ class Coefficients:
     def _scales(self):
         """``(1/hi, 1/lo, 1/up, -1/down, c is zero)``: ratios as products (one pass cheaper than
         divisions, and an infinite bound gives an exact 0)."""
-        with np.errstate(divide="ignore"):
-            return (1.0 / self.hi, 1.0 / self.lo, 1.0 / self.up, -1.0 / self.down, not np.any(self.c))
+        c_zero = not np.any(self.c)
+        inv_hi, inv_lo = _reciprocal(self.hi), _reciprocal(self.lo)
+        if c_zero:  # up = hi, down = -lo
+            return inv_hi, inv_lo, inv_hi, inv_lo, True
+        return inv_hi, inv_lo, _reciprocal(self.up), -_reciprocal(self.down), False
+
+
+def _reciprocal(x: np.ndarray) -> np.ndarray:
+    """``1 / x``, computed once per component when ``x`` is one row broadcast over the points
+    (the joint limits of :func:`_box`)."""
+    with np.errstate(divide="ignore"):
+        if x.ndim == 2 and x.strides[0] == 0:
+            return np.broadcast_to(1.0 / x[:1], x.shape)
+        return 1.0 / x
 
 
 class Limit(Protocol):
@@ -110,8 +122,10 @@ class Limit(Protocol):
 
 
 def _box(bound: np.ndarray, P: int) -> tuple[np.ndarray, np.ndarray]:
-    hi = np.broadcast_to(np.asarray(bound, dtype=float), (P, len(bound)))
-    return -hi, hi
+    # both one row broadcast over the points (no (P, m) arrays: the dense check of a
+    # 10,000-waypoint path holds coefficients for half a million samples)
+    b = np.asarray(bound, dtype=float)
+    return np.broadcast_to(-b, (P, len(b))), np.broadcast_to(b, (P, len(b)))
 
 
 class JointVelocity:
@@ -349,12 +363,38 @@ class Points:
         return (np.diff(self.L.indptr) > 0) | ~self.pinned
 
     @property
+    def norms(self):
+        """``(|L_p|_1, |K_p|_1, |D_p|_1)`` per point (cached): the row norms of :meth:`Rows.redundant`."""
+        if "_norms" not in self.__dict__:
+            _, *vals, _ = self.pattern
+            object.__setattr__(self, "_norms", tuple(np.abs(v).sum(axis=1) for v in vals))
+        return self.__dict__["_norms"]
+
+    @property
     def pattern(self):
         """``(cols, Lv, Kv, Dv, nnz)``: each point's columns in ``L``, ``K`` or ``D``
         padded to a common width, with the three maps' values on them."""
         if "_pattern" not in self.__dict__:
             object.__setattr__(self, "_pattern", _union_pattern(self.L, self.K, self.D))
         return self.__dict__["_pattern"]
+
+
+def sorted_unique(a: np.ndarray, return_inverse: bool = False):
+    """``np.unique`` of an integer array by sorting.
+
+    numpy 2's ``unique`` hashes integer arrays: 2.6 s for 500,000 keys against
+    0.07 s for a sort (measured), the largest single cost of a 10,000-waypoint
+    path.
+    """
+    order = np.argsort(a, kind="stable")
+    s = a[order]
+    first = np.r_[True, s[1:] != s[:-1]] if len(s) else np.zeros(0, bool)
+    uniq = s[first]
+    if not return_inverse:
+        return uniq
+    inv = np.empty(len(a), dtype=np.int64)
+    inv[order] = np.cumsum(first) - 1
+    return uniq, inv
 
 
 def _union_pattern(*mats: sp.csr_matrix):
@@ -373,7 +413,7 @@ def _union_pattern(*mats: sp.csr_matrix):
         return rows * nx + M.indices, M.data
 
     parts = [keyed(M) for M in mats]
-    keys = np.unique(np.concatenate([k for k, _ in parts]))
+    keys = sorted_unique(np.concatenate([k for k, _ in parts]))
     rows = keys // nx
     nnz = np.bincount(rows, minlength=P)
     w = max(int(nnz.max(initial=0)), 1)
@@ -429,10 +469,9 @@ class Rows:
         acceleration, at a speed far below the cap) can read ``1e-12 x <= 1e4``;
         such rows cost the QP its conditioning and nothing else.
         """
-        _, Lv, Kv, Dv, _ = pts.pattern
-        norm = np.abs(self.alpha) * np.abs(Lv[self.point]).sum(axis=1) \
-            + np.abs(self.beta) * np.abs(Kv[self.point]).sum(axis=1) \
-            + np.abs(self.gamma) * np.abs(Dv[self.point]).sum(axis=1)
+        nl, nk, nd = pts.norms
+        norm = np.abs(self.alpha) * nl[self.point] + np.abs(self.beta) * nk[self.point] \
+            + np.abs(self.gamma) * nd[self.point]
         with np.errstate(divide="ignore", invalid="ignore"):
             return self.h > reach * norm
 
