@@ -389,8 +389,11 @@ class _Problem:
             c = np.zeros(nx)
             c[i] = -2.0 * ls
             return sp.diags(w) + reg, c
-        e = self.wq * np.exp(-(self.Lq @ x + self.lcq))
+        with np.errstate(over="ignore"):
+            e = self.wq * np.exp(-(self.Lq @ x + self.lcq))
         T = e.sum()
+        if not (np.isfinite(T) and T > 0):  # an iterate at standstill somewhere: no Newton model
+            return self.objective_model(x, "paper")  # of the time; eq. (28) is finite everywhere
         if self._gram is None:
             self._gram = _WeightedGram(self.Lq, 1e-9)
         H = self._gram(e / T)  # upper triangle of Lq' diag(e / T) Lq + 1e-9 I
