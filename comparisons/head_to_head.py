@@ -52,7 +52,7 @@ def run(n_paths: int, seed: int):
             s = summary(out)
             s.update(ok=True, wall=wall, iterations=out.info.iterations, status=out.info.status)
             jerk = rob.sources.get("jerk_values")
-            if jerk is not None:  # published jerk limits (Panda): not enforced by any method
+            if jerk is not None:  # published jerk limits (Panda): not given to the methods here
                 s["jerk_ratio"] = float((acceleration_change(out, 1e-4) / 1e-4 / np.asarray(jerk)).max())
             row[m] = s
         ref = row["toppra"]
@@ -147,7 +147,7 @@ def main(argv=None) -> int:
         "TOPP-RA itself).", "",
         "## All paths", "", method_table(rows), "",
         "## Per robot", "", robot_table(rows), "",
-        "## Jerk against the Panda's published jerk limits (not enforced by any method)", "",
+        "## Jerk against the Panda's published jerk limits (not given to any method here; see jerk.py)", "",
         "Peak finite-difference jerk (0.1 ms) per joint over the Panda's jerk limits (libfranka, "
         "`robots/panda.toml`); the other arms publish none.", "",
         jerk_table(rows), "",

@@ -744,9 +744,10 @@ def solve(path, limits, method: str, opts: Options, boundary) -> tuple:
     # in udot, so it would crawl from a start far below the optimum; the first
     # guess is a bang-bang profile near it, so "time" starts on it directly.
     # Measured on 50 Panda paths: 3 iterations (median) instead of 5-7 with
-    # eq. (28) first, durations a median 0.005 % shorter.  A first iterate far slower than the guess (an initial_slack
-    # far below |g|, say) is such a poor start: eq. (28), which has no step limit,
-    # then runs to convergence first (see _poor_start).
+    # eq. (28) first, durations a median 0.005 % shorter.  A first iterate far
+    # slower than the guess (an initial_slack far below |g|, say) is such a poor
+    # start: eq. (28), which has no step limit, then runs to convergence first
+    # (see _poor_start).
     st = _State(x=prob.initial_x(), qp=QPSolver(), phase=opts.objective)
     t_guess = prob.time(st.x)
     gate_points = max(opts.check_points, DENSE_POINTS)
