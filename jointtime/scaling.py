@@ -329,16 +329,6 @@ class Parametrization:
                     val[cols[free][0]] = (self.b[r] - coef[~free] @ val[cols[~free]]) / coef[free][0]
         return val
 
-    def _fold(self, M: sp.csr_matrix, const: np.ndarray):
-        """Scale ``M``'s columns to ``x`` and move the fixed unknowns' part into ``const``."""
-        fixed = ~np.isnan(self.fixed)
-        if fixed.any():
-            const = const + M[:, fixed] @ self.fixed[fixed]
-        keep = sp.diags(np.where(fixed, 0.0, self.col_scale))
-        M = (M @ keep).tocsr()
-        M.eliminate_zeros()
-        return M, const
-
     def maps(self, seg: np.ndarray, tau: np.ndarray):
         """Affine maps ``l = L x + lc``, ``k = K x + kc`` at points ``(seg, tau)``.
 
@@ -392,20 +382,17 @@ class Parametrization:
         kind = self.kind[seg]
         dc = np.zeros(P)
         e = np.flatnonzero(kind == EXP)
-        if self.continuous and e.size:
-            s = seg[e]
-            D = sp.csr_matrix((np.r_[-1.0 / h[e], 1.0 / h[e]], (np.r_[e, e], np.r_[self.ik(s), self.ik(s + 1)])),
-                              shape=(P, self.nx))
-        else:
-            D = sp.csr_matrix((P, self.nx))
         r = kind != EXP
         dist = np.where(kind[r] == RAMP_START, tau[r], h[r] - tau[r])
         dc[r] = -self.beta / dist**2
-        return self._fold(D, dc)
+        if not (self.continuous and e.size):
+            return sp.csr_matrix((P, self.nx)), dc
+        s = seg[e]
+        return self._fold_triplets([e, e], [self.ik(s), self.ik(s + 1)], [-1.0 / h[e], 1.0 / h[e]], P, dc)
 
     def _fold_triplets(self, r_, c_, v_, P: int, const: np.ndarray):
-        """:meth:`_fold` on the matrix given by triplets (lists of arrays), before it is built:
-        one CSR construction instead of column slicing and two sparse products."""
+        """The sparse matrix given by triplets (lists of arrays), its columns scaled to ``x``
+        and the fixed unknowns' part moved into ``const``, in one CSR construction."""
         if not r_:
             return sp.csr_matrix((P, self.nx)), const
         r, c = np.concatenate(r_), np.concatenate(c_)
@@ -481,10 +468,8 @@ class Parametrization:
         L, lc, _, _ = self.maps(seg, tau)
         ramps = np.flatnonzero(self.kind != EXP)
         if ramps.size:
-            Lr, lr = self._fold(sp.csr_matrix(
-                (np.ones(ramps.size), (np.arange(ramps.size), self.anchor(ramps))),
-                shape=(ramps.size, self.nx),
-            ), np.zeros(ramps.size))
+            Lr, lr = self._fold_triplets([np.arange(ramps.size)], [self.anchor(ramps)], [np.ones(ramps.size)],
+                                         ramps.size, np.zeros(ramps.size))
             L = sp.vstack([L, Lr]).tocsr()
             lc = np.r_[lc, lr]
             w = np.r_[w, self.h[ramps] / (1 - self.beta)]
