@@ -217,23 +217,26 @@ class _Problem:
         _, alpha_ends = _order2_caps(limits, path, ends)
         ramps = self._ramp_lengths(ends, alpha_ends)
 
-        def end_cell(sd, sdd, alpha, ramp):
+        def end_cell(end, sd, sdd, alpha, ramp):
             """The first cell at an end: the rest ramp, or at a moving end the distance over
-            which the speed can change by a bounded factor.  From ``udot = sd`` with the path
-            acceleration ``alpha`` the joint limits allow, ``udot^2`` changes by ``sd^2`` over
-            ``sd^2 / (2 alpha)``; with ``k = uddot / udot^2`` pinned by the boundary
-            acceleration, ``udot`` changes by ``e^(k h)`` over ``h``.  Both tend to 0 with
-            ``sd``, so a slowly moving end gets the grid of a resting one and more."""
+            which the boundary state stays admissible and the speed changes by a bounded
+            factor.  From ``udot = sd`` with the path acceleration ``alpha`` the joint limits
+            allow, ``udot^2`` changes by ``sd^2`` over ``sd^2 / (2 alpha)``; with ``k =
+            uddot / udot^2`` pinned by the boundary acceleration, ``udot`` changes by
+            ``e^(k h)`` over ``h``; and the frozen boundary state keeps the limits only over
+            :meth:`_frozen_length`.  All tend to 0 with ``sd``, so a slowly moving end gets
+            the grid of a resting one and more."""
             if sd == 0:
                 return ramp
             cands = [sd**2 / (2.0 * alpha)] if np.isfinite(alpha) else []
             k = abs(sdd) / sd**2
             if k > 0:
                 cands.append(0.05 / k)
-            return min(cands) if cands else None
+            cands.append(self._frozen_length(end, sd, sdd, 1.0 / opts.segments))
+            return min(cands)
 
-        grid = make_grid(0.0, 1.0, opts.segments, (end_cell(sd0, sdd0, alpha_ends[0], ramps[0]),
-                                                   end_cell(sdf, sddf, alpha_ends[1], ramps[1])),
+        grid = make_grid(0.0, 1.0, opts.segments, (end_cell(0, sd0, sdd0, alpha_ends[0], ramps[0]),
+                                                   end_cell(1, sdf, sddf, alpha_ends[1], ramps[1])),
                          opts.grading, ramp=opts.ramp_fraction)
         self.param = Parametrization(grid, method, boundary)
         self.A, self.b = self.param.equalities()
@@ -244,6 +247,37 @@ class _Problem:
         self.pts = self._points(seg, tau, np.ones(len(seg)))
         self._paper = None
         self._gram = None
+
+    def _frozen_length(self, end: int, sd: float, sdd: float, h: float) -> float:
+        """How far from a moving end the frozen boundary state keeps the limits with margin.
+
+        In the first cell at a moving end ``l`` and ``k`` of the end node are pinned
+        (``k = sdd / sd^2``); in ``"discontinuous"`` the whole cell is then fixed, and
+        in ``"continuous"`` only ``k`` at the cell's other node is free, so the profile
+        there is the frozen state ``udot = sd exp(k d)`` (``d`` into the path) up to
+        second order.  Where the limits tighten along the path (a velocity cap that
+        drops, curvature that grows, a start at the cap accelerating towards it) a cell
+        longer than the distance over which that frozen state stays admissible has no
+        feasible profile, although motions exist.  Returns the longest ``h 2^-j``
+        (``j <= 40``) over which every order-1 and order-2 limit ratio of the frozen
+        state stays below ``r_0 + (1 - r_0) / 2``, ``r_0`` its value at the end: half
+        the headroom left for the free unknowns.
+        """
+        d = h * 2.0 ** -np.arange(41.0)[::-1]  # increasing
+        dist = np.sort(np.r_[d, 0.5 * (d[:-1] + d[1:]), 0.0])
+        sign = 1.0 if end == 0 else -1.0
+        u = (0.0 if end == 0 else 1.0) + sign * dist
+        k = sdd / sd**2
+        sdot = sd * np.exp(np.minimum(sign * k * dist, 50.0))
+        ratio = np.zeros(len(dist))
+        for lim in self.limits:
+            if lim.order <= 2:
+                r = cons.ratios(lim.order, lim.coefficients(self.path, u), sdot, k * sdot**2)
+                ratio = np.maximum(ratio, r.max(axis=1))
+        worst = np.maximum.accumulate(ratio)
+        ok = worst <= ratio[0] + 0.5 * (1.0 - ratio[0])
+        good = d[ok[np.searchsorted(dist, d)]]
+        return float(good.max()) if good.size else float(d[0])
 
     def _ramp_lengths(self, ends: np.ndarray, alpha: np.ndarray) -> np.ndarray:
         """Length of the rest ramp at each end: ``ramp_fraction``, or as far as a jerk-limited
@@ -547,8 +581,11 @@ def _no_motion(path, limits, boundary, what: str):
     """
     from .baselines import toppra_profile
 
-    try:  # (TOPP-RA holds no jerk: without it, a "no motion" verdict still proves one)
-        toppra_profile(path, [lim for lim in limits if lim.order <= 2], 1000, boundary[0], boundary[2])
+    # (TOPP-RA holds no jerk: without it, a "no motion" verdict still proves one.)  The
+    # verdict comes from a fine grid: on nearly infeasible paths 1000 points gave
+    # spurious "motions" of 5e5 s where 500, 2000, 4000 and 8000 found none.
+    try:
+        toppra_profile(path, [lim for lim in limits if lim.order <= 2], 2000, boundary[0], boundary[2])
     except InfeasibleError as e:
         raise InfeasibleError(
             "no velocity profile meets the limits and the boundary states (confirmed by "
