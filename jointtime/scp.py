@@ -206,6 +206,23 @@ def _bang_bang(limits, path, u, l_cap, sd0: float, sdf: float) -> np.ndarray:
     return x
 
 
+def _jerk_start(dist: np.ndarray, sd: float, j: float) -> np.ndarray:
+    """Path speed at distance ``dist`` of a start from speed ``sd`` at zero acceleration and
+    constant path jerk ``j``: ``udot = sd + j t^2 / 2`` where ``dist = sd t + j t^3 / 6``.
+
+    ``t`` by Newton's method from ``min(dist / sd, (6 dist / j)^(1/3))``, an upper bound
+    of the root of this convex increasing cubic, so the iterates decrease to it."""
+    if not np.isfinite(j):
+        return np.full(len(dist), np.inf)
+    dist = np.maximum(dist, 0.0)
+    with np.errstate(divide="ignore"):
+        t = np.minimum(dist / sd if sd > 0 else np.inf, np.cbrt(6.0 * dist / j))
+    for _ in range(60):
+        f = sd * t + j * t**3 / 6.0 - dist
+        t = np.maximum(t - f / np.maximum(sd + 0.5 * j * t**2, 1e-300), 0.0)
+    return sd + 0.5 * j * t**2
+
+
 class _Problem:
     """One method on one grid: sample points, equalities, objective pieces."""
 
@@ -293,12 +310,14 @@ class _Problem:
         """
         out = np.full(2, self.opts.ramp_fraction)
         jerk = [lim for lim in self.limits if lim.order == 3]
+        self.path_jerk = np.full(2, np.inf)  # the path jerk the order-3 limits allow at each end
         if not jerk:
             return out
         cfs = [lim.coefficients(self.path, ends) for lim in self.limits]
         with np.errstate(divide="ignore", invalid="ignore"):
             j = np.min([np.where(np.abs(cf.a) > 1e-14, np.minimum(cf.up, cf.down) / np.abs(cf.a), np.inf).min(axis=1)
                         for lim, cf in zip(self.limits, cfs) if lim.order == 3], axis=0)
+            self.path_jerk = j
             s = np.exp(_order1_cap(self.limits, cfs))
             reach = np.minimum(alpha**3 / (6.0 * j**2), (2.0 * s) ** 1.5 / (6.0 * np.sqrt(j)))
         reach = np.where(np.isfinite(reach), reach, 0.0)
@@ -454,6 +473,10 @@ class _Problem:
         l_curv, _ = _order2_caps(self.limits, self.path, u)
         sd0, sdd0, sdf, sddf = self.boundary
         sq = _bang_bang(self.limits, self.path, u, np.minimum(l0, l_curv), sd0, sdf)
+        # with jerk limits, no faster than a jerk-limited start (and stop) from the boundary
+        # speed: a bang-bang start from a slowly moving end has path jerk ~ alpha^2 / udot_0
+        sq = np.minimum(sq, np.minimum(_jerk_start(u, sd0, self.path_jerk[0]),
+                                       _jerk_start(1.0 - u, sdf, self.path_jerk[1])) ** 2)
         with np.errstate(divide="ignore"):
             l0 = 0.5 * np.log(sq)
         fin = np.isfinite(l0)  # -inf at a resting end (its node is fixed or unused)

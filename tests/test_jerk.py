@@ -103,3 +103,24 @@ def test_infinite_jerk_means_unbounded():
     path = _path(0)
     lim = Limits(PANDA.limits.velocity, PANDA.limits.acceleration, jerk=np.full(7, np.inf))
     assert retime(path, lim).duration == retime(path, PANDA.limits).duration
+
+
+@pytest.mark.parametrize("seed", [0, 2, 4, 5])
+def test_jerk_with_moving_ends(seed):
+    """Stitching under libfranka's jerk: ends moving at a tenth of the velocity limit curve.
+
+    The boundary states are met, jerk holds by finite differences, and velocity and
+    acceleration by the independent checker.  (A bang-bang first guess from such an end
+    starts with path jerk ~ alpha^2 / udot_0: seeds 2 and 5, short motions, raised
+    SolverError before the guess became a jerk-limited start.)"""
+    path = _path(seed)
+    lim = Limits(PANDA.limits.velocity, PANDA.limits.acceleration, jerk=FRANKA_JERK)
+    speed = []
+    for u in path.interval:
+        d1 = path(np.array([u]), 1)[0]
+        speed.append(0.1 * float(np.min(PANDA.limits.velocity / np.maximum(np.abs(d1), 1e-12))))
+    traj = retime(path, lim, start_velocity=speed[0], end_velocity=speed[1])
+    s, sd, sdd, _ = traj.path_state(np.array([0.0, traj.duration]))
+    assert np.allclose(sd, speed, rtol=1e-6) and np.abs(sdd).max() <= 1e-6 * max(speed) ** 2 / path.length
+    assert jerk_ratio_by_finite_differences(traj, FRANKA_JERK) <= 1 + JERK_TOL
+    assert max(motion_ratios(traj, PANDA.limits.velocity, PANDA.limits.acceleration)) <= 1 + TOL["limit"]
