@@ -121,6 +121,11 @@ class Limit(Protocol):
     def coefficients(self, path, u: np.ndarray) -> Coefficients: ...
 
 
+def _zeros(shape) -> np.ndarray:
+    """A read-only (P, m) array of zeros that takes no memory (a broadcast scalar)."""
+    return np.broadcast_to(np.zeros(1), shape)
+
+
 def _box(bound: np.ndarray, P: int) -> tuple[np.ndarray, np.ndarray]:
     # both one row broadcast over the points (no (P, m) arrays: the dense check of a
     # 10,000-waypoint path holds coefficients for half a million samples)
@@ -138,7 +143,7 @@ class JointVelocity:
 
     def coefficients(self, path, u: np.ndarray) -> Coefficients:
         a = path(u, 1)
-        z = np.zeros_like(a)
+        z = _zeros(a.shape)
         return Coefficients(a, z, z, *_box(self.vmax, len(u)))
 
     def toppra_constraint(self):
@@ -157,7 +162,7 @@ class JointAcceleration:
 
     def coefficients(self, path, u: np.ndarray) -> Coefficients:
         a = path(u, 1)
-        return Coefficients(a, path(u, 2), np.zeros_like(a), *_box(self.amax, len(u)))
+        return Coefficients(a, path(u, 2), _zeros(a.shape), *_box(self.amax, len(u)))
 
     def toppra_constraint(self):
         import toppra.constraint
@@ -177,7 +182,7 @@ class JointJerk:
 
     def coefficients(self, path, u: np.ndarray) -> Coefficients:
         a = path(u, 1)
-        return Coefficients(a, path(u, 2), np.zeros_like(a), *_box(self.jmax, len(u)), e=path(u, 3))
+        return Coefficients(a, path(u, 2), _zeros(a.shape), *_box(self.jmax, len(u)), e=path(u, 3))
 
 
 class JointTorque:
@@ -244,10 +249,14 @@ def values(limit_order: int, cf: Coefficients, sd: np.ndarray, sdd: np.ndarray,
     """The limited quantity at points with path speed ``sd``, acceleration ``sdd`` and jerk
     ``sddd`` (order 3 only), shape (P, m)."""
     if limit_order == 1:
-        return cf.a * sd[:, None] + cf.c
-    if limit_order == 2:
-        return cf.a * sdd[:, None] + cf.b * (sd**2)[:, None] + cf.c
-    return cf.a * sddd[:, None] + 3.0 * cf.b * (sd * sdd)[:, None] + cf.e * (sd**3)[:, None] + cf.c
+        v = cf.a * sd[:, None]
+    elif limit_order == 2:
+        v = cf.a * sdd[:, None] + cf.b * (sd**2)[:, None]
+    else:
+        v = cf.a * sddd[:, None] + 3.0 * cf.b * (sd * sdd)[:, None] + cf.e * (sd**3)[:, None]
+    if not cf._scales[4]:  # a value at rest (gravity torque)
+        v += cf.c
+    return v
 
 
 def ratios(limit_order: int, cf: Coefficients, sd, sdd, shifted: bool = False, sddd=None) -> np.ndarray:
@@ -699,7 +708,7 @@ def _pieces(law, knots: np.ndarray):
 
 
 def dense_check(path, law, limits: Sequence[Limit], points: int, cache: dict | None = None,
-                chunk: int = 100_000) -> LimitCheck:
+                chunk: int = 20_000) -> LimitCheck:
     """Worst limit ratios over a sampling that resolves both the path and the time law.
 
     The path parameter range is cut at every node of the time law and every
