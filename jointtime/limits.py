@@ -158,6 +158,11 @@ class Limits:
         if self.position is None:
             return
         lo, hi = self.position
+        enclosure = getattr(path, "position_enclosure", None)
+        if enclosure is not None:
+            cmin, cmax = enclosure()
+            if np.all(cmin >= lo) and np.all(cmax <= hi):
+                return
         (qmin, umin), (qmax, umax) = path.position_extremes()
         over, under = qmax - hi, lo - qmin
         j = int(np.argmax(np.maximum(over, under)))

@@ -580,6 +580,17 @@ class JointPath(_PathBase):
                    deviation_bound=float(bound.max(initial=0.0)))
         return path, spans
 
+    def position_enclosure(self):
+        """``(lower, upper)`` per joint, shape (dof,): bounds the path never leaves.
+
+        A B-spline lies in the convex hull of its coefficients, so their range per
+        joint encloses the path; cheap, and tight enough to settle most position
+        checks without :meth:`position_extremes`' root finding.
+        """
+        sp = self._spline
+        c = sp.c[: len(sp.t) - sp.k - 1]  # (entries past that count are not used by the spline)
+        return c.min(axis=0), c.max(axis=0)
+
     def position_extremes(self):
         """``((qmin, u_of_min), (qmax, u_of_max))`` per joint over the whole path, each shape (dof,).
 

@@ -65,3 +65,18 @@ def test_evaluation_outside_interval_and_bad_order():
         path([0.5], order=4)
     assert path(0.5).shape == (1, 1)
     assert path(np.empty(0)).shape == (0, 1)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_position_enclosure_contains_the_path_and_its_exact_extremes(seed):
+    """The coefficient hull (the position check's shortcut) encloses a dense sampling, and
+    the exact extremes lie on the sampled curve's range to within its resolution."""
+    rng = np.random.default_rng([5, seed])
+    W = rng.uniform(-2, 2, size=(int(rng.integers(2, 9)), 6))
+    path = JointPath.from_waypoints(W, max_deviation=0.05 if seed % 2 else None)
+    q = path(np.linspace(*path.interval, 20001))
+    lo, hi = path.position_enclosure()
+    assert np.all(lo <= q.min(axis=0) + 1e-12) and np.all(hi >= q.max(axis=0) - 1e-12)
+    (qmin, _), (qmax, _) = path.position_extremes()
+    assert np.all(lo <= qmin + 1e-12) and np.all(qmax <= hi + 1e-12)
+    assert np.allclose(qmin, q.min(axis=0), atol=1e-6) and np.allclose(qmax, q.max(axis=0), atol=1e-6)
