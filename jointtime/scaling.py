@@ -63,7 +63,12 @@ def make_grid(u0: float, uf: float, segments: int, end_cells: tuple, grading: fl
     h = (uf - u0) / segments
     nodes = [np.linspace(u0, uf, segments + 1)]
     for end, sign, h_end in ((u0, 1.0, end_cells[0]), (uf, -1.0, end_cells[1])):
-        if h_end is None or h_end >= h:
+        if h_end is None or np.isclose(h_end, h, rtol=1e-9, atol=0.0):
+            continue
+        if h_end > h:  # a first cell longer than the uniform ones (a jerk-limited rest ramp)
+            inner = np.abs(nodes[0] - end) < h_end * (1.0 + 1e-9)  # (a node at h_end itself too)
+            nodes[0] = np.r_[end, nodes[0][~inner]]
+            nodes.append(np.array([end + sign * h_end]))
             continue
         coarse = max(h_end, min(ramp, h))
         n1 = int(np.ceil(np.log(h / coarse) / np.log(grading)))

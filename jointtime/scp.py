@@ -773,8 +773,17 @@ def _warm_up(st: _State) -> bool:
     return True
 
 
-def _refine(st: _State, prob: _Problem, refine_above: float, points: int) -> bool:
-    """Step 4: dense check of a feasible iterate; refine the cells that exceed a limit."""
+def _refine(st: _State, prob: _Problem, refine_above: float, points: int, headroom: float = 0.0) -> bool:
+    """Step 4: dense check of a feasible iterate; refine the cells that exceed a limit.
+
+    The cells' bounds are divided by the excess seen times ``1 + headroom``.  With
+    moving ends no uniform slow-down can remove what is left at the end, so every
+    excess must go by refinement; tightening by the excess alone lands the next
+    iterate on the new bound, where it overshoots between the points again by a
+    little less, round after round.  A headroom as large as the excess the slow-down
+    removes rest-to-rest (``refine_above``) ends that in one or two rounds at the
+    same cost in duration.
+    """
     _, worst, where = _checked(st, prob, points)
     if not (worst > 1 + refine_above).any():
         return False
@@ -783,7 +792,7 @@ def _refine(st: _State, prob: _Problem, refine_above: float, points: int) -> boo
     # measured shorter on 50 of 50 Panda paths, median 0.011 %)
     bad = np.flatnonzero(worst > 1)
     st.refinements += 1
-    prob.refine(bad, where[bad], worst[bad])
+    prob.refine(bad, where[bad], worst[bad] * (1.0 + headroom))
     st.feasible = False
     return True
 
@@ -857,7 +866,8 @@ def solve(path, limits, method: str, opts: Options, boundary) -> tuple:
         # a converged iterate is checked as densely as retime's final gate will
         # check it, so that the gate finds nothing the refinement could still fix
         points = gate_points if converged else opts.check_points
-        if st.feasible and st.refinements < opts.max_refinements and _refine(st, prob, refine_above, points):
+        if st.feasible and st.refinements < opts.max_refinements and \
+                _refine(st, prob, refine_above, points, 0.0 if can_scale else opts.refine_above):
             continue  # 4. refined: the iterate is no longer feasible at the new points
         if not converged:  # 5. decide
             continue

@@ -55,3 +55,18 @@ def test_grid_is_refined_towards_resting_ends_only():
     h = np.diff(g)
     assert h[0] <= 1e-3 and h[-1] == pytest.approx(0.1)
     assert np.all(np.diff(g) > 0)
+
+
+@pytest.mark.parametrize("ends", [(0.25, None), (None, 0.3), (0.25, 1e-3), (0.1 + 1e-12, 0.45)])
+def test_grid_first_cell_longer_than_a_uniform_one(ends):
+    """A jerk-limited rest ramp can be longer than a uniform cell: it is then one cell of
+    exactly that length, followed by the uniform cells beyond it."""
+    g = make_grid(0.0, 1.0, 10, ends, 1.25, ramp=2e-4)
+    h = np.diff(g)
+    assert g[0] == 0.0 and g[-1] == 1.0 and np.all(h > 0)
+    for end, cell in ((ends[0], h[0]), (ends[1], h[-1])):
+        if end is not None and end > 0.1:
+            assert cell == pytest.approx(end, rel=1e-9)
+    assert h.max() <= max(0.1, *(e for e in ends if e is not None)) * (1 + 1e-9)
+    # no sliver cells: the graded chain's cells are (1 - 1 / 1.25) of their distance to the end
+    assert h.min() >= 0.2 * min([1e-3] + [e for e in ends if e is not None]) * (1 - 1e-9)
