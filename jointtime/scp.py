@@ -340,12 +340,17 @@ class _Problem:
     def _initial_samples(self):
         """Sample points ``(seg, tau)``, cell by cell: the start node and ``interior_points``
         evenly spaced inside each exponential cell (the end node too where the next cell is
-        not one, or without continuity), distances 1 .. 0.01 of a ramp from its resting end."""
+        not one, without continuity, or with jerk limits), distances 1 .. 0.01 of a ramp
+        from its resting end."""
         p, n = self.param, self.opts.interior_points
         cells = np.arange(p.N)
         exp = p.kind == EXP
         nxt_exp = np.r_[exp[1:], False]
-        ends = exp & (~nxt_exp if p.continuous else True)
+        # a node's sample serves both cells where the limited quantity is continuous
+        # there; it is not where k jumps ("discontinuous") or k' jumps (jerk, order 3:
+        # the jerk has a one-sided value at each end of every cell)
+        one_sided = not p.continuous or any(lim.order == 3 for lim in self.limits)
+        ends = exp & (True if one_sided else ~nxt_exp)
         d = np.array([1.0, 0.75, 0.5, 0.25, 0.1, 0.01])  # ramps: 0 itself is trivially feasible
         groups = [(cells[exp], np.arange(n + 1) / (n + 1)),
                   (cells[ends], np.ones(1)),

@@ -124,3 +124,13 @@ def test_jerk_with_moving_ends(seed):
     assert np.allclose(sd, speed, rtol=1e-6) and np.abs(sdd).max() <= 1e-6 * max(speed) ** 2 / path.length
     assert jerk_ratio_by_finite_differences(traj, FRANKA_JERK) <= 1 + JERK_TOL
     assert max(motion_ratios(traj, PANDA.limits.velocity, PANDA.limits.acceleration)) <= 1 + TOL["limit"]
+
+
+def test_binding_jerk_is_reached(jerk_cases):
+    """A motion that jerk limits slow down must use them: its peak jerk (by finite
+    differences) reaches the limit.  A profile slowed down uniformly after the SCP (as when
+    the jerk between sample points was left unconstrained at the cells' end nodes) has
+    peak jerk ``s^3`` of the limit: 0.84 slower gave 0.59."""
+    for seed, f, jmax, path, free, traj in jerk_cases:
+        if traj.duration > 1.01 * free.duration:
+            assert jerk_ratio_by_finite_differences(traj, jmax) >= 0.99, (seed, f)
