@@ -260,8 +260,14 @@ class _Problem:
         self.Lq, self.lcq, self.wq = self.param.time_quadrature()
         self.l_reach = self._reachable_speed()
         self._dense_cache: dict = {}
+        # every cell's bounds relative to the limits (refinement lowers them).  With a moving
+        # end no uniform slow-down can take back an excess between the sample points, so
+        # the bounds start that much (refine_above) inside the limits, as much as the
+        # slow-down would cost rest-to-rest
+        moving = sd0 > 0 or sdf > 0
+        self.cell_margin = np.full(self.param.N, 1.0 - opts.refine_above if moving else 1.0)
         seg, tau = self._initial_samples()
-        self.pts = self._points(seg, tau, np.ones(len(seg)))
+        self.pts = self._points(seg, tau, self.cell_margin[seg])
         self._paper = None
         self._gram = None
 
@@ -393,10 +399,9 @@ class _Problem:
         kind, h = p.kind[cells], p.h[cells]
         tau = np.where(kind == RAMP_START, np.maximum(tau, 0.01 * h),
                        np.where(kind == RAMP_END, np.minimum(tau, 0.99 * h), tau))
-        factor = np.ones(self.param.N)
-        factor[cells] = 1.0 / worst
-        margin = np.r_[self.pts.margin * factor[self.pts.seg], factor[cells]]
-        self.pts = self._points(np.r_[self.pts.seg, cells], np.r_[self.pts.tau, tau], margin, self.pts)
+        self.cell_margin[cells] /= worst  # the new points get their cell's bounds too
+        seg = np.r_[self.pts.seg, cells]
+        self.pts = self._points(seg, np.r_[self.pts.tau, tau], self.cell_margin[seg], self.pts)
 
     def rows(self, lin, slack=None) -> Rows:
         """All rows of all limits, linearised at ``lin = (l, k)`` at the points."""

@@ -260,4 +260,7 @@ def test_jerk_limits_held(tmp_path, capsys, panda, waypoints):
     check_written(s, waypoints, panda.limits, DT)
     mean_jerk = np.diff(s.qdd, axis=0) / np.diff(s.t)[:, None]
     ratio = np.abs(mean_jerk / (0.1 * panda.jerk)).max()
-    assert 0.9 < ratio <= 1 + TOL["limit"]
+    # the lower bound: the limit is used, not just held (a motion slowed down as a whole
+    # reads far below); the jerk peaks at the time law's nodes, narrower than a step
+    # here (0.988 of the limit at 0.01 ms resolution, 0.886 as a 2 ms mean)
+    assert 0.85 < ratio <= 1 + TOL["limit"]
