@@ -7,7 +7,9 @@ curve at each end, zero path acceleration there.  A case is kept when TOPP-RA
 kept case has a motion with some room.  Reports how many retime, the duration against
 TOPP-RA with the same end speeds, and the wall time against the same path
 rest-to-rest.  A second part puts both ends at ``1e-6`` of the limit curve and
-compares with rest-to-rest.
+compares with rest-to-rest.  A third retimes Panda paths under libfranka's jerk
+limits (``robot.controller_limits``) with both ends at 0.3, 0.1, 0.03, 0.01 and 0.001
+of the limit curve, and counts the valid motions.
 
     python comparisons/moving_ends.py [--quick] [--cases 60]
 """
@@ -79,6 +81,21 @@ def main(argv=None) -> int:
                          ratio_rest=traj.duration / rest.duration if ok else None, wall=t_move, wall_rest=t_rest))
         print("tiny", k, name, "ok" if ok else tiny[-1]["error"][:160],
               f"{tiny[-1]['ratio_rest']:.5f}" if ok else "", flush=True)
+    # jerk limits with moving ends (Panda: libfranka's jerk)
+    panda = robot("panda")
+    jerk_paths = [path for name, path, _, _ in make_cases(16 if not args.quick else 4, 11) if name == "panda"]
+    jerk_rows = []
+    for frac in (0.3, 0.1, 0.03, 0.01, 0.001):
+        for k, path in enumerate(jerk_paths):
+            lim = panda.controller_limits
+            sd0 = frac * limit_speed(path, lim, path.interval[0])
+            sdf = frac * limit_speed(path, lim, path.interval[1])
+            traj, t_move = timed(retime, path, lim, start_velocity=sd0, end_velocity=sdf)
+            ok = isinstance(traj, jointtime.Trajectory)
+            jerk_rows.append(dict(fraction=frac, case=k, ok=ok, wall=t_move,
+                                  error=None if ok else f"{type(traj).__name__}: {traj}"))
+        got = [r for r in jerk_rows if r["fraction"] == frac]
+        print("jerk", frac, sum(r["ok"] for r in got), "of", len(got), flush=True)
     ok = [r for r in rows if r["ok"]]
     rt = np.array([r["ratio_toppra"] for r in ok])
     wall = np.array([r["wall"] for r in rows])
@@ -94,11 +111,15 @@ def main(argv=None) -> int:
         f"- ends at 1e-6 of the limit curve: {len(tr)} of {len(tiny)} valid; duration / rest-to-rest "
         + (f"median {np.median(tr):.5f}, range {tr.min():.5f}-{tr.max():.5f}" if len(tr) else "n/a"),
     ]
+    counts = ", ".join(f"{sum(r['ok'] for r in jerk_rows if r['fraction'] == f)} of "
+                       f"{sum(r['fraction'] == f for r in jerk_rows)} at {f:g}"
+                       for f in dict.fromkeys(r["fraction"] for r in jerk_rows))
+    lines.append(f"- with libfranka's jerk limits (Panda), ends at a fraction of the limit curve: {counts}")
     fails = [r for r in rows + tiny if not r["ok"]]
     if fails:
         lines += ["", "Failures:", ""] + [f"- case {r['case']} ({r['robot']}): {r['error'][:300]}" for r in fails]
     write_text(args.out / "moving_ends.md", "\n".join(lines) + "\n")
-    write_json(args.out / "moving_ends.json", {"cases": rows, "tiny": tiny})
+    write_json(args.out / "moving_ends.json", {"cases": rows, "tiny": tiny, "jerk": jerk_rows})
     print("\n".join(lines))
     return 0
 
