@@ -117,7 +117,8 @@ t0 = time.perf_counter()
 path = jointtime.JointPath.from_waypoints(w)
 t1 = time.perf_counter()
 try:
-    traj = jointtime.retime(path, robot.limits)
+    # velocity and acceleration only: a walk of 10,000 steps leaves the joint ranges
+    traj = jointtime.retime(path, jointtime.Limits(robot.limits.velocity, robot.limits.acceleration))
 except jointtime.JointtimeError as e:
     print(f"  retime raised {type(e).__name__} after {time.perf_counter() - t1:.1f} s: {e}")
     traj = None

@@ -520,7 +520,9 @@ def test_stress_10000_cases():
 
 @pytest.mark.stress
 def test_10000_waypoints_on_the_panda():
-    """A planner's dense output (random walk, 0.01 rad steps): valid, within 5 minutes and 2 GB (README: 230 s, 1.4 GB)."""
+    """A planner's dense output (random walk, 0.01 rad steps): valid, within 60 s and 1.2 GB
+    (README: about 20 s and 0.78 GB alone on a quiet 2-core machine; the margin is for a
+    loaded one)."""
     import resource
 
     rng = np.random.default_rng(0)
@@ -528,11 +530,12 @@ def test_10000_waypoints_on_the_panda():
     w = rb.random_waypoints(1, rng) + np.cumsum(rng.normal(scale=0.01, size=(10_000, 7)), axis=0)
     t0 = time.perf_counter()
     path = JointPath.from_waypoints(w)
-    traj = retime(path, rb.limits)
+    # velocity and acceleration only: a walk of 10,000 steps leaves the joint ranges
+    traj = retime(path, Limits(rb.limits.velocity, rb.limits.acceleration))
     elapsed = time.perf_counter() - t0
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e6  # [GB] (Linux reports kB)
     print(f"\n10,000 waypoints: {elapsed:.1f} s, max RSS {rss:.2f} GB, status {traj.info.status!r}")
     case = Case(0, "panda", "walk", w, rb.limits.velocity, rb.limits.acceleration)
     fails, ratio = check_trajectory(case, path, traj, 200_001)
     assert not fails and ratio <= 1 + TOL["limit"]
-    assert elapsed < 300 and rss < 2.0
+    assert elapsed < 60 and rss < 1.2
