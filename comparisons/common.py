@@ -92,9 +92,13 @@ def provenance(script: str, argv) -> str:
     import toppra  # noqa: F401  (version via metadata)
     from importlib.metadata import version
 
+    from jointtime.cli import COMPARISONS, EXTRA_COMPARISONS
+
+    name = Path(script).stem
+    flags = (" --all" if name in EXTRA_COMPARISONS else "") + (" --quick" if "--quick" in argv else "")
+    also = f" (or `jointtime compare{flags}`)" if name in COMPARISONS + EXTRA_COMPARISONS else ""
     return "\n".join([
-        f"Produced by `{command_line(script, argv)}` "
-        f"(or `jointtime compare{' --quick' if '--quick' in argv else ''}`).",
+        f"Produced by `{command_line(script, argv)}`{also}.",
         "",
         f"- jointtime commit: `{library_version()}`; toppra {version('toppra')}, piqp {version('piqp')}, "
         f"numpy {np.__version__}, Python {platform.python_version()}",

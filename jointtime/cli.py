@@ -71,6 +71,9 @@ def demo(out: Path, robot_name: str = "panda") -> dict:
 
 
 COMPARISONS = ("paper_figures", "head_to_head", "benchmark", "scaling", "grid_study")
+#: run by ``jointtime compare --all`` as well: the later issues' studies; ``jerk`` needs the
+#: ``compare`` extra (copp-py), ``planners`` the ``roboplan`` one, ``batch_throughput`` ``dask``
+EXTRA_COMPARISONS = ("moving_ends", "torque", "jerk", "planners", "batch_throughput")
 
 
 def comparisons_dir() -> Path:
@@ -83,10 +86,10 @@ def comparisons_dir() -> Path:
         "no comparisons/ folder found (run `jointtime compare` from a checkout of the repository)")
 
 
-def compare(quick: bool = False, only=None, out: Path | None = None) -> int:
+def compare(quick: bool = False, only=None, out: Path | None = None, everything: bool = False) -> int:
     """Run the comparison scripts one after the other, each in its own process."""
     d = comparisons_dir()
-    names = list(only or COMPARISONS)
+    names = list(only or (COMPARISONS + EXTRA_COMPARISONS if everything else COMPARISONS))
     failed = []
     for name in names:
         cmd = [sys.executable, str(d / f"{name}.py")] + (["--quick"] if quick else [])
@@ -394,7 +397,9 @@ def main(argv=None) -> int:
     c = sub.add_parser("compare", help="run the comparisons/ scripts (results in comparisons/results/)")
     c.add_argument("--quick", action="store_true",
                    help="a small subset (few paths), written to comparisons/results/quick/")
-    c.add_argument("--only", nargs="+", choices=COMPARISONS, help="run only these comparisons")
+    c.add_argument("--only", nargs="+", choices=COMPARISONS + EXTRA_COMPARISONS, help="run only these comparisons")
+    c.add_argument("--all", action="store_true", dest="everything",
+                   help=f"also {', '.join(EXTRA_COMPARISONS)} (about an hour; extras compare, roboplan, dask)")
     c.add_argument("--out", type=Path, default=None, help="write every output here instead")
     args = parser.parse_args(argv)
     previous = None
@@ -421,7 +426,7 @@ def main(argv=None) -> int:
     if args.command == "demo":
         demo(args.out, args.robot)
     elif args.command == "compare":
-        return compare(args.quick, args.only, args.out)
+        return compare(args.quick, args.only, args.out, args.everything)
     return 0
 
 
