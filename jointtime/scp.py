@@ -671,6 +671,7 @@ class _State:
     t_model: float = 0.0
     t_check: float = 0.0
     warmed_up: bool = False  # eq. (28) was run first (see _warm_up)
+    rejected: int = 0  # consecutive QP steps the line search refused (see _accept)
     checked: tuple | None = None  # (x, points, dense check result) of the last dense check
     history: list = field(default_factory=list)
     durations: list = field(default_factory=list)
@@ -727,12 +728,18 @@ def _accept(st: _State, prob: _Problem, x_qp: np.ndarray) -> None:
     """Step 3: the new iterate; a line search on the true time once feasible in phase "time",
     and back towards a feasible iterate if the step left the limits at the points."""
     x_new = x_qp
+    alpha = 1.0
     if st.feasible and st.phase == "time":
         T_old = prob.time(st.x)
         for alpha in (1.0, 0.5, 0.25, 0.125, 0.0):
             x_new = st.x + alpha * (x_qp - st.x)
             if prob.time(x_new) <= T_old:
                 break
+    # a step the line search refused entirely is not convergence: the rows were
+    # linearised too conservatively around this iterate (an order-3 secant as wide as a
+    # long last step can exclude the iterate itself); the next linearisation, around
+    # the same point after a zero step, is the tight one
+    st.rejected = st.rejected + 1 if alpha == 0.0 and not np.array_equal(x_qp, st.x) else 0
     feasible = not st.elastic and prob.ratio_at_points(x_new) <= 1 + 1e-6
     if st.feasible and not feasible:
         # only rows linearised by a tangent of a convex function (order 3, far from
@@ -871,7 +878,8 @@ def solve(path, limits, method: str, opts: Options, boundary) -> tuple:
             _warm_up(st)
         obj = st.history[-1]
         tol = opts.tol if st.phase == opts.objective else 10 * opts.tol  # (28) only warms up "time"
-        converged = st.feasible and st.prev is not None and abs(obj - st.prev) <= tol * max(abs(obj), 1e-12)
+        converged = st.feasible and st.prev is not None and abs(obj - st.prev) <= tol * max(abs(obj), 1e-12) \
+            and st.rejected != 1  # (twice in a row: no descent from here)
         st.prev = obj
         # a converged iterate is checked as densely as retime's final gate will
         # check it, so that the gate finds nothing the refinement could still fix
