@@ -17,7 +17,9 @@ The loop (:func:`solve`) reads as its steps; its state is one :class:`_State`:
    sample points, so every feasible iterate is checked densely inside every
    cell; where a limit is exceeded, the worst point becomes a new sample
    point, the cell's bounds are tightened by the excess, and the loop goes on;
-5. **decide**: converged (objective change below ``tol``) or not.
+5. **decide**: converged (objective change below ``tol`` after a step the line
+   search took; a refused step is followed by one more linearisation around the
+   same point) or not.
 
 Exits, each with its status in :class:`ScpInfo`: ``"converged"``,
 ``"max_iterations"`` (the last feasible iterate), ``"stopped early: ..."`` (a
