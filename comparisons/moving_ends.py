@@ -82,12 +82,11 @@ def main(argv=None) -> int:
         print("tiny", k, name, "ok" if ok else tiny[-1]["error"][:160],
               f"{tiny[-1]['ratio_rest']:.5f}" if ok else "", flush=True)
     # jerk limits with moving ends (Panda: libfranka's jerk)
-    panda = robot("panda")
+    lim = robot("panda").controller_limits
     jerk_paths = [path for name, path, _, _ in make_cases(16 if not args.quick else 4, 11) if name == "panda"]
     jerk_rows = []
     for frac in (0.3, 0.1, 0.03, 0.01, 0.001):
         for k, path in enumerate(jerk_paths):
-            lim = panda.controller_limits
             sd0 = frac * limit_speed(path, lim, path.interval[0])
             sdf = frac * limit_speed(path, lim, path.interval[1])
             traj, t_move = timed(retime, path, lim, start_velocity=sd0, end_velocity=sdf)

@@ -93,10 +93,15 @@ class Coefficients:
         return self.c - self.lo
 
     @cached_property
+    def c_zero(self) -> bool:
+        """No value at rest (``c = 0``): everything but gravity torque."""
+        return not np.any(self.c)
+
+    @cached_property
     def _scales(self):
         """``(1/hi, 1/lo, 1/up, -1/down, c is zero)``: ratios as products (one pass cheaper than
         divisions, and an infinite bound gives an exact 0)."""
-        c_zero = not np.any(self.c)
+        c_zero = self.c_zero
         inv_hi, inv_lo = _reciprocal(self.hi), _reciprocal(self.lo)
         if c_zero:  # up = hi, down = -lo
             return inv_hi, inv_lo, inv_hi, inv_lo, True
@@ -254,7 +259,7 @@ def values(limit_order: int, cf: Coefficients, sd: np.ndarray, sdd: np.ndarray,
         v = cf.a * sdd[:, None] + cf.b * (sd**2)[:, None]
     else:
         v = cf.a * sddd[:, None] + 3.0 * cf.b * (sd * sdd)[:, None] + cf.e * (sd**3)[:, None]
-    if not cf._scales[4]:  # a value at rest (gravity torque)
+    if not cf.c_zero:  # a value at rest (gravity torque)
         v += cf.c
     return v
 
@@ -750,7 +755,7 @@ def dense_check(path, law, limits: Sequence[Limit], points: int, cache: dict | N
             v_all = values(lim.order, cf, sd, sdd, sddd)
             true = _ratios_of(v_all, cf, shifted=False)
             # no value at rest (c = 0): the shifted bounds are the true ones
-            shifted = true if cf._scales[4] else _ratios_of(v_all, cf, shifted=True)
+            shifted = true if cf.c_zero else _ratios_of(v_all, cf, shifted=True)
             p, j = np.unravel_index(int(np.argmax(true)), true.shape)
             if true[p, j] > best[lim.name][0]:
                 v = float(v_all[p, j])

@@ -234,7 +234,7 @@ class _Problem:
         self.path, self.limits, self.opts, self.boundary = path, limits, opts, boundary
         ends = np.array([0.0, 1.0])
         _, alpha_ends = _order2_caps(limits, path, ends)
-        ramps = self._ramp_lengths(ends, alpha_ends)
+        ramps, self.path_jerk = self._ramp_lengths(ends, alpha_ends)
 
         def end_cell(end, sd, sdd, alpha, ramp):
             """The first cell at an end: the rest ramp, or at a moving end the distance over
@@ -264,10 +264,11 @@ class _Problem:
         self._dense_cache: dict = {}
         # every cell's bounds relative to the limits (refinement lowers them).  With a moving
         # end no uniform slow-down can take back an excess between the sample points, so
-        # the bounds start that much (refine_above) inside the limits, as much as the
-        # slow-down would cost rest-to-rest
-        moving = sd0 > 0 or sdf > 0
-        self.cell_margin = np.full(self.param.N, 1.0 - opts.refine_above if moving else 1.0)
+        # the bounds start ``headroom`` (refine_above) inside the limits, as much as the
+        # slow-down would cost rest-to-rest, and every refinement keeps that much more
+        self.moving = sd0 > 0 or sdf > 0
+        self.headroom = opts.refine_above if self.moving else 0.0
+        self.cell_margin = np.full(self.param.N, 1.0 - self.headroom)
         seg, tau = self._initial_samples()
         self.pts = self._points(seg, tau, self.cell_margin[seg])
         self._paper = None
@@ -304,9 +305,9 @@ class _Problem:
         good = d[ok[np.searchsorted(dist, d)]]
         return float(good.max()) if good.size else float(d[0])
 
-    def _ramp_lengths(self, ends: np.ndarray, alpha: np.ndarray) -> np.ndarray:
+    def _ramp_lengths(self, ends: np.ndarray, alpha: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Length of the rest ramp at each end: ``ramp_fraction``, or as far as a jerk-limited
-        start goes.
+        start goes; and that path jerk ``j`` at each end (``inf`` without jerk limits).
 
         The ramp has constant path jerk ``j`` (``udot ~ dist^(2/3)``), which is exactly
         how a jerk-limited motion leaves rest.  It lasts until the path acceleration
@@ -318,18 +319,16 @@ class _Problem:
         """
         out = np.full(2, self.opts.ramp_fraction)
         jerk = [lim for lim in self.limits if lim.order == 3]
-        self.path_jerk = np.full(2, np.inf)  # the path jerk the order-3 limits allow at each end
         if not jerk:
-            return out
+            return out, np.full(2, np.inf)
         cfs = [lim.coefficients(self.path, ends) for lim in self.limits]
         with np.errstate(divide="ignore", invalid="ignore"):
             j = np.min([np.where(np.abs(cf.a) > 1e-14, np.minimum(cf.up, cf.down) / np.abs(cf.a), np.inf).min(axis=1)
                         for lim, cf in zip(self.limits, cfs) if lim.order == 3], axis=0)
-            self.path_jerk = j
             s = np.exp(_order1_cap(self.limits, cfs))
             reach = np.minimum(alpha**3 / (6.0 * j**2), (2.0 * s) ** 1.5 / (6.0 * np.sqrt(j)))
         reach = np.where(np.isfinite(reach), reach, 0.0)
-        return np.clip(reach, self.opts.ramp_fraction, 0.2)
+        return np.clip(reach, self.opts.ramp_fraction, 0.2), j
 
     def _reachable_speed(self) -> float:
         """``log`` of a path speed the motion cannot exceed, times e (a finite cap where the
@@ -391,7 +390,10 @@ class _Problem:
         Between sample points a limit overshoots by about the curvature of the
         profile times the spacing squared, which changes little from one
         iteration to the next; dividing the cell's bounds by the overshoot just
-        seen removes most of it in one round, the new point the rest.
+        seen removes most of it in one round, the new point the rest.  With a moving
+        end the bounds are divided by the overshoot times ``1 + headroom``: by the
+        overshoot alone the next iterate lands on the new bound and overshoots between
+        the points again by a little less, round after round.
         """
         p = self.param
         # a ramp's sample points keep a distance from its resting end (the map of l
@@ -401,7 +403,7 @@ class _Problem:
         kind, h = p.kind[cells], p.h[cells]
         tau = np.where(kind == RAMP_START, np.maximum(tau, 0.01 * h),
                        np.where(kind == RAMP_END, np.minimum(tau, 0.99 * h), tau))
-        self.cell_margin[cells] /= worst  # the new points get their cell's bounds too
+        self.cell_margin[cells] /= worst * (1.0 + self.headroom)  # new points get their cell's bounds too
         seg = np.r_[self.pts.seg, cells]
         self.pts = self._points(seg, np.r_[self.pts.tau, tau], self.cell_margin[seg], self.pts)
 
@@ -792,17 +794,8 @@ def _warm_up(st: _State) -> bool:
     return True
 
 
-def _refine(st: _State, prob: _Problem, refine_above: float, points: int, headroom: float = 0.0) -> bool:
-    """Step 4: dense check of a feasible iterate; refine the cells that exceed a limit.
-
-    The cells' bounds are divided by the excess seen times ``1 + headroom``.  With
-    moving ends no uniform slow-down can remove what is left at the end, so every
-    excess must go by refinement; tightening by the excess alone lands the next
-    iterate on the new bound, where it overshoots between the points again by a
-    little less, round after round.  A headroom as large as the excess the slow-down
-    removes rest-to-rest (``refine_above``) ends that in one or two rounds at the
-    same cost in duration.
-    """
+def _refine(st: _State, prob: _Problem, refine_above: float, points: int) -> bool:
+    """Step 4: dense check of a feasible iterate; refine the cells that exceed a limit."""
     _, worst, where = _checked(st, prob, points)
     if not (worst > 1 + refine_above).any():
         return False
@@ -811,7 +804,7 @@ def _refine(st: _State, prob: _Problem, refine_above: float, points: int, headro
     # measured shorter on 50 of 50 Panda paths, median 0.011 %)
     bad = np.flatnonzero(worst > 1)
     st.refinements += 1
-    prob.refine(bad, where[bad], worst[bad] * (1.0 + headroom))
+    prob.refine(bad, where[bad], worst[bad])
     st.feasible = False
     return True
 
@@ -840,7 +833,7 @@ def solve(path, limits, method: str, opts: Options, boundary) -> tuple:
     t_guess = prob.time(st.x)
     gate_points = max(opts.check_points, DENSE_POINTS)
     # a uniform slow-down would break moving boundary states, so refine fully there
-    can_scale = boundary[0] == 0 and boundary[2] == 0
+    can_scale = not prob.moving
     refine_above = opts.refine_above if can_scale else 1e-7
 
     def fail(what: str):
@@ -886,8 +879,7 @@ def solve(path, limits, method: str, opts: Options, boundary) -> tuple:
         # a converged iterate is checked as densely as retime's final gate will
         # check it, so that the gate finds nothing the refinement could still fix
         points = gate_points if converged else opts.check_points
-        if st.feasible and st.refinements < opts.max_refinements and \
-                _refine(st, prob, refine_above, points, 0.0 if can_scale else opts.refine_above):
+        if st.feasible and st.refinements < opts.max_refinements and _refine(st, prob, refine_above, points):
             continue  # 4. refined: the iterate is no longer feasible at the new points
         if not converged:  # 5. decide
             continue
