@@ -225,6 +225,56 @@ def _jerk_start(dist: np.ndarray, sd: float, j: float) -> np.ndarray:
     return sd + 0.5 * j * t**2
 
 
+def _ramp_jerk(ramp: np.ndarray, alpha: np.ndarray, speed: np.ndarray) -> np.ndarray:
+    """Path jerk of a rest ramp of length ``ramp`` that ends at the path acceleration
+    ``alpha`` or at the speed ``speed``, whichever comes first.
+
+    ``udot = v (d / ramp)^(2/3)`` takes ``t = 3 ramp / v`` over the ramp, so its jerk
+    is ``j = 2 v / t^2 = 2 v^3 / (9 ramp^2)``, and its acceleration at the inner end
+    is ``2 v^2 / (3 ramp)``, so ``v^2 <= 1.5 alpha ramp``."""
+    with np.errstate(invalid="ignore"):
+        v = np.minimum(np.sqrt(1.5 * alpha * ramp), speed)
+        return 2.0 * v**3 / (9.0 * ramp**2)
+
+
+def _leave_like_rest_rows(pts: Points, lin, reach: np.ndarray, jerk: np.ndarray) -> Rows:
+    """Rows that make a moving end leave (or arrive) the way a rest ramp does.
+
+    A rest ramp has constant path jerk ``j`` (see :func:`_ramp_jerk`), and a
+    motion from rest with ``|udddot| <= j`` has ``d(uddot^2)/dt <= 2 j uddot``,
+    so ``uddot^2 <= 2 j udot``: in the unknowns, ``k udot^(3/2) <= sqrt(2 j)``
+    (``k = uddot / udot^2``), which the ramp meets with equality where it ends at
+    its acceleration.  The cells at a moving end have no ramp's shape; without
+    this bound a start at ``udot -> 0`` came out up to 1.5 % faster than the same
+    start from rest (the acceleration built up within a few tiny cells).  Imposed
+    within the ramp's length of a moving end (``s k``, ``s = -1`` at the final end,
+    time reversed), it makes the result continuous as ``udot_0 -> 0``.
+
+    The DC split of eq. (30) with exponent 3/2: ``1.5 l + log(s k) <= log sqrt(2 j)``,
+    ``log`` linearised by its tangent at ``K^k`` (above it, so a point meeting the
+    row meets the bound), ``K^k`` the iterate's ``s k`` between the bound at the speed
+    cap and at the iterate's speed.  The bound involves ``l`` and ``k`` only,
+    continuous at the nodes, so no one-sided samples are needed; it is a shape,
+    not a limit the controller checks, so the dense check leaves it out.
+    """
+    l, k = lin[0], lin[1]
+    parts = []
+    for end, sign in ((0, 1.0), (1, -1.0)):
+        if not np.isfinite(jerk[end]):
+            continue
+        near = pts.u <= reach[0] if end == 0 else pts.u >= 1.0 - reach[1]
+        p = np.flatnonzero(near & ~pts.pinned)
+        if not p.size:
+            continue
+        log_c = 0.5 * np.log(2.0 * jerk[end])
+        K = np.clip(sign * k[p], np.exp(log_c - 1.5 * pts.l_cap[p]), np.exp(log_c - 1.5 * np.minimum(l[p], 350.0)))
+        with np.errstate(over="ignore"):
+            score = sign * k[p] * np.exp(1.5 * l[p] - log_c)
+        parts.append(Rows(p, np.full(p.size, 1.5), sign / K,
+                          log_c - np.log(K) + 1.0 - 1.5 * pts.lc[p] - sign * pts.kc[p] / K, score))
+    return Rows.concat(parts) if parts else None
+
+
 class _Problem:
     """One method on one grid: sample points, equalities, objective pieces."""
 
@@ -235,6 +285,18 @@ class _Problem:
         ends = np.array([0.0, 1.0])
         _, alpha_ends = _order2_caps(limits, path, ends)
         ramps, self.path_jerk = self._ramp_lengths(ends, alpha_ends)
+        # a moving end leaves like a resting one: within the ramp's length, no faster than
+        # the ramp's path jerk allows (see _leave_like_rest_rows); the first guess too
+        moving = np.array([sd0 > 0, sdf > 0])
+        self.ramps, self.shape_jerk = ramps, np.full(2, np.inf)
+        if method == "continuous" and moving.any():
+            speed = np.exp(_order1_cap(limits, [lim.coefficients(path, ends) for lim in limits]))
+            jerk = np.minimum(_ramp_jerk(ramps, alpha_ends, speed), self.path_jerk)
+            # (a boundary acceleration above the bound at the boundary speed raises it there)
+            given = np.maximum([sdd0, -sddf], 0.0) ** 2 / (2.0 * np.maximum([sd0, sdf], 1e-300))
+            jerk = np.where(np.isfinite(jerk), np.maximum(jerk, given), jerk)
+            self.shape_jerk = np.where(moving, jerk, np.inf)
+            self.path_jerk = np.minimum(self.path_jerk, self.shape_jerk)
 
         def end_cell(end, sd, sdd, alpha, ramp):
             """The first cell at an end: the rest ramp, or at a moving end the distance over
@@ -409,8 +471,9 @@ class _Problem:
 
     def rows(self, lin, slack=None) -> Rows:
         """All rows of all limits, linearised at ``lin = (l, k)`` at the points."""
-        return Rows.concat([cons.rows(lim.order, self.pts, cf, lin, slack)
-                            for lim, cf in zip(self.limits, self.pts.coeffs)])
+        parts = [cons.rows(lim.order, self.pts, cf, lin, slack) for lim, cf in zip(self.limits, self.pts.coeffs)]
+        shape = _leave_like_rest_rows(self.pts, lin, self.ramps, self.shape_jerk)
+        return Rows.concat(parts if shape is None else [*parts, shape])
 
     def lk(self, x):
         """``(l, k, k')`` at the sample points."""

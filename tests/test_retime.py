@@ -129,3 +129,20 @@ def test_slow_start_at_nearly_full_acceleration(robots):
     _, sd, sdd, _ = traj.path_state(np.array([0.0]))
     assert sd[0] == pytest.approx(sd0) and sdd[0] == pytest.approx(0.95 * sdd_max)
     assert max(motion_ratios(traj, robot.limits.velocity, robot.limits.acceleration)) <= 1 + TOL["limit"]
+
+
+@pytest.mark.parametrize("name, seed", [("panda", 21), ("ur5", 22), ("panda", 23)])
+def test_nearly_resting_ends_leave_like_resting_ones(robots, name, seed):
+    # the result is continuous in the boundary speed: ends at 1e-6 of the velocity
+    # limit curve take the rest-to-rest time (before the moving end's rows of the rest
+    # ramp's jerk they were up to 1.5 % faster, accelerating within a few tiny cells)
+    robot = robots[name]
+    path = random_path(robot, seed=seed, n_min=3)
+    u0, uf = path.interval
+    speed = [float(np.min(robot.limits.velocity / np.abs(path(u, 1)[0]))) for u in (u0, uf)]
+    rest = retime(path, robot.limits)
+    moving = retime(path, robot.limits, start_velocity=1e-6 * speed[0], end_velocity=1e-6 * speed[1])
+    assert moving.duration == pytest.approx(rest.duration, rel=5e-3)
+    _, sd, sdd, _ = moving.path_state(np.array([0.0, moving.duration]))
+    np.testing.assert_allclose(sd, [1e-6 * speed[0], 1e-6 * speed[1]], rtol=1e-9)
+    assert max(motion_ratios(moving, robot.limits.velocity, robot.limits.acceleration)) <= 1 + TOL["limit"]
