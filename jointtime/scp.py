@@ -225,6 +225,10 @@ def _jerk_start(dist: np.ndarray, sd: float, j: float) -> np.ndarray:
     return sd + 0.5 * j * t**2
 
 
+#: Share of a jerk-limited start's distance that a jerk-limited rest ramp covers (see _Problem._ramp_lengths).
+RAMP_SHARE = 0.25
+
+
 def _ramp_jerk(ramp: np.ndarray, alpha: np.ndarray, speed: np.ndarray) -> np.ndarray:
     """Path jerk of a rest ramp of length ``ramp`` that ends at the path acceleration
     ``alpha`` or at the speed ``speed``, whichever comes first.
@@ -372,12 +376,18 @@ class _Problem:
         start goes; and that path jerk ``j`` at each end (``inf`` without jerk limits).
 
         The ramp has constant path jerk ``j`` (``udot ~ dist^(2/3)``), which is exactly
-        how a jerk-limited motion leaves rest.  It lasts until the path acceleration
-        reaches ``alpha`` (the order-2 limits: at ``u = alpha^3 / (6 j^2)``) or the speed
-        reaches the order-1 limit ``s`` (at ``u = (2 s)^(3/2) / (6 sqrt(j))``), with ``j``
-        the path jerk the order-3 limits allow at the standstill (``bound / |a|``).  A
-        ramp shorter than ``ramp_fraction`` is not used: jerk limits that do not bind
-        leave the profile as it is without them.
+        how a jerk-limited motion leaves rest, with ``j`` the path jerk the order-3 limits
+        allow at the standstill (``bound / |a|``).  A straight-line start keeps it until
+        the path acceleration reaches ``alpha`` (the order-2 limits: at ``u = alpha^3 /
+        (6 j^2)``) or the speed reaches the order-1 limit ``s`` (at ``u = (2 s)^(3/2) /
+        (6 sqrt(j))``).  The ramp covers only the first quarter of that distance (63 % of
+        ``alpha``, 40 % of ``s``): it is one rigid shape with one unknown, so a limit that
+        binds anywhere along it (the curvature's share of the acceleration grows with the
+        speed) slows all of it, while the cells after it adapt.  Measured at a hundredth of
+        libfranka's jerk on 22 Panda paths, duration / COPP TOPP3 (1000 stations): median
+        1.048 with the whole distance, 1.013 with half, 1.011 with a quarter, 1.012 with a
+        tenth (worst 1.21, 1.09, 1.07, 1.14).  A ramp shorter than ``ramp_fraction`` is not used: jerk limits that do not
+        bind leave the profile as it is without them.
         """
         out = np.full(2, self.opts.ramp_fraction)
         jerk = [lim for lim in self.limits if lim.order == 3]
@@ -388,7 +398,7 @@ class _Problem:
             j = np.min([np.where(np.abs(cf.a) > 1e-14, np.minimum(cf.up, cf.down) / np.abs(cf.a), np.inf).min(axis=1)
                         for lim, cf in zip(self.limits, cfs) if lim.order == 3], axis=0)
             s = np.exp(_order1_cap(self.limits, cfs))
-            reach = np.minimum(alpha**3 / (6.0 * j**2), (2.0 * s) ** 1.5 / (6.0 * np.sqrt(j)))
+            reach = RAMP_SHARE * np.minimum(alpha**3 / (6.0 * j**2), (2.0 * s) ** 1.5 / (6.0 * np.sqrt(j)))
         reach = np.where(np.isfinite(reach), reach, 0.0)
         return np.clip(reach, self.opts.ramp_fraction, 0.2), j
 
