@@ -66,7 +66,10 @@ def make_grid(u0: float, uf: float, segments: int, end_cells: tuple, grading: fl
         if h_end is None or np.isclose(h_end, h, rtol=1e-9, atol=0.0):
             continue
         if h_end > h:  # a first cell longer than the uniform ones (a jerk-limited rest ramp)
-            inner = np.abs(nodes[0] - end) < h_end * (1.0 + 1e-9)  # (a node at h_end itself too)
+            # uniform nodes inside it go, and one less than h / 2 beyond it: a sliver
+            # cell next to the ramp (1e-8 of the path when the ramp ended just short of
+            # a node) made PIQP stall at the first iterate
+            inner = np.abs(nodes[0] - end) < h_end + 0.5 * h
             nodes[0] = np.r_[end, nodes[0][~inner]]
             nodes.append(np.array([end + sign * h_end]))
             continue

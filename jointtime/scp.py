@@ -225,8 +225,10 @@ def _jerk_start(dist: np.ndarray, sd: float, j: float) -> np.ndarray:
     return sd + 0.5 * j * t**2
 
 
-#: Share of a jerk-limited start's distance that a jerk-limited rest ramp covers (see _Problem._ramp_lengths).
-RAMP_SHARE = 0.25
+#: Longest jerk-limited rest ramp (of the path): a jerk-limited rest-to-rest motion along a
+#: line reverses its jerk within 1/12 of the path from each end (the double S: the first
+#: jerk phase covers ``J T^3 / 6`` of at least ``2 J T^3``)
+RAMP_CAP = 1.0 / 12.0
 
 
 def _ramp_jerk(ramp: np.ndarray, alpha: np.ndarray, speed: np.ndarray) -> np.ndarray:
@@ -372,22 +374,18 @@ class _Problem:
         return float(good.max()) if good.size else float(d[0])
 
     def _ramp_lengths(self, ends: np.ndarray, alpha: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Length of the rest ramp at each end: ``ramp_fraction``, or as far as a jerk-limited
-        start goes; and that path jerk ``j`` at each end (``inf`` without jerk limits).
+        """Length of the rest ramp at each end: ``ramp_fraction``, or as far as the first jerk
+        phase of a jerk-limited start goes; and that path jerk ``j`` (``inf`` without jerk limits).
 
         The ramp has constant path jerk ``j`` (``udot ~ dist^(2/3)``), which is exactly
         how a jerk-limited motion leaves rest, with ``j`` the path jerk the order-3 limits
-        allow at the standstill (``bound / |a|``).  A straight-line start keeps it until
-        the path acceleration reaches ``alpha`` (the order-2 limits: at ``u = alpha^3 /
-        (6 j^2)``) or the speed reaches the order-1 limit ``s`` (at ``u = (2 s)^(3/2) /
-        (6 sqrt(j))``).  The ramp covers only the first quarter of that distance (63 % of
-        ``alpha``, 40 % of ``s``): it is one rigid shape with one unknown, so a limit that
-        binds anywhere along it (the curvature's share of the acceleration grows with the
-        speed) slows all of it, while the cells after it adapt.  Measured at a hundredth of
-        libfranka's jerk on 22 Panda paths, duration / COPP TOPP3 (1000 stations): median
-        1.048 with the whole distance, 1.013 with half, 1.011 with a quarter, 1.012 with a
-        tenth (worst 1.21, 1.09, 1.07, 1.14).  A ramp shorter than ``ramp_fraction`` is not used: jerk limits that do not
-        bind leave the profile as it is without them.
+        allow at the standstill (``bound / |a|``).  Along a line the time-optimal start
+        (the double S) keeps ``+j`` until the path acceleration reaches ``alpha`` (the
+        order-2 limits: at ``dist = alpha^3 / (6 j^2)``) or, if the speed limit ``s``
+        (order 1) comes first, until half of it (at ``dist = s^(3/2) / (6 sqrt(j))``: the
+        acceleration then falls with ``-j`` over the second half), and within
+        :data:`RAMP_CAP` of the path.  A ramp shorter than ``ramp_fraction`` is not used:
+        jerk limits that do not bind leave the profile as it is without them.
         """
         out = np.full(2, self.opts.ramp_fraction)
         jerk = [lim for lim in self.limits if lim.order == 3]
@@ -398,9 +396,9 @@ class _Problem:
             j = np.min([np.where(np.abs(cf.a) > 1e-14, np.minimum(cf.up, cf.down) / np.abs(cf.a), np.inf).min(axis=1)
                         for lim, cf in zip(self.limits, cfs) if lim.order == 3], axis=0)
             s = np.exp(_order1_cap(self.limits, cfs))
-            reach = RAMP_SHARE * np.minimum(alpha**3 / (6.0 * j**2), (2.0 * s) ** 1.5 / (6.0 * np.sqrt(j)))
+            reach = np.minimum(alpha**3 / (6.0 * j**2), s**1.5 / (6.0 * np.sqrt(j)))
         reach = np.where(np.isfinite(reach), reach, 0.0)
-        return np.clip(reach, self.opts.ramp_fraction, 0.2), j
+        return np.clip(reach, self.opts.ramp_fraction, RAMP_CAP), j
 
     def _reachable_speed(self) -> float:
         """``log`` of a path speed the motion cannot exceed, times e (a finite cap where the

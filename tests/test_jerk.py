@@ -134,3 +134,38 @@ def test_binding_jerk_is_reached(jerk_cases):
     for seed, f, jmax, path, free, traj in jerk_cases:
         if traj.duration > 1.01 * free.duration:
             assert jerk_ratio_by_finite_differences(traj, jmax) >= 0.99, (seed, f)
+
+
+def double_s_duration(L, V, A, J):
+    """Time-optimal rest-to-rest motion over ``L`` with speed, acceleration and jerk bounds
+    ``V, A, J`` (the "double S" of Biagiotti & Melchiorri, Trajectory Planning for Automatic
+    Machines and Robots, 2008, sec. 3.4): the oracle for a motion along a line."""
+    def accelerate(v):  # (time, distance) from rest to speed v as fast as A and J allow
+        t = v / A + A / J if v * J >= A * A else 2.0 * np.sqrt(v / J)
+        return t, 0.5 * v * t
+    t, d = accelerate(V)
+    if 2.0 * d <= L:
+        return 2.0 * t + (L - 2.0 * d) / V
+    lo, hi = 0.0, V  # no cruise: the peak speed at which both halves just meet
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if 2.0 * accelerate(mid)[1] < L else (lo, mid)
+    return 2.0 * accelerate(hi)[0]
+
+
+@pytest.mark.parametrize("seed, scale", [(1, 1.0), (2, 1.0), (3, 1e-2), (4, 1e-3)])
+def test_motion_along_a_line_against_the_double_s(seed, scale):
+    # along a line every joint's limit is a limit on the path speed, acceleration and jerk,
+    # so the analytic optimum is the double S: no valid motion is faster, and a long
+    # jerk-limited rest ramp (at most a fifth of the path before) made short motions 1.32x it
+    lo, hi = PANDA.limits.position
+    rng = np.random.default_rng(seed)
+    q0, q1 = (lo + (hi - lo) * rng.uniform(0.2, 0.8, 7) for _ in range(2))
+    q1 = q0 + scale * (q1 - q0)
+    path = JointPath.from_waypoints([q0, q1])
+    d = np.abs(q1 - q0) / np.linalg.norm(q1 - q0)
+    for f in (1.0, 0.1, 0.01):
+        lim = Limits(PANDA.limits.velocity, PANDA.limits.acceleration, jerk=f * FRANKA_JERK)
+        best = double_s_duration(path.length, *(np.min(x / d) for x in (lim.velocity, lim.acceleration, lim.jerk)))
+        ratio = retime(path, lim).duration / best
+        assert 1.0 - 1e-6 <= ratio <= 1.2, (f, ratio)
