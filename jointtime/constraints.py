@@ -79,23 +79,24 @@ class Coefficients:
     @staticmethod
     def concat(parts: Sequence["Coefficients"]) -> "Coefficients":
         fields = ("a", "b", "c", "lo", "hi") + (("e",) if parts[0].e is not None else ())
-        return Coefficients(*(np.concatenate([getattr(p, f) for p in parts]) for f in fields))
+        return Coefficients(*(_concat([getattr(p, f) for p in parts]) for f in fields))
 
-    # cached: the dense check and the row builder read them at every iterate
+    # cached: the dense check and the row builder read them at every iterate; one row
+    # broadcast over the points (box bounds, c = 0) stays one
     @cached_property
     def up(self) -> np.ndarray:
         """Shifted upper bound ``hi - c`` (> 0)."""
-        return self.hi - self.c
+        return _rowwise(np.subtract, self.hi, self.c)
 
     @cached_property
     def down(self) -> np.ndarray:
         """Shifted lower bound magnitude ``c - lo`` (> 0)."""
-        return self.c - self.lo
+        return _rowwise(np.subtract, self.c, self.lo)
 
     @cached_property
     def c_zero(self) -> bool:
         """No value at rest (``c = 0``): everything but gravity torque."""
-        return not np.any(self.c)
+        return not np.any(self.c[:1] if _is_row(self.c) else self.c)
 
     @cached_property
     def _scales(self):
@@ -108,11 +109,32 @@ class Coefficients:
         return inv_hi, inv_lo, _reciprocal(self.up), -_reciprocal(self.down), False
 
 
+def _is_row(x: np.ndarray) -> bool:
+    """``x`` is one row broadcast over the points (the joint limits of :func:`_box`, :func:`_zeros`)."""
+    return x.ndim == 2 and x.strides[0] == 0
+
+
+def _concat(arrays: Sequence[np.ndarray]) -> np.ndarray:
+    """``np.concatenate`` along the points, which keeps one row broadcast over them a broadcast
+    (every part the same row, bit for bit): a refined 10,000-waypoint path has ~93,000 points."""
+    full = [x for x in arrays if len(x)]
+    if full and all(_is_row(x) and x.dtype == full[0].dtype for x in arrays) \
+            and all(x[0].tobytes() == full[0][0].tobytes() for x in full):
+        return np.broadcast_to(full[0][:1], (sum(len(x) for x in arrays), full[0].shape[1]))
+    return np.concatenate(arrays)
+
+
+def _rowwise(op, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """``op(x, y)``, computed once per component when both are one row broadcast over the points."""
+    if _is_row(x) and _is_row(y) and x.shape == y.shape:
+        return np.broadcast_to(op(x[:1], y[:1]), x.shape)
+    return op(x, y)
+
+
 def _reciprocal(x: np.ndarray) -> np.ndarray:
-    """``1 / x``, computed once per component when ``x`` is one row broadcast over the points
-    (the joint limits of :func:`_box`)."""
+    """``1 / x``, computed once per component when ``x`` is one row broadcast over the points."""
     with np.errstate(divide="ignore"):
-        if x.ndim == 2 and x.strides[0] == 0:
+        if _is_row(x):
             return np.broadcast_to(1.0 / x[:1], x.shape)
         return 1.0 / x
 
