@@ -43,7 +43,6 @@ lives here:
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 from functools import cached_property
 from typing import Protocol, Sequence
@@ -55,6 +54,8 @@ from .errors import InfeasibleError
 
 #: Coefficients below this are treated as "this component does not depend on udot here".
 _TINY = 1e-14
+#: Points per chunk where rows are built piecewise (temporaries of ~0.5 MB instead of ~10 MB).
+_CHUNK = 8192
 
 
 @dataclass(frozen=True)
@@ -486,17 +487,29 @@ class Rows:
 
     @staticmethod
     def concat(parts: list["Rows"]) -> "Rows":
-        parts = [r if r.gamma is not None else dataclasses.replace(r, gamma=np.zeros(len(r))) for r in parts]
-        return Rows(*(np.concatenate([getattr(r, f) for r in parts]) for f in
-                      ("point", "alpha", "beta", "h", "score", "gamma")))
+        """One set of rows, in compact types: the rows of a refined 10,000-waypoint path are
+        ~1.4 million, held while the next iterate's are built.  ``point`` fits int32 and
+        ``alpha`` (the power of ``udot``: 0 to 3) is exact in float32; ``gamma`` stays None
+        unless a part has one."""
+        def cat(f, dtype=None):
+            return np.concatenate([getattr(r, f) for r in parts], dtype=dtype, casting="same_kind")
+
+        gamma = None
+        if any(r.gamma is not None for r in parts):
+            gamma = np.concatenate([np.zeros(len(r)) if r.gamma is None else r.gamma for r in parts])
+        return Rows(cat("point", np.int32), cat("alpha", np.float32), cat("beta"), cat("h"), cat("score"),
+                    gamma)
 
     def __len__(self) -> int:
         return len(self.h)
 
     def values(self, pts: Points, x: np.ndarray) -> np.ndarray:
         """``G x`` for every row (without building ``G``)."""
-        Lx, Kx, Dx = pts.L @ x, pts.K @ x, pts.D @ x
-        return self.alpha * Lx[self.point] + self.beta * Kx[self.point] + self.gamma * Dx[self.point]
+        Lx, Kx = pts.L @ x, pts.K @ x
+        v = self.alpha * Lx[self.point] + self.beta * Kx[self.point]
+        if self.gamma is not None:
+            v += self.gamma * (pts.D @ x)[self.point]
+        return v
 
     def redundant(self, pts: Points, reach: float = 1e6) -> np.ndarray:
         """Rows no unknown vector with entries below ``reach`` can break.
@@ -506,8 +519,9 @@ class Rows:
         such rows cost the QP its conditioning and nothing else.
         """
         nl, nk, nd = pts.norms
-        norm = np.abs(self.alpha) * nl[self.point] + np.abs(self.beta) * nk[self.point] \
-            + np.abs(self.gamma) * nd[self.point]
+        norm = np.abs(self.alpha) * nl[self.point] + np.abs(self.beta) * nk[self.point]
+        if self.gamma is not None:
+            norm += np.abs(self.gamma) * nd[self.point]
         with np.errstate(divide="ignore", invalid="ignore"):
             return self.h > reach * norm
 
@@ -515,8 +529,9 @@ class Rows:
         """CSR matrix of the rows ``select`` (index or boolean mask)."""
         cols, Lv, Kv, Dv, nnz = pts.pattern
         p = self.point[select]
-        data = self.alpha[select][:, None] * Lv[p] + self.beta[select][:, None] * Kv[p] \
-            + self.gamma[select][:, None] * Dv[p]
+        data = self.alpha[select][:, None] * Lv[p] + self.beta[select][:, None] * Kv[p]
+        if self.gamma is not None:
+            data += self.gamma[select][:, None] * Dv[p]
         valid = np.arange(cols.shape[1])[None, :] < nnz[p][:, None]
         indptr = np.r_[0, np.cumsum(nnz[p])]
         return sp.csr_matrix((data[valid], cols[p][valid], indptr), shape=(len(p), nx))
@@ -543,28 +558,55 @@ def _rows_order2(pts: Points, cf: Coefficients, lin, slack=None) -> Rows:
     ``k`` is pinned ``J = |g|`` makes the row exact.  ``slack`` (a scalar or one
     value per component) replaces ``|g|`` as the paper's initial ``J^0``.
     """
-    a, b = cf.a, cf.b
-    bounds = np.stack([cf.up, cf.down]) * pts.margin[None, :, None]  # (2, P, m)
-    g = b + a * lin[1][:, None]
-    with np.errstate(over="ignore"):
-        cap = bounds * np.exp(-2.0 * lin[0])[None, :, None]
-    floor = bounds * np.exp(-2.0 * pts.l_cap)[None, :, None]
-    J = np.minimum(np.stack([g, -g]), cap)
+    P, m = cf.a.shape
     if slack is not None:
-        J = np.broadcast_to(np.asarray(slack, dtype=float), J.shape)
-    J = np.where(pts.pinned[None, :, None], np.abs(g)[None], np.maximum(J, floor))
-    g0 = b + a * pts.kc[:, None]  # g = a (K x) + g0
-    sign = np.array([1.0, -1.0])[:, None, None]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        beta = sign * a[None] / J
-        h = 1.0 + np.log(bounds / J) - 2.0 * pts.lc[None, :, None] - sign * g0[None] / J
-    with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
-        value = g * np.exp(2.0 * lin[0])[:, None]
-        score = np.stack([value / cf.up, -value / cf.down])
-    keep = (pts.free & ((np.abs(a) + np.abs(b)) > _TINY).any(axis=1))[None, :, None] \
-        & ((np.abs(a) + np.abs(b)) > _TINY)[None] & np.isfinite(bounds) & (J > 0)
-    point = np.broadcast_to(np.arange(len(pts))[None, :, None], keep.shape)
-    return Rows(point[keep], np.full(int(keep.sum()), 2.0), beta[keep], h[keep], score[keep])
+        slack = np.broadcast_to(np.asarray(slack, dtype=float), (2, P, m))
+    with np.errstate(over="ignore"):
+        cap_scale, speed2 = np.exp(-2.0 * lin[0]), np.exp(2.0 * lin[0])
+    floor_scale = np.exp(-2.0 * pts.l_cap)
+    free, pinned, lc2 = pts.free, pts.pinned, 2.0 * pts.lc
+    # at most one row per entry and sign: the rows of sign +1 fill the first half, those
+    # of -1 the second (moved down behind them at the end); untouched pages cost no memory
+    n = P * m
+    point, beta, h, score = np.empty(2 * n, np.int32), np.empty(2 * n), np.empty(2 * n), np.empty(2 * n)
+    end = [0, n]
+    # in chunks of points, and only at the entries that can give a row (a point whose l
+    # or k is free, a component that depends on udot): a (2, P, m) array of a refined
+    # 10,000-waypoint path is 10 MB; every entry is computed as on the whole arrays
+    for start in range(0, P, _CHUNK):
+        chunk = slice(start, start + _CHUNK)
+        a, b = cf.a[chunk], cf.b[chunk]
+        p, j = np.nonzero(free[chunk, None] & ((np.abs(a) + np.abs(b)) > _TINY))
+        a, b = a[p, j], b[p, j]
+        p += start
+        margin = pts.margin[p]
+        g = b + a * lin[1][p]
+        g0 = b + a * pts.kc[p]  # g = a (K x) + g0
+        with np.errstate(over="ignore", invalid="ignore"):
+            value = g * speed2[p]
+        for i, (sign, bound) in enumerate(((1.0, cf.up), (-1.0, cf.down))):
+            bounds = bound[p, j] * margin
+            with np.errstate(over="ignore"):
+                cap = bounds * cap_scale[p]
+            floor = bounds * floor_scale[p]
+            J = np.minimum(sign * g, cap) if slack is None else slack[i][p, j]
+            J = np.where(pinned[p], np.abs(g), np.maximum(J, floor))
+            keep = np.isfinite(bounds) & (J > 0)
+            bounds, J, pk = bounds[keep], J[keep], p[keep]
+            rows = slice(end[i], end[i] + len(J))
+            end[i] += len(J)
+            point[rows] = pk
+            with np.errstate(divide="ignore", invalid="ignore"):
+                beta[rows] = sign * a[keep] / J
+                h[rows] = 1.0 + np.log(bounds / J) - lc2[pk] - sign * g0[keep] / J
+            with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+                score[rows] = (value[keep] if sign > 0 else -value[keep]) / bound[pk, j[keep]]
+    n_up, n_down = end[0], end[1] - n
+    if n_up < n:
+        for x in (point, beta, h, score):
+            x[n_up:n_up + n_down] = x[n:end[1]]
+    rows = slice(0, n_up + n_down)
+    return Rows(point[rows], np.full(n_up + n_down, 2.0, np.float32), beta[rows], h[rows], score[rows])
 
 
 def _rows_order3(pts: Points, cf: Coefficients, lin) -> Rows:
