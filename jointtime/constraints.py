@@ -148,6 +148,10 @@ class Limit(Protocol):
 
     def coefficients(self, path, u: np.ndarray) -> Coefficients: ...
 
+    # optional, default True: whether :func:`dense_check` may keep the coefficients at its
+    # samples between iterates (False: cheaper to recompute than to keep, see JointVelocity)
+    # cache_coefficients: bool
+
 
 def _zeros(shape) -> np.ndarray:
     """A read-only (P, m) array of zeros that takes no memory (a broadcast scalar)."""
@@ -165,6 +169,9 @@ class JointVelocity:
     """``|qdot_j| = |q'_j(u) udot| <= v_j`` [rad/s]: order 1, ``a = q'``."""
 
     name, order = "velocity", 1
+    # path derivatives only: recomputed at the dense check's ~700,000 samples of a 10,000-
+    # waypoint path in ~0.04 s, where keeping them (with the acceleration's) takes 80 MB
+    cache_coefficients = False
 
     def __init__(self, vmax: np.ndarray):
         self.vmax = np.asarray(vmax, dtype=float)
@@ -184,6 +191,7 @@ class JointAcceleration:
     """``|qddot_j| = |udot^2 (q'_j k + q''_j)| <= a_j`` [rad/s^2]: order 2 (eq. 2)."""
 
     name, order = "acceleration", 2
+    cache_coefficients = False  # path derivatives only (see JointVelocity)
 
     def __init__(self, amax: np.ndarray):
         self.amax = np.asarray(amax, dtype=float)
@@ -204,6 +212,7 @@ class JointJerk:
     """``|qdddot_j| <= j_j`` [rad/s^3]: order 3, ``qdddot = q' u^(3) + 3 q'' u' u'' + q^(3) u'^3``."""
 
     name, order = "jerk", 3
+    cache_coefficients = False  # path derivatives only (see JointVelocity)
 
     def __init__(self, jmax: np.ndarray):
         self.jmax = np.asarray(jmax, dtype=float)
@@ -791,7 +800,8 @@ def dense_check(path, law, limits: Sequence[Limit], points: int, cache: dict | N
 
     ``cache`` (a dict kept by the caller) holds the limits' coefficients at the
     first-level samples, which depend on the time law's nodes only: the SCP
-    checks many profiles on one grid.  Memory stays flat in chunks of
+    checks many profiles on one grid (limits whose ``cache_coefficients`` is
+    False, the joint limits, are recomputed instead).  Memory stays flat in chunks of
     ``chunk`` samples.
     """
     path = path if isinstance(path, SamePoints) else SamePoints(path)
@@ -806,6 +816,7 @@ def dense_check(path, law, limits: Sequence[Limit], points: int, cache: dict | N
     piece_tau = np.zeros(n)
     best = {lim.name: (-np.inf, 0, 0.0, 0.0, 0.0) for lim in limits}  # ratio, joint, u, value, bound
     per = max(1, chunk // points)
+    keep = [getattr(lim, "cache_coefficients", True) for lim in limits]
 
     def scan(pieces, frac, coeffs):
         tau = (t0[pieces, None] + w[pieces, None] * frac).ravel()
@@ -833,12 +844,12 @@ def dense_check(path, law, limits: Sequence[Limit], points: int, cache: dict | N
         key = (points, lo, len(pieces))
         if cache is not None and key in cache:
             coeffs = cache[key]
-        else:
+        elif cache is not None and any(keep):
             seg = np.repeat(cell[pieces], points)
             uu = np.minimum(nodes[seg] + (t0[pieces, None] + w[pieces, None] * f).ravel(), nodes[-1])
-            coeffs = [lim.coefficients(path, uu) for lim in limits]
-            if cache is not None:
-                cache[key] = coeffs
+            coeffs = cache[key] = [lim.coefficients(path, uu) if k else None for lim, k in zip(limits, keep)]
+        else:  # computed by scan (at the same samples)
+            coeffs = [None] * n_lim
         r1, u1 = scan(pieces, np.broadcast_to(f, (len(pieces), points)), coeffs)
         j1 = r1.max(axis=0).argmax(axis=1)
         centre = f[j1]
