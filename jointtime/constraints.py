@@ -169,8 +169,8 @@ class JointVelocity:
     """``|qdot_j| = |q'_j(u) udot| <= v_j`` [rad/s]: order 1, ``a = q'``."""
 
     name, order = "velocity", 1
-    # path derivatives only: recomputed at the dense check's ~700,000 samples of a 10,000-
-    # waypoint path in ~0.04 s, where keeping them (with the acceleration's) takes 80 MB
+    # path derivatives only: recomputing them at the dense check's ~700,000 samples of a
+    # 10,000-waypoint path costs ~0.1 s per check, keeping them (with the acceleration's) 80 MB
     cache_coefficients = False
 
     def __init__(self, vmax: np.ndarray):
@@ -801,8 +801,8 @@ def dense_check(path, law, limits: Sequence[Limit], points: int, cache: dict | N
     ``cache`` (a dict kept by the caller) holds the limits' coefficients at the
     first-level samples, which depend on the time law's nodes only: the SCP
     checks many profiles on one grid (limits whose ``cache_coefficients`` is
-    False, the joint limits, are recomputed instead).  Memory stays flat in chunks of
-    ``chunk`` samples.
+    False, the joint limits, are recomputed instead).  Memory stays flat in
+    chunks of ``chunk`` samples.
     """
     path = path if isinstance(path, SamePoints) else SamePoints(path)
     cell, t0, w = _pieces(law, np.asarray(path.knots_u, dtype=float))
@@ -816,7 +816,7 @@ def dense_check(path, law, limits: Sequence[Limit], points: int, cache: dict | N
     piece_tau = np.zeros(n)
     best = {lim.name: (-np.inf, 0, 0.0, 0.0, 0.0) for lim in limits}  # ratio, joint, u, value, bound
     per = max(1, chunk // points)
-    keep = [getattr(lim, "cache_coefficients", True) for lim in limits]
+    cached = [getattr(lim, "cache_coefficients", True) for lim in limits]
 
     def scan(pieces, frac, coeffs):
         tau = (t0[pieces, None] + w[pieces, None] * frac).ravel()
@@ -844,10 +844,10 @@ def dense_check(path, law, limits: Sequence[Limit], points: int, cache: dict | N
         key = (points, lo, len(pieces))
         if cache is not None and key in cache:
             coeffs = cache[key]
-        elif cache is not None and any(keep):
+        elif cache is not None and any(cached):
             seg = np.repeat(cell[pieces], points)
             uu = np.minimum(nodes[seg] + (t0[pieces, None] + w[pieces, None] * f).ravel(), nodes[-1])
-            coeffs = cache[key] = [lim.coefficients(path, uu) if k else None for lim, k in zip(limits, keep)]
+            coeffs = cache[key] = [lim.coefficients(path, uu) if c else None for lim, c in zip(limits, cached)]
         else:  # computed by scan (at the same samples)
             coeffs = [None] * n_lim
         r1, u1 = scan(pieces, np.broadcast_to(f, (len(pieces), points)), coeffs)
