@@ -111,7 +111,7 @@ class Coefficients:
 
 
 def _is_row(x: np.ndarray) -> bool:
-    """``x`` is one row broadcast over the points (the joint limits of :func:`_box`, :func:`_zeros`)."""
+    """``x`` is one row broadcast over the points (joint limits of :func:`_box`, :func:`_zeros`)."""
     return x.ndim == 2 and x.strides[0] == 0
 
 
@@ -505,9 +505,10 @@ class Rows:
 
         gamma = None
         if any(r.gamma is not None for r in parts):
-            gamma = np.concatenate([np.zeros(len(r)) if r.gamma is None else r.gamma for r in parts])
-        return Rows(cat("point", np.int32), cat("alpha", np.float32), cat("beta"), cat("h"), cat("score"),
-                    gamma)
+            gamma = np.concatenate([np.zeros(len(r)) if r.gamma is None else r.gamma
+                                    for r in parts])
+        return Rows(cat("point", np.int32), cat("alpha", np.float32), cat("beta"), cat("h"),
+                    cat("score"), gamma)
 
     def __len__(self) -> int:
         return len(self.h)
@@ -577,7 +578,8 @@ def _rows_order2(pts: Points, cf: Coefficients, lin, slack=None) -> Rows:
     # at most one row per entry and sign: the rows of sign +1 fill the first half, those
     # of -1 the second (moved down behind them at the end); untouched pages cost no memory
     n = P * m
-    point, beta, h, score = np.empty(2 * n, np.int32), np.empty(2 * n), np.empty(2 * n), np.empty(2 * n)
+    point = np.empty(2 * n, np.int32)
+    beta, h, score = np.empty(2 * n), np.empty(2 * n), np.empty(2 * n)
     end = [0, n]
     # in chunks of points, and only at the entries that can give a row (a point whose l
     # or k is free, a component that depends on udot): a (2, P, m) array of a refined
@@ -615,7 +617,8 @@ def _rows_order2(pts: Points, cf: Coefficients, lin, slack=None) -> Rows:
         for x in (point, beta, h, score):
             x[n_up:n_up + n_down] = x[n:end[1]]
     rows = slice(0, n_up + n_down)
-    return Rows(point[rows], np.full(n_up + n_down, 2.0, np.float32), beta[rows], h[rows], score[rows])
+    alpha = np.full(n_up + n_down, 2.0, np.float32)
+    return Rows(point[rows], alpha, beta[rows], h[rows], score[rows])
 
 
 def _rows_order3(pts: Points, cf: Coefficients, lin) -> Rows:
@@ -847,7 +850,8 @@ def dense_check(path, law, limits: Sequence[Limit], points: int, cache: dict | N
         elif cache is not None and any(cached):
             seg = np.repeat(cell[pieces], points)
             uu = np.minimum(nodes[seg] + (t0[pieces, None] + w[pieces, None] * f).ravel(), nodes[-1])
-            coeffs = cache[key] = [lim.coefficients(path, uu) if c else None for lim, c in zip(limits, cached)]
+            coeffs = cache[key] = [lim.coefficients(path, uu) if c else None
+                                   for lim, c in zip(limits, cached)]
         else:  # computed by scan (at the same samples)
             coeffs = [None] * n_lim
         r1, u1 = scan(pieces, np.broadcast_to(f, (len(pieces), points)), coeffs)
