@@ -43,7 +43,6 @@ lives here:
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 from functools import cached_property
 from typing import Protocol, Sequence
@@ -55,6 +54,8 @@ from .errors import InfeasibleError
 
 #: Coefficients below this are treated as "this component does not depend on udot here".
 _TINY = 1e-14
+#: Points per chunk where rows are built piecewise (temporaries of ~0.5 MB instead of ~10 MB).
+_CHUNK = 8192
 
 
 @dataclass(frozen=True)
@@ -79,23 +80,24 @@ class Coefficients:
     @staticmethod
     def concat(parts: Sequence["Coefficients"]) -> "Coefficients":
         fields = ("a", "b", "c", "lo", "hi") + (("e",) if parts[0].e is not None else ())
-        return Coefficients(*(np.concatenate([getattr(p, f) for p in parts]) for f in fields))
+        return Coefficients(*(_concat([getattr(p, f) for p in parts]) for f in fields))
 
-    # cached: the dense check and the row builder read them at every iterate
+    # cached: the dense check and the row builder read them at every iterate; one row
+    # broadcast over the points (box bounds, c = 0) stays one
     @cached_property
     def up(self) -> np.ndarray:
         """Shifted upper bound ``hi - c`` (> 0)."""
-        return self.hi - self.c
+        return _rowwise(np.subtract, self.hi, self.c)
 
     @cached_property
     def down(self) -> np.ndarray:
         """Shifted lower bound magnitude ``c - lo`` (> 0)."""
-        return self.c - self.lo
+        return _rowwise(np.subtract, self.c, self.lo)
 
     @cached_property
     def c_zero(self) -> bool:
         """No value at rest (``c = 0``): everything but gravity torque."""
-        return not np.any(self.c)
+        return not np.any(self.c[:1] if _is_row(self.c) else self.c)
 
     @cached_property
     def _scales(self):
@@ -108,11 +110,32 @@ class Coefficients:
         return inv_hi, inv_lo, _reciprocal(self.up), -_reciprocal(self.down), False
 
 
+def _is_row(x: np.ndarray) -> bool:
+    """``x`` is one row broadcast over the points (joint limits of :func:`_box`, :func:`_zeros`)."""
+    return x.ndim == 2 and x.strides[0] == 0
+
+
+def _concat(arrays: Sequence[np.ndarray]) -> np.ndarray:
+    """``np.concatenate`` along the points, which keeps one row broadcast over them a broadcast
+    (every part the same row, bit for bit): a refined 10,000-waypoint path has ~93,000 points."""
+    full = [x for x in arrays if len(x)]
+    if full and all(_is_row(x) and x.dtype == full[0].dtype for x in arrays) \
+            and all(x[0].tobytes() == full[0][0].tobytes() for x in full):
+        return np.broadcast_to(full[0][:1], (sum(len(x) for x in arrays), full[0].shape[1]))
+    return np.concatenate(arrays)
+
+
+def _rowwise(op, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """``op(x, y)``, computed once per component when both are one row broadcast over the points."""
+    if _is_row(x) and _is_row(y) and x.shape == y.shape:
+        return np.broadcast_to(op(x[:1], y[:1]), x.shape)
+    return op(x, y)
+
+
 def _reciprocal(x: np.ndarray) -> np.ndarray:
-    """``1 / x``, computed once per component when ``x`` is one row broadcast over the points
-    (the joint limits of :func:`_box`)."""
+    """``1 / x``, computed once per component when ``x`` is one row broadcast over the points."""
     with np.errstate(divide="ignore"):
-        if x.ndim == 2 and x.strides[0] == 0:
+        if _is_row(x):
             return np.broadcast_to(1.0 / x[:1], x.shape)
         return 1.0 / x
 
@@ -124,6 +147,10 @@ class Limit(Protocol):
     order: int  # power of udot in the limited quantity: 1, 2 or 3
 
     def coefficients(self, path, u: np.ndarray) -> Coefficients: ...
+
+    # optional, default True: whether :func:`dense_check` may keep the coefficients at its
+    # samples between iterates (False: cheaper to recompute than to keep, see JointVelocity)
+    # cache_coefficients: bool
 
 
 def _zeros(shape) -> np.ndarray:
@@ -142,6 +169,9 @@ class JointVelocity:
     """``|qdot_j| = |q'_j(u) udot| <= v_j`` [rad/s]: order 1, ``a = q'``."""
 
     name, order = "velocity", 1
+    # path derivatives only: recomputing them at the dense check's ~700,000 samples of a
+    # 10,000-waypoint path costs ~0.1 s per check, keeping them (with the acceleration's) 80 MB
+    cache_coefficients = False
 
     def __init__(self, vmax: np.ndarray):
         self.vmax = np.asarray(vmax, dtype=float)
@@ -161,6 +191,7 @@ class JointAcceleration:
     """``|qddot_j| = |udot^2 (q'_j k + q''_j)| <= a_j`` [rad/s^2]: order 2 (eq. 2)."""
 
     name, order = "acceleration", 2
+    cache_coefficients = False  # path derivatives only (see JointVelocity)
 
     def __init__(self, amax: np.ndarray):
         self.amax = np.asarray(amax, dtype=float)
@@ -181,6 +212,7 @@ class JointJerk:
     """``|qdddot_j| <= j_j`` [rad/s^3]: order 3, ``qdddot = q' u^(3) + 3 q'' u' u'' + q^(3) u'^3``."""
 
     name, order = "jerk", 3
+    cache_coefficients = False  # path derivatives only (see JointVelocity)
 
     def __init__(self, jmax: np.ndarray):
         self.jmax = np.asarray(jmax, dtype=float)
@@ -464,17 +496,30 @@ class Rows:
 
     @staticmethod
     def concat(parts: list["Rows"]) -> "Rows":
-        parts = [r if r.gamma is not None else dataclasses.replace(r, gamma=np.zeros(len(r))) for r in parts]
-        return Rows(*(np.concatenate([getattr(r, f) for r in parts]) for f in
-                      ("point", "alpha", "beta", "h", "score", "gamma")))
+        """One set of rows, in compact types: the rows of a refined 10,000-waypoint path are
+        ~1.4 million, held while the next iterate's are built.  ``point`` fits int32 and
+        ``alpha`` (the power of ``udot``: 0 to 3) is exact in float32; ``gamma`` stays None
+        unless a part has one."""
+        def cat(f, dtype=None):
+            return np.concatenate([getattr(r, f) for r in parts], dtype=dtype, casting="same_kind")
+
+        gamma = None
+        if any(r.gamma is not None for r in parts):
+            gamma = np.concatenate([np.zeros(len(r)) if r.gamma is None else r.gamma
+                                    for r in parts])
+        return Rows(cat("point", np.int32), cat("alpha", np.float32), cat("beta"), cat("h"),
+                    cat("score"), gamma)
 
     def __len__(self) -> int:
         return len(self.h)
 
     def values(self, pts: Points, x: np.ndarray) -> np.ndarray:
         """``G x`` for every row (without building ``G``)."""
-        Lx, Kx, Dx = pts.L @ x, pts.K @ x, pts.D @ x
-        return self.alpha * Lx[self.point] + self.beta * Kx[self.point] + self.gamma * Dx[self.point]
+        Lx, Kx = pts.L @ x, pts.K @ x
+        v = self.alpha * Lx[self.point] + self.beta * Kx[self.point]
+        if self.gamma is not None:
+            v += self.gamma * (pts.D @ x)[self.point]
+        return v
 
     def redundant(self, pts: Points, reach: float = 1e6) -> np.ndarray:
         """Rows no unknown vector with entries below ``reach`` can break.
@@ -484,8 +529,9 @@ class Rows:
         such rows cost the QP its conditioning and nothing else.
         """
         nl, nk, nd = pts.norms
-        norm = np.abs(self.alpha) * nl[self.point] + np.abs(self.beta) * nk[self.point] \
-            + np.abs(self.gamma) * nd[self.point]
+        norm = np.abs(self.alpha) * nl[self.point] + np.abs(self.beta) * nk[self.point]
+        if self.gamma is not None:
+            norm += np.abs(self.gamma) * nd[self.point]
         with np.errstate(divide="ignore", invalid="ignore"):
             return self.h > reach * norm
 
@@ -493,8 +539,9 @@ class Rows:
         """CSR matrix of the rows ``select`` (index or boolean mask)."""
         cols, Lv, Kv, Dv, nnz = pts.pattern
         p = self.point[select]
-        data = self.alpha[select][:, None] * Lv[p] + self.beta[select][:, None] * Kv[p] \
-            + self.gamma[select][:, None] * Dv[p]
+        data = self.alpha[select][:, None] * Lv[p] + self.beta[select][:, None] * Kv[p]
+        if self.gamma is not None:
+            data += self.gamma[select][:, None] * Dv[p]
         valid = np.arange(cols.shape[1])[None, :] < nnz[p][:, None]
         indptr = np.r_[0, np.cumsum(nnz[p])]
         return sp.csr_matrix((data[valid], cols[p][valid], indptr), shape=(len(p), nx))
@@ -521,28 +568,57 @@ def _rows_order2(pts: Points, cf: Coefficients, lin, slack=None) -> Rows:
     ``k`` is pinned ``J = |g|`` makes the row exact.  ``slack`` (a scalar or one
     value per component) replaces ``|g|`` as the paper's initial ``J^0``.
     """
-    a, b = cf.a, cf.b
-    bounds = np.stack([cf.up, cf.down]) * pts.margin[None, :, None]  # (2, P, m)
-    g = b + a * lin[1][:, None]
-    with np.errstate(over="ignore"):
-        cap = bounds * np.exp(-2.0 * lin[0])[None, :, None]
-    floor = bounds * np.exp(-2.0 * pts.l_cap)[None, :, None]
-    J = np.minimum(np.stack([g, -g]), cap)
+    P, m = cf.a.shape
     if slack is not None:
-        J = np.broadcast_to(np.asarray(slack, dtype=float), J.shape)
-    J = np.where(pts.pinned[None, :, None], np.abs(g)[None], np.maximum(J, floor))
-    g0 = b + a * pts.kc[:, None]  # g = a (K x) + g0
-    sign = np.array([1.0, -1.0])[:, None, None]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        beta = sign * a[None] / J
-        h = 1.0 + np.log(bounds / J) - 2.0 * pts.lc[None, :, None] - sign * g0[None] / J
-    with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
-        value = g * np.exp(2.0 * lin[0])[:, None]
-        score = np.stack([value / cf.up, -value / cf.down])
-    keep = (pts.free & ((np.abs(a) + np.abs(b)) > _TINY).any(axis=1))[None, :, None] \
-        & ((np.abs(a) + np.abs(b)) > _TINY)[None] & np.isfinite(bounds) & (J > 0)
-    point = np.broadcast_to(np.arange(len(pts))[None, :, None], keep.shape)
-    return Rows(point[keep], np.full(int(keep.sum()), 2.0), beta[keep], h[keep], score[keep])
+        slack = np.broadcast_to(np.asarray(slack, dtype=float), (2, P, m))
+    with np.errstate(over="ignore"):
+        cap_scale, speed2 = np.exp(-2.0 * lin[0]), np.exp(2.0 * lin[0])
+    floor_scale = np.exp(-2.0 * pts.l_cap)
+    free, pinned, lc2 = pts.free, pts.pinned, 2.0 * pts.lc
+    # at most one row per entry and sign: the rows of sign +1 fill the first half, those
+    # of -1 the second (moved down behind them at the end); untouched pages cost no memory
+    n = P * m
+    point = np.empty(2 * n, np.int32)
+    beta, h, score = np.empty(2 * n), np.empty(2 * n), np.empty(2 * n)
+    end = [0, n]
+    # in chunks of points, and only at the entries that can give a row (a point whose l
+    # or k is free, a component that depends on udot): a (2, P, m) array of a refined
+    # 10,000-waypoint path is 10 MB; every entry is computed as on the whole arrays
+    for start in range(0, P, _CHUNK):
+        chunk = slice(start, start + _CHUNK)
+        a, b = cf.a[chunk], cf.b[chunk]
+        p, j = np.nonzero(free[chunk, None] & ((np.abs(a) + np.abs(b)) > _TINY))
+        a, b = a[p, j], b[p, j]
+        p += start
+        margin = pts.margin[p]
+        g = b + a * lin[1][p]
+        g0 = b + a * pts.kc[p]  # g = a (K x) + g0
+        with np.errstate(over="ignore", invalid="ignore"):
+            value = g * speed2[p]
+        for i, (sign, bound) in enumerate(((1.0, cf.up), (-1.0, cf.down))):
+            bounds = bound[p, j] * margin
+            with np.errstate(over="ignore"):
+                cap = bounds * cap_scale[p]
+            floor = bounds * floor_scale[p]
+            J = np.minimum(sign * g, cap) if slack is None else slack[i][p, j]
+            J = np.where(pinned[p], np.abs(g), np.maximum(J, floor))
+            keep = np.isfinite(bounds) & (J > 0)
+            bounds, J, pk = bounds[keep], J[keep], p[keep]
+            rows = slice(end[i], end[i] + len(J))
+            end[i] += len(J)
+            point[rows] = pk
+            with np.errstate(divide="ignore", invalid="ignore"):
+                beta[rows] = sign * a[keep] / J
+                h[rows] = 1.0 + np.log(bounds / J) - lc2[pk] - sign * g0[keep] / J
+            with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
+                score[rows] = (value[keep] if sign > 0 else -value[keep]) / bound[pk, j[keep]]
+    n_up, n_down = end[0], end[1] - n
+    if n_up < n:
+        for x in (point, beta, h, score):
+            x[n_up:n_up + n_down] = x[n:end[1]]
+    rows = slice(0, n_up + n_down)
+    alpha = np.full(n_up + n_down, 2.0, np.float32)
+    return Rows(point[rows], alpha, beta[rows], h[rows], score[rows])
 
 
 def _rows_order3(pts: Points, cf: Coefficients, lin) -> Rows:
@@ -727,8 +803,9 @@ def dense_check(path, law, limits: Sequence[Limit], points: int, cache: dict | N
 
     ``cache`` (a dict kept by the caller) holds the limits' coefficients at the
     first-level samples, which depend on the time law's nodes only: the SCP
-    checks many profiles on one grid.  Memory stays flat in chunks of
-    ``chunk`` samples.
+    checks many profiles on one grid (limits whose ``cache_coefficients`` is
+    False, the joint limits, are recomputed instead).  Memory stays flat in
+    chunks of ``chunk`` samples.
     """
     path = path if isinstance(path, SamePoints) else SamePoints(path)
     cell, t0, w = _pieces(law, np.asarray(path.knots_u, dtype=float))
@@ -742,6 +819,7 @@ def dense_check(path, law, limits: Sequence[Limit], points: int, cache: dict | N
     piece_tau = np.zeros(n)
     best = {lim.name: (-np.inf, 0, 0.0, 0.0, 0.0) for lim in limits}  # ratio, joint, u, value, bound
     per = max(1, chunk // points)
+    cached = [getattr(lim, "cache_coefficients", True) for lim in limits]
 
     def scan(pieces, frac, coeffs):
         tau = (t0[pieces, None] + w[pieces, None] * frac).ravel()
@@ -769,12 +847,13 @@ def dense_check(path, law, limits: Sequence[Limit], points: int, cache: dict | N
         key = (points, lo, len(pieces))
         if cache is not None and key in cache:
             coeffs = cache[key]
-        else:
+        elif cache is not None and any(cached):
             seg = np.repeat(cell[pieces], points)
             uu = np.minimum(nodes[seg] + (t0[pieces, None] + w[pieces, None] * f).ravel(), nodes[-1])
-            coeffs = [lim.coefficients(path, uu) for lim in limits]
-            if cache is not None:
-                cache[key] = coeffs
+            coeffs = cache[key] = [lim.coefficients(path, uu) if c else None
+                                   for lim, c in zip(limits, cached)]
+        else:  # computed by scan (at the same samples)
+            coeffs = [None] * n_lim
         r1, u1 = scan(pieces, np.broadcast_to(f, (len(pieces), points)), coeffs)
         j1 = r1.max(axis=0).argmax(axis=1)
         centre = f[j1]
