@@ -585,9 +585,9 @@ class _Problem:
 
         ``points`` per piece (default ``opts.check_points``)."""
         points = self.opts.check_points if points is None else points
-        # the coefficients at the first-level samples are kept for the sampling every
-        # iterate is checked with; the denser one of a converged iterate is rarer and
-        # would double that memory (10,000 waypoints: 1.4 GB instead of 0.8 GB)
+        # the coefficients of limits that ask for it (cache_coefficients: torque, whose RNEA
+        # is costly) are kept at the first-level samples every iterate is checked with; the
+        # denser sampling of a converged iterate is rarer and is not kept
         cache = self._dense_cache if points == self.opts.check_points else None
         chk = cons.dense_check(self.path, profile, self.limits, points, cache)
         first = np.r_[0, np.flatnonzero(np.diff(chk.piece_cell)) + 1]
@@ -920,6 +920,7 @@ def solve(path, limits, method: str, opts: Options, boundary) -> tuple:
         # the last step in k at each point: the trust region of order-3 rows (first: half of k)
         step = 0.25 * (np.abs(k) + 1.0) if x_prev is None else prob.pts.K @ (st.x - x_prev)
         x_prev = st.x
+        rows = None  # (the last iteration's rows go before the new ones are built: 45 MB at 10^4 waypoints)
         rows = prob.rows((l, k, kd, step), slack)  # 1. linearise
         # working set: rows far below their bound stay out while the QP keeps them
         active = rows.score >= opts.active_threshold if slack is None else np.ones(len(rows), bool)
