@@ -624,16 +624,20 @@ class _WeightedGram:
         pos = np.where(valid, pos, 0)
         cols = np.where(valid, M.indices[pos] if M.nnz else 0, -1)
         vals = np.where(valid, M.data[pos] if M.nnz else 0.0, 0.0)
-        a = np.repeat(cols, w, axis=1).ravel()  # (P, w * w): entry i of the row ...
-        b = np.tile(cols, (1, w)).ravel()  # ... with entry j
-        v = (np.repeat(vals, w, axis=1) * np.tile(vals, (1, w))).ravel()
-        row = np.repeat(np.arange(P), w * w)
-        keep = (a >= 0) & (b >= 0) & (a <= b)
-        a, b, v, row = a[keep], b[keep], v[keep], row[keep]
+        # the pairs (entry i, entry j >= i) of each row, row by row: a row's columns are
+        # sorted, so these are its upper-triangle pairs (10^4 waypoints: 320,000 rows;
+        # the 9 ordered pairs per row of all w * w took 30 MB more at the peak)
+        i, j = np.triu_indices(w)
+        a, b = cols[:, i].ravel(), cols[:, j].ravel()  # (P, pairs)
+        keep = (a >= 0) & (b >= 0)
+        v = (vals[:, i] * vals[:, j]).ravel()[keep]
+        row = np.repeat(np.arange(P, dtype=np.int32), len(i))[keep]
         diag = np.arange(nx, dtype=np.int64)
-        a, b = a.astype(np.int64), b.astype(np.int64)  # column * nx + row overflows int32 past ~46,000 unknowns
-        keys = np.r_[b * nx + a, diag * nx + diag]  # CSC order: column, then row
-        uniq, self._slot = cons.sorted_unique(keys, return_inverse=True)
+        # (column * nx + row overflows int32 past ~46,000 unknowns)
+        keys = np.r_[b[keep].astype(np.int64) * nx + a[keep], diag * nx + diag]  # CSC order: column, then row
+        del a, b, keep
+        uniq, slot = cons.sorted_unique(keys, return_inverse=True)
+        self._slot = slot.astype(np.int32)
         self._row, self._v = row, v
         self._w = np.r_[np.zeros(len(v)), np.full(nx, reg)]  # pair weights, then the diagonal's reg
         self._n = len(uniq)
