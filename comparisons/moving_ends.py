@@ -6,8 +6,9 @@ curve at each end, zero path acceleration there.  A case is kept when TOPP-RA
 (1000 grid points) finds a motion even from/to 15 % higher end speeds, so that every
 kept case has a motion with some room.  Reports how many retime, the duration against
 TOPP-RA with the same end speeds, and the wall time against the same path
-rest-to-rest.  A second part puts both ends at ``1e-6`` of the limit curve and
-compares with rest-to-rest.  A third retimes Panda paths under libfranka's jerk
+rest-to-rest.  A second part puts both ends at ``1e-6``, ``1e-2`` and ``1e-1`` of the
+limit curve and compares with rest-to-rest and with TOPP-RA at the same end speeds (the
+result must be continuous as the end speed goes to 0).  A third retimes Panda paths under libfranka's jerk
 limits (``robot.controller_limits``) with both ends at 0.3, 0.1, 0.03, 0.01 and 0.001
 of the limit curve, and counts the valid motions.
 
@@ -21,6 +22,9 @@ from common import parse_args, provenance, robot, timed, write_json, write_text
 
 import jointtime
 from jointtime import JointPath, JointtimeError, retime
+
+#: End speeds (fractions of the limit curve) of the second part.
+SLOW = (1e-6, 1e-2, 1e-1)
 
 
 def limit_speed(path, limits, u) -> float:
@@ -68,19 +72,24 @@ def main(argv=None) -> int:
                          iterations=traj.info.iterations if ok else None))
         print(k, name, f"{sd0:.3g} {sdf:.3g}", "ok" if ok else rows[-1]["error"][:160],
               f"{rows[-1]['ratio_toppra']:.4f}" if ok else "", f"{t_move:.3f}s/{t_rest:.3f}s", flush=True)
-    # ends that almost rest
+    # ends that almost rest, and slow ones
     tiny = []
     for k, (name, path, _, _) in enumerate(make_cases(8 if not args.quick else 3, 11)):
         lim = robot(name).limits
-        sd0 = 1e-6 * limit_speed(path, lim, path.interval[0])
-        sdf = 1e-6 * limit_speed(path, lim, path.interval[1])
-        traj, t_move = timed(retime, path, lim, start_velocity=sd0, end_velocity=sdf)
         rest, t_rest = timed(retime, path, lim)
-        ok = isinstance(traj, jointtime.Trajectory)
-        tiny.append(dict(case=k, robot=name, ok=ok, error=None if ok else f"{type(traj).__name__}: {traj}",
-                         ratio_rest=traj.duration / rest.duration if ok else None, wall=t_move, wall_rest=t_rest))
-        print("tiny", k, name, "ok" if ok else tiny[-1]["error"][:160],
-              f"{tiny[-1]['ratio_rest']:.5f}" if ok else "", flush=True)
+        for frac in SLOW:
+            sd0 = frac * limit_speed(path, lim, path.interval[0])
+            sdf = frac * limit_speed(path, lim, path.interval[1])
+            traj, t_move = timed(retime, path, lim, start_velocity=sd0, end_velocity=sdf)
+            top = retime(path, lim, "toppra", start_velocity=sd0, end_velocity=sdf)
+            ok = isinstance(traj, jointtime.Trajectory)
+            tiny.append(dict(case=k, robot=name, fraction=frac, ok=ok,
+                             error=None if ok else f"{type(traj).__name__}: {traj}",
+                             ratio_rest=traj.duration / rest.duration if ok else None,
+                             ratio_toppra=traj.duration / top.duration if ok else None,
+                             wall=t_move, wall_rest=t_rest))
+            print("slow end", frac, k, name, "ok" if ok else tiny[-1]["error"][:160],
+                  f"{tiny[-1]['ratio_rest']:.5f}" if ok else "", flush=True)
     # jerk limits with moving ends (Panda: libfranka's jerk)
     lim = robot("panda").controller_limits
     jerk_paths = [path for name, path, _, _ in make_cases(16 if not args.quick else 4, 11) if name == "panda"]
@@ -99,7 +108,6 @@ def main(argv=None) -> int:
     rt = np.array([r["ratio_toppra"] for r in ok])
     wall = np.array([r["wall"] for r in rows])
     wall_rest = np.array([r["wall_rest"] for r in rows])
-    tr = np.array([r["ratio_rest"] for r in tiny if r["ok"]])
     lines = [
         "# Moving ends", "", provenance("moving_ends.py", args.argv), "",
         f"- valid: {len(ok)} of {len(rows)}",
@@ -107,9 +115,15 @@ def main(argv=None) -> int:
         if len(rt) else "- no valid case",
         f"- wall time: median {np.median(wall) * 1e3:.1f} ms moving vs {np.median(wall_rest) * 1e3:.1f} ms "
         f"rest-to-rest on the same paths (ratio of medians {np.median(wall) / np.median(wall_rest):.2f})",
-        f"- ends at 1e-6 of the limit curve: {len(tr)} of {len(tiny)} valid; duration / rest-to-rest "
-        + (f"median {np.median(tr):.5f}, range {tr.min():.5f}-{tr.max():.5f}" if len(tr) else "n/a"),
     ]
+    for frac in SLOW:
+        got = [r for r in tiny if r["fraction"] == frac]
+        tr = np.array([r["ratio_rest"] for r in got if r["ok"]])
+        tt = np.array([r["ratio_toppra"] for r in got if r["ok"]])
+        lines.append(f"- ends at {frac:g} of the limit curve: {len(tr)} of {len(got)} valid; duration / "
+                     "rest-to-rest " + (f"median {np.median(tr):.5f}, range {tr.min():.5f}-{tr.max():.5f}; "
+                                        f"/ TOPP-RA(same end speeds) range {tt.min():.4f}-{tt.max():.4f}"
+                                        if len(tr) else "n/a"))
     counts = ", ".join(f"{sum(r['ok'] for r in jerk_rows if r['fraction'] == f)} of "
                        f"{sum(r['fraction'] == f for r in jerk_rows)} at {f:g}"
                        for f in dict.fromkeys(r["fraction"] for r in jerk_rows))
