@@ -1,0 +1,83 @@
+"""Jerk-limited motions along a line against the analytic optimum, the double S.
+
+Along a straight line in joint space every joint's velocity, acceleration and jerk
+limit is a limit on the path speed, acceleration and jerk, so the time-optimal
+rest-to-rest motion is the double S (Biagiotti & Melchiorri, 2008, sec. 3.4;
+``double_s_duration`` in ``tests/test_jerk.py``).  Lines between random Panda
+configurations (6 long, 4 scaled to 1e-3..1e-1 of that), jerk at 1, 0.1 and 0.01 of
+libfranka's, ``retime`` with 60 (default), 120 and 240 segments: the duration over the
+double S's, which no valid motion can beat.  It measures how well the exponential cells
+hold a constant-jerk phase.
+
+    python comparisons/double_s.py [--quick] [--out DIR]
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+from common import parse_args, provenance, write_json, write_text
+
+import jointtime
+from jointtime import JointPath, Limits, retime
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
+from test_jerk import double_s_duration  # noqa: E402  (the oracle lives with the tests)
+
+LEVELS = (1.0, 0.1, 0.01)
+SEGMENTS = (60, 120, 240)
+
+
+def lines(n_long: int, n_short: int):
+    rb = jointtime.load_robot("panda")
+    lo, hi = rb.limits.position
+    rng = np.random.default_rng(0)
+    out = []
+    for i in range(n_long + n_short):
+        q0, q1 = (lo + (hi - lo) * rng.uniform(0.2, 0.8, 7) for _ in range(2))
+        if i >= n_long:
+            q1 = q0 + (q1 - q0) * 10 ** rng.uniform(-3, -1)
+        out.append((q0, q1))
+    return rb, out
+
+
+def main(argv=None) -> int:
+    args = parse_args(__doc__.splitlines()[0], argv)
+    rb, pairs = lines(*((2, 1) if args.quick else (6, 4)))
+    rows = []
+    for i, (q0, q1) in enumerate(pairs):
+        path = JointPath.from_waypoints([q0, q1])
+        d = np.abs(q1 - q0) / np.linalg.norm(q1 - q0)
+        for level in LEVELS:
+            lim = Limits(rb.limits.velocity, rb.limits.acceleration, jerk=level * rb.jerk)
+            best = double_s_duration(path.length, *(np.min(x / d) for x in (lim.velocity, lim.acceleration,
+                                                                               lim.jerk)))
+            for seg in SEGMENTS:
+                traj = retime(path, lim, segments=seg)
+                rows.append(dict(line=i, length=path.length, level=level, segments=seg,
+                                 ratio=traj.duration / best, iterations=traj.info.iterations))
+                print(i, f"{path.length:.4f}", level, seg, f"{rows[-1]['ratio']:.4f}", flush=True)
+    lines_md = ["# Jerk-limited motions along a line against the double S", "",
+                provenance("double_s.py", args.argv), "",
+                f"{len(pairs)} lines, duration / double S (median, range over the lines):", "",
+                "| jerk (x libfranka) | " + " | ".join(f"{s} segments" for s in SEGMENTS) + " |",
+                "| :--- | " + " | ".join("---:" for _ in SEGMENTS) + " |"]
+    for level in LEVELS:
+        cells = []
+        for seg in SEGMENTS:
+            r = np.array([x["ratio"] for x in rows if x["level"] == level and x["segments"] == seg])
+            cells.append(f"{np.median(r):.4f} ({r.min():.4f}-{r.max():.4f})")
+        lines_md.append(f"| {level:g} | " + " | ".join(cells) + " |")
+    worst = min(x["ratio"] for x in rows)
+    lines_md += ["", f"Smallest ratio over all runs: {worst:.6f} (below 1 would be a motion faster than "
+                 "the optimum, i.e. a broken limit)."]
+    write_text(args.out / "double_s.md", "\n".join(lines_md) + "\n")
+    write_json(args.out / "double_s.json", rows)
+    print("\n".join(lines_md))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
