@@ -21,7 +21,7 @@ import numpy as np
 from common import parse_args, provenance, write_json, write_text
 
 import jointtime
-from jointtime import JointPath, Limits, retime
+from jointtime import JointPath, JointtimeError, Limits, retime
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 from test_jerk import double_s_duration  # noqa: E402  (the oracle lives with the tests)
@@ -55,7 +55,13 @@ def main(argv=None) -> int:
             best = double_s_duration(path.length, *(np.min(x / d) for x in (lim.velocity, lim.acceleration,
                                                                                lim.jerk)))
             for seg in SEGMENTS:
-                traj = retime(path, lim, segments=seg)
+                try:
+                    traj = retime(path, lim, segments=seg)
+                except JointtimeError as e:  # counted and listed, not hidden
+                    rows.append(dict(line=i, length=path.length, level=level, segments=seg, ratio=None,
+                                     error=f"{type(e).__name__}: {e}"))
+                    print(i, f"{path.length:.4f}", level, seg, rows[-1]["error"][:120], flush=True)
+                    continue
                 rows.append(dict(line=i, length=path.length, level=level, segments=seg,
                                  ratio=traj.duration / best, iterations=traj.info.iterations))
                 print(i, f"{path.length:.4f}", level, seg, f"{rows[-1]['ratio']:.4f}", flush=True)
@@ -67,12 +73,19 @@ def main(argv=None) -> int:
     for level in LEVELS:
         cells = []
         for seg in SEGMENTS:
-            r = np.array([x["ratio"] for x in rows if x["level"] == level and x["segments"] == seg])
-            cells.append(f"{np.median(r):.4f} ({r.min():.4f}-{r.max():.4f})")
+            got = [x for x in rows if x["level"] == level and x["segments"] == seg]
+            r = np.array([x["ratio"] for x in got if x["ratio"] is not None])
+            failed = len(got) - len(r)
+            cells.append((f"{np.median(r):.4f} ({r.min():.4f}-{r.max():.4f})" if len(r) else "-")
+                         + (f", {failed} failed" if failed else ""))
         lines_md.append(f"| {level:g} | " + " | ".join(cells) + " |")
-    worst = min(x["ratio"] for x in rows)
+    worst = min(x["ratio"] for x in rows if x["ratio"] is not None)
     lines_md += ["", f"Smallest ratio over all runs: {worst:.6f} (below 1 would be a motion faster than "
                  "the optimum, i.e. a broken limit)."]
+    fails = [x for x in rows if x["ratio"] is None]
+    if fails:
+        lines_md += ["", "Failures:", ""] + [f"- line {x['line']} (length {x['length']:.4g}), jerk {x['level']:g}, "
+                                             f"{x['segments']} segments: {x['error'][:300]}" for x in fails]
     write_text(args.out / "double_s.md", "\n".join(lines_md) + "\n")
     write_json(args.out / "double_s.json", rows)
     print("\n".join(lines_md))
