@@ -814,20 +814,24 @@ def _accept(st: _State, prob: _Problem, x_qp: np.ndarray) -> None:
             x_new = st.x + alpha * (x_qp - st.x)
             if prob.time(x_new) <= T_old:
                 break
-    # a step the line search refused entirely is not convergence: the rows were
-    # linearised too conservatively around this iterate (an order-3 secant as wide as a
-    # long last step can exclude the iterate itself); the next linearisation, around
-    # the same point after a zero step, is the tight one
-    st.rejected = st.rejected + 1 if alpha == 0.0 and not np.array_equal(x_qp, st.x) else 0
+    refused = alpha == 0.0 and not np.array_equal(x_qp, st.x)
     feasible = not st.elastic and prob.ratio_at_points(x_new) <= 1 + 1e-6
     if st.feasible and not feasible:
         # only rows linearised by a tangent of a convex function (order 3, far from
-        # binding) can do this: back towards the feasible iterate
-        for alpha in (0.5, 0.25, 0.125):
-            x_try = st.x + alpha * (x_new - st.x)
-            if prob.ratio_at_points(x_try) <= 1 + 1e-6:
-                x_new, feasible = x_try, True
+        # binding) can do this: back towards the feasible iterate, and if no step back
+        # holds the limits, stay on it.  (Taking the infeasible point instead lost the
+        # feasible iterate for good: the QPs around it returned it unchanged until the
+        # iterations ran out, "no feasible iterate", on a short jerk-limited line.)
+        for back in (0.5, 0.25, 0.125, 0.0):
+            x_try = st.x + back * (x_new - st.x)
+            if back == 0.0 or prob.ratio_at_points(x_try) <= 1 + 1e-6:
+                x_new, feasible, refused = x_try, True, refused or back == 0.0
                 break
+    # a step refused entirely is not convergence: the rows were linearised too
+    # conservatively around this iterate (an order-3 secant as wide as a long last step
+    # can exclude the iterate itself); the next linearisation, around the same point
+    # after a zero step, is the tight one
+    st.rejected = st.rejected + 1 if refused else 0
     st.x = x_new
     st.history.append(prob.objective_value(x_new, st.phase))
     st.durations.append(prob.time(x_new))

@@ -169,3 +169,26 @@ def test_motion_along_a_line_against_the_double_s(seed, scale):
         best = double_s_duration(path.length, *(np.min(x / d) for x in (lim.velocity, lim.acceleration, lim.jerk)))
         ratio = retime(path, lim).duration / best
         assert 1.0 - 1e-6 <= ratio <= 1.2, (f, ratio)
+
+
+def test_a_failed_step_back_keeps_the_feasible_iterate():
+    # a 2.4e-3 rad line (double_s.py's line 7) on a fine grid: a step from a feasible
+    # iterate broke the jerk at the points and no step back held it; the SCP took the
+    # infeasible point, its QPs returned it unchanged, and it raised "no feasible
+    # iterate in 40 SCP iterations".  It must keep the feasible iterate and converge.
+    lo, hi = PANDA.limits.position
+    rng = np.random.default_rng(0)
+    for i in range(8):  # the lines of comparisons/double_s.py, up to its line 7
+        q0, q1 = (lo + (hi - lo) * rng.uniform(0.2, 0.8, 7) for _ in range(2))
+        if i >= 6:
+            q1 = q0 + (q1 - q0) * 10 ** rng.uniform(-3, -1)
+    path = JointPath.from_waypoints([q0, q1])
+    assert path.length == pytest.approx(2.395e-3, rel=1e-3)
+    jmax = 0.1 * FRANKA_JERK
+    lim = Limits(PANDA.limits.velocity, PANDA.limits.acceleration, jerk=jmax)
+    traj = retime(path, lim, segments=240)
+    d = np.abs(q1 - q0) / np.linalg.norm(q1 - q0)
+    best = double_s_duration(path.length, *(np.min(x / d) for x in (lim.velocity, lim.acceleration, lim.jerk)))
+    assert 1.0 - 1e-6 <= traj.duration / best <= 1.1
+    assert jerk_ratio_by_finite_differences(traj, jmax) <= 1 + JERK_TOL
+    assert max(motion_ratios(traj, lim.velocity, lim.acceleration)) <= 1 + TOL["limit"]
