@@ -290,14 +290,15 @@ class _Problem:
         self.path, self.limits, self.opts, self.boundary = path, limits, opts, boundary
         ends = np.array([0.0, 1.0])
         _, alpha_ends = _order2_caps(limits, path, ends)
-        ramps, self.path_jerk = self._ramp_lengths(ends, alpha_ends)
+        cfs_ends = [lim.coefficients(path, ends) for lim in limits]
+        speed_ends = np.exp(_order1_cap(limits, cfs_ends))  # the order-1 speed caps
+        ramps, self.path_jerk = self._ramp_lengths(cfs_ends, alpha_ends, speed_ends)
         # a moving end leaves like a resting one: within the ramp's length, no faster than
         # the ramp's path jerk allows (see _leave_like_rest_rows); the first guess too
         moving = np.array([sd0 > 0, sdf > 0])
         self.ramps, self.shape_jerk = ramps, np.full(2, np.inf)
         if method == "continuous" and moving.any():
-            speed = np.exp(_order1_cap(limits, [lim.coefficients(path, ends) for lim in limits]))
-            jerk = np.minimum(_ramp_jerk(ramps, alpha_ends, speed), self.path_jerk)
+            jerk = np.minimum(_ramp_jerk(ramps, alpha_ends, speed_ends), self.path_jerk)
             # (a boundary acceleration above the bound at the boundary speed raises it there)
             given = np.maximum([sdd0, -sddf], 0.0) ** 2 / (2.0 * np.maximum([sd0, sdf], 1e-300))
             jerk = np.where(np.isfinite(jerk), np.maximum(jerk, given), jerk)
@@ -373,7 +374,7 @@ class _Problem:
         good = d[ok[np.searchsorted(dist, d)]]
         return float(good.max()) if good.size else float(d[0])
 
-    def _ramp_lengths(self, ends: np.ndarray, alpha: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _ramp_lengths(self, cfs, alpha: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Length of the rest ramp at each end: ``ramp_fraction``, or as far as the first jerk
         phase of a jerk-limited start goes; and that path jerk ``j`` (``inf`` without jerk limits).
 
@@ -386,16 +387,15 @@ class _Problem:
         acceleration then falls with ``-j`` over the second half), and within
         :data:`RAMP_CAP` of the path.  A ramp shorter than ``ramp_fraction`` is not used:
         jerk limits that do not bind leave the profile as it is without them.
+
+        ``cfs``: every limit's coefficients at the two ends; ``alpha`` and ``s``: the path
+        acceleration from rest and the order-1 speed cap there.
         """
-        out = np.full(2, self.opts.ramp_fraction)
-        jerk = [lim for lim in self.limits if lim.order == 3]
-        if not jerk:
-            return out, np.full(2, np.inf)
-        cfs = [lim.coefficients(self.path, ends) for lim in self.limits]
+        if not any(lim.order == 3 for lim in self.limits):
+            return np.full(2, self.opts.ramp_fraction), np.full(2, np.inf)
         with np.errstate(divide="ignore", invalid="ignore"):
             j = np.min([np.where(np.abs(cf.a) > 1e-14, np.minimum(cf.up, cf.down) / np.abs(cf.a), np.inf).min(axis=1)
                         for lim, cf in zip(self.limits, cfs) if lim.order == 3], axis=0)
-            s = np.exp(_order1_cap(self.limits, cfs))
             reach = np.minimum(alpha**3 / (6.0 * j**2), s**1.5 / (6.0 * np.sqrt(j)))
         reach = np.where(np.isfinite(reach), reach, 0.0)
         return np.clip(reach, self.opts.ramp_fraction, RAMP_CAP), j
@@ -822,11 +822,13 @@ def _accept(st: _State, prob: _Problem, x_qp: np.ndarray) -> None:
         # holds the limits, stay on it.  (Taking the infeasible point instead lost the
         # feasible iterate for good: the QPs around it returned it unchanged until the
         # iterations ran out, "no feasible iterate", on a short jerk-limited line.)
-        for back in (0.5, 0.25, 0.125, 0.0):
+        for back in (0.5, 0.25, 0.125):
             x_try = st.x + back * (x_new - st.x)
-            if back == 0.0 or prob.ratio_at_points(x_try) <= 1 + 1e-6:
-                x_new, feasible, refused = x_try, True, refused or back == 0.0
+            if prob.ratio_at_points(x_try) <= 1 + 1e-6:
+                x_new, feasible = x_try, True
                 break
+        else:
+            x_new, feasible, refused = st.x, True, True
     # a step refused entirely is not convergence: the rows were linearised too
     # conservatively around this iterate (an order-3 secant as wide as a long last step
     # can exclude the iterate itself); the next linearisation, around the same point
