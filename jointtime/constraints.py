@@ -493,6 +493,9 @@ class Rows:
     h: np.ndarray
     score: np.ndarray
     gamma: np.ndarray | None = None  # coefficient on k' = dk/du (order 3); None: zeros
+    # rows of a shape the SCP imposes, not of a limit (scp._leave_like_rest_rows): the limit
+    # ratios at their points say nothing about them; None: no such row
+    shape: np.ndarray | None = None
 
     @staticmethod
     def concat(parts: list["Rows"]) -> "Rows":
@@ -507,8 +510,12 @@ class Rows:
         if any(r.gamma is not None for r in parts):
             gamma = np.concatenate([np.zeros(len(r)) if r.gamma is None else r.gamma
                                     for r in parts])
+        shape = None
+        if any(r.shape is not None for r in parts):
+            shape = np.concatenate([np.zeros(len(r), bool) if r.shape is None else r.shape
+                                    for r in parts])
         return Rows(cat("point", np.int32), cat("alpha", np.float32), cat("beta"), cat("h"),
-                    cat("score"), gamma)
+                    cat("score"), gamma, shape)
 
     def __len__(self) -> int:
         return len(self.h)

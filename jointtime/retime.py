@@ -24,7 +24,7 @@ LIMIT_TOL = 1e-4
 # lower bounds of the numeric options (inclusive unless noted); integer-valued ones
 _INT_OPTIONS = {"segments": 4, "interior_points": 1, "max_iterations": 1, "check_points": 2,
                 "max_refinements": 0}
-_POSITIVE_OPTIONS = ("tol", "refine_above")
+_POSITIVE_OPTIONS = ("tol", "refine_above", "settle_tol")
 
 
 def _boundary_value(name: str, value) -> float:

@@ -6,7 +6,7 @@ The loop (:func:`solve`) reads as its steps; its state is one :class:`_State`:
    ones linearised around the current iterate (eqs. 29-30, see
    :mod:`jointtime.constraints`), and the objective gets its quadratic model;
 2. **solve the QP** (eq. 31) on a working set of rows, adding any row the
-   solution breaks (:func:`_solve_qp`).  Around an infeasible iterate (the
+   solution breaks at a point where it also breaks a limit (:func:`_solve_qp`).  Around an infeasible iterate (the
    first guess, or after a refinement) the linearised rows, inner
    approximations, can have no common point although motions exist; the QP is
    then solved in elastic (phase-1) form with one shared slack until the slack
@@ -14,8 +14,8 @@ The loop (:func:`solve`) reads as its steps; its state is one :class:`_State`:
 3. **accept**: the new iterate, with a line search on the true traversal time
    (convex combinations of points of the linearised feasible set stay in it);
 4. **check and refine**: limits must hold at every instant, not only at the
-   sample points, so every feasible iterate is checked densely inside every
-   cell; where a limit is exceeded, the worst point becomes a new sample
+   sample points, so every feasible iterate that has settled (objective change
+   below ``settle_tol``) is checked densely inside every cell; where a limit is exceeded, the worst point becomes a new sample
    point, the cell's bounds are tightened by the excess, and the loop goes on;
 5. **decide**: converged (objective change below ``tol`` after a step the line
    search took; a refused step is followed by one more linearisation around the
@@ -87,6 +87,10 @@ class Options:
         ``max_refinements`` times.  What remains (at most
         ``refine_above`` after the last round) is removed by scaling the whole
         profile down, which costs at most that fraction of duration.
+    settle_tol : float
+        The dense check and refinement wait for an iterate whose objective
+        changed by at most this (relative) since the last one, or the first of
+        a phase: the peaks between the points of a profile still moving move on.
     active_threshold : float
         Rows whose value at the current iterate is below this fraction of
         their bound are left out of the QP unless the QP's solution breaks them.
@@ -104,6 +108,7 @@ class Options:
     max_refinements: int = 8
     active_threshold: float = 0.5
     refine_above: float = 1e-4
+    settle_tol: float = 1e-3
 
 
 @dataclass(frozen=True)
@@ -277,7 +282,8 @@ def _leave_like_rest_rows(pts: Points, lin, reach: np.ndarray, jerk: np.ndarray)
         with np.errstate(over="ignore"):
             score = sign * k[p] * np.exp(1.5 * l[p] - log_c)
         parts.append(Rows(p, np.full(p.size, 1.5), sign / K,
-                          log_c - np.log(K) + 1.0 - 1.5 * pts.lc[p] - sign * pts.kc[p] / K, score))
+                          log_c - np.log(K) + 1.0 - 1.5 * pts.lc[p] - sign * pts.kc[p] / K, score,
+                          shape=np.ones(p.size, bool)))
     return Rows.concat(parts) if parts else None
 
 
@@ -488,12 +494,16 @@ class _Problem:
         p = self.pts
         return p.L @ x + p.lc, p.K @ x + p.kc, p.D @ x + p.dc
 
-    def ratio_at_points(self, x) -> float:
+    def point_ratios(self, x) -> np.ndarray:
+        """Worst limit ratio (shifted bounds) at each sample point for the unknowns ``x``."""
         l, k, kd = self.lk(x)
         sd = np.exp(l)
         sddd = sd**3 * (kd + 2.0 * k**2)  # d^3u/dt^3 = udot^3 (k' + 2 k^2)
-        return max(float(cons.ratios(lim.order, cf, sd, k * sd**2, shifted=True, sddd=sddd).max())
-                   for lim, cf in zip(self.limits, self.pts.coeffs))
+        return np.max([cons.ratios(lim.order, cf, sd, k * sd**2, shifted=True, sddd=sddd).max(axis=1)
+                       for lim, cf in zip(self.limits, self.pts.coeffs)], axis=0)
+
+    def ratio_at_points(self, x) -> float:
+        return float(self.point_ratios(x).max())
 
     def time(self, x) -> float:
         with np.errstate(over="ignore"):  # a trial point at standstill takes forever: inf, not a warning
@@ -761,7 +771,8 @@ def _solve_qp(st: _State, prob: _Problem, rows: Rows, active, P, c):
     """Step 2: the QP of one iteration on a working set; returns ``(x or None, statuses tried)``.
 
     Solves with the ``active`` rows, adding rows the solution breaks (and those
-    within 5 % of their bound) until none is broken.  When PIQP does not
+    within 5 % of their bound) until none is broken at a point where a limit
+    is broken too.  When PIQP does not
     solve: all rows (a left-out row may be what bounds the QP); then, if the
     iterate is infeasible, elastic mode (an empty QP is often reported as
     "max iterations" rather than certified infeasible).
@@ -795,6 +806,14 @@ def _solve_qp(st: _State, prob: _Problem, rows: Rows, active, P, c):
             st.elastic_iterations += 1
             st.elastic = sigma > 1e-7  # leave elastic mode once no row needs the slack
             return x, tried
+        if broken.any() and not st.elastic:
+            # a row left out can be broken where every limit still holds (with its cell's
+            # bounds): rows linearised far from where they bind are conservative, and a
+            # 10,000-waypoint walk re-solved its QP up to 5 times per iteration for a few
+            # such rows at points 30-70 % of the way to a limit.  The point is feasible,
+            # which is all the iterate needs (_accept checks it); a shape row is no limit
+            holds = prob.point_ratios(x) <= prob.pts.margin
+            broken &= ~holds[rows.point] if rows.shape is None else (~holds[rows.point] | rows.shape)
         if not broken.any():
             return x, tried
         # rows are in log form (value - h ~ log of the limit ratio near the
@@ -957,11 +976,16 @@ def solve(path, limits, method: str, opts: Options, boundary) -> tuple:
         tol = opts.tol if st.phase == opts.objective else 10 * opts.tol  # (28) only warms up "time"
         converged = st.feasible and st.prev is not None and abs(obj - st.prev) <= tol * max(abs(obj), 1e-12) \
             and st.rejected != 1  # (twice in a row: no descent from here)
+        # the profile has settled: its peaks between the points stay where they are.  Refining
+        # an iterate still moving by more than settle_tol spends the rounds on peaks that move
+        # on (a 41-waypoint walk used all 8 while its time fell 7 %, and a uniform slow-down of
+        # 2.7 % removed what remained); the first iterate of a phase is always checked
+        settled = st.prev is None or abs(obj - st.prev) <= opts.settle_tol * max(abs(obj), 1e-12)
         st.prev = obj
         # a converged iterate is checked as densely as retime's final gate will
         # check it, so that the gate finds nothing the refinement could still fix
         points = gate_points if converged else opts.check_points
-        if st.feasible and st.refinements < opts.max_refinements and _refine(st, prob, refine_above, points):
+        if st.feasible and settled and st.refinements < opts.max_refinements and _refine(st, prob, refine_above, points):
             continue  # 4. refined: the iterate is no longer feasible at the new points
         if not converged:  # 5. decide
             continue

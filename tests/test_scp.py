@@ -59,3 +59,39 @@ def test_objectives_both_converge_and_history_is_recorded(robots):
     t_paper = retime(path, robot.limits, objective="paper")
     assert t_time.duration <= t_paper.duration * (1 + 1e-3)
     assert t_paper.info.status == t_time.info.status == "converged"
+
+
+def test_refinement_waits_for_a_settled_profile():
+    # a 41-waypoint walk (fuzz case 100086) whose time falls 7 % over its SCP iterations:
+    # refining every feasible iterate spent all 8 rounds on peaks that then moved on, and
+    # a uniform slow-down of 2 % removed what remained (1.083x TOPP-RA at 4000 points);
+    # refined once settled it is 1.064x.  Oracle: TOPP-RA, limits by finite differences
+    from conftest import assert_valid
+    from test_fuzz import make_case
+
+    from jointtime import JointPath, Limits
+
+    case = make_case(100086, fast=False)
+    path = JointPath.from_waypoints(case.waypoints)
+    limits = Limits(case.velocity, case.acceleration)
+    traj = retime(path, limits, case.method, **case.boundary, **case.options)
+    assert traj.duration <= 1.07 * retime(path, limits, "toppra", grid_points=4000).duration
+    assert_valid(traj, case.velocity, case.acceleration)
+
+
+def test_a_long_walk_solves_about_one_qp_per_iteration():
+    # the working set re-solves for left-out rows the QP breaks only where a limit breaks
+    # too: rows linearised far from where they bind are conservative, and a 300-waypoint
+    # walk took 16 QP solves for 7 iterations re-solving for rows at points far below
+    # their limits (11 for 8 now).  A work count, not a timing: deterministic
+    import jointtime
+
+    robot = jointtime.load_robot("panda")
+    rng = np.random.default_rng(0)
+    w = robot.random_waypoints(1, rng) + np.cumsum(rng.normal(scale=0.01, size=(300, 7)), axis=0)
+    limits = jointtime.Limits(robot.limits.velocity, robot.limits.acceleration)
+    traj = retime(jointtime.JointPath.from_waypoints(w), limits)
+    d = traj.info.details
+    assert d["timings"]["qp_solves"] <= 1.5 * d["iterations"], (d["timings"]["qp_solves"], d["iterations"])
+    ref = retime(traj.path, limits, "toppra", grid_points=2000).duration
+    assert traj.duration <= 1.05 * ref
