@@ -43,6 +43,8 @@ lives here:
 
 from __future__ import annotations
 
+import dataclasses
+
 from dataclasses import dataclass
 from functools import cached_property
 from typing import Protocol, Sequence
@@ -476,6 +478,19 @@ def _union_pattern(*mats: sp.csr_matrix):
     return (cols, *vals, nnz)
 
 
+def _row_blocks(n: int, block: int = 1 << 16):
+    """Slices of ``block`` rows: per-row passes over the ~1.4 million rows of a refined
+    10,000-waypoint path keep their temporaries small (0.5 MB, reused by the allocator)
+    instead of allocating 11 MB arrays at every pass."""
+    return (slice(i, min(i + block, n)) for i in range(0, n, block))
+
+
+#: ``Rows`` fields as :meth:`Rows.concat` stores them: name, dtype (None: float64 as built) and,
+#: for the optional ones, what a part without the field contributes.
+_ROW_FIELDS = (("point", np.int32, None), ("alpha", np.float32, None), ("beta", None, None),
+               ("h", None, None), ("score", None, None), ("gamma", np.float64, 0.0), ("shape", bool, False))
+
+
 @dataclass(frozen=True)
 class Rows:
     """Linear rows ``(alpha L_p + beta K_p + gamma D_p) x <= h`` on sample points ``p``.
@@ -501,21 +516,23 @@ class Rows:
     def concat(parts: list["Rows"]) -> "Rows":
         """One set of rows, in compact types: the rows of a refined 10,000-waypoint path are
         ~1.4 million, held while the next iterate's are built.  ``point`` fits int32 and
-        ``alpha`` (the power of ``udot``: 0 to 3) is exact in float32; ``gamma`` stays None
-        unless a part has one."""
-        def cat(f, dtype=None):
-            return np.concatenate([getattr(r, f) for r in parts], dtype=dtype, casting="same_kind")
+        ``alpha`` (the power of ``udot``: 0 to 3) is exact in float32; ``gamma`` and ``shape``
+        stay None unless a part has them.
 
-        gamma = None
-        if any(r.gamma is not None for r in parts):
-            gamma = np.concatenate([np.zeros(len(r)) if r.gamma is None else r.gamma
-                                    for r in parts])
-        shape = None
-        if any(r.shape is not None for r in parts):
-            shape = np.concatenate([np.zeros(len(r), bool) if r.shape is None else r.shape
-                                    for r in parts])
-        return Rows(cat("point", np.int32), cat("alpha", np.float32), cat("beta"), cat("h"),
-                    cat("score"), gamma, shape)
+        ``parts`` is handed over: it is emptied field by field as the copy proceeds, so
+        that the copy costs one field's memory on top of the parts instead of all fields.
+        Callers keep no other reference to the parts."""
+        sizes = [len(r) for r in parts]
+        out = {}
+        for f, dtype, fill in _ROW_FIELDS:
+            arrays = [getattr(r, f) for r in parts]
+            if fill is None or any(x is not None for x in arrays):
+                out[f] = np.concatenate([np.full(n, fill, dtype) if x is None else x
+                                         for x, n in zip(arrays, sizes)], dtype=dtype, casting="same_kind")
+            del arrays
+            parts[:] = [dataclasses.replace(r, **{f: None}) for r in parts]
+        parts.clear()
+        return Rows(**out)
 
     def __len__(self) -> int:
         return len(self.h)
@@ -523,9 +540,15 @@ class Rows:
     def values(self, pts: Points, x: np.ndarray) -> np.ndarray:
         """``G x`` for every row (without building ``G``)."""
         Lx, Kx = pts.L @ x, pts.K @ x
-        v = self.alpha * Lx[self.point] + self.beta * Kx[self.point]
-        if self.gamma is not None:
-            v += self.gamma * (pts.D @ x)[self.point]
+        Dx = None if self.gamma is None else pts.D @ x
+        v = np.empty(len(self))
+        for r in _row_blocks(len(self)):
+            p = self.point[r]
+            out = v[r]
+            np.multiply(self.alpha[r], Lx[p], out=out)
+            out += self.beta[r] * Kx[p]
+            if Dx is not None:
+                out += self.gamma[r] * Dx[p]
         return v
 
     def redundant(self, pts: Points, reach: float = 1e6) -> np.ndarray:
@@ -536,11 +559,15 @@ class Rows:
         such rows cost the QP its conditioning and nothing else.
         """
         nl, nk, nd = pts.norms
-        norm = np.abs(self.alpha) * nl[self.point] + np.abs(self.beta) * nk[self.point]
-        if self.gamma is not None:
-            norm += np.abs(self.gamma) * nd[self.point]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            return self.h > reach * norm
+        out = np.empty(len(self), bool)
+        for r in _row_blocks(len(self)):
+            p = self.point[r]
+            norm = np.abs(self.alpha[r]) * nl[p] + np.abs(self.beta[r]) * nk[p]
+            if self.gamma is not None:
+                norm += np.abs(self.gamma[r]) * nd[p]
+            with np.errstate(invalid="ignore"):
+                np.greater(self.h[r], reach * norm, out=out[r])
+        return out
 
     def matrix(self, pts: Points, select: np.ndarray, nx: int) -> sp.csr_matrix:
         """CSR matrix of the rows ``select`` (index or boolean mask)."""
@@ -705,7 +732,9 @@ def _rows_order3(pts: Points, cf: Coefficients, lin) -> Rows:
     box_score = np.repeat(score.max(axis=(0, 2))[box][None], 2, axis=0).ravel()  # with their rows
     trust = Rows(np.r_[box, box], np.zeros(2 * len(box)), np.r_[one, -one],
                  np.r_[k2[box] - pts.kc[box], pts.kc[box] - k1[box]], box_score, np.zeros(2 * len(box)))
-    return Rows.concat([out, trust])
+    parts = [out, trust]
+    del out, trust
+    return Rows.concat(parts)
 
 
 def rows(limit_order: int, pts: Points, cf: Coefficients, lin, slack=None) -> Rows:

@@ -34,6 +34,7 @@ the waypoints.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import numpy as np
@@ -596,18 +597,25 @@ class JointPath(_PathBase):
 
         Exact up to rounding: a spline's extremes are at the ends or where its
         derivative (a spline of one degree less) vanishes, and those roots are
-        found piece by piece as polynomial roots (``scipy.interpolate.PPoly``).
+        found piece by piece as polynomial roots (``scipy.interpolate.PPoly``), all
+        joints at once: the derivative's Taylor coefficients at the left end of
+        each piece are its derivatives there.
         """
         u0, uf = self.interval
+        d = self._spline.derivative()
+        x = np.unique(d.t[d.k:len(d.t) - d.k])  # the pieces' ends
+        coef = np.stack([d(x[:-1], nu=m) / math.factorial(m) for m in range(d.k, -1, -1)])  # (deg + 1, pieces, dof)
+        roots = PPoly(coef, x).roots(extrapolate=False)
+        crit = [r[(r >= u0) & (r <= uf)] for r in roots]
+        u = np.concatenate([[u0, uf], *crit])
+        q = self(u)
+        # each joint looks at the two ends and its own critical points
+        own = np.concatenate([[0, 1], *[np.full(len(c), 2 + j) for j, c in enumerate(crit)]])
         out = np.empty((4, self.dof))
         for j in range(self.dof):
-            # a contiguous copy of the column: scipy's compiled evaluation refuses strided views
-            one = BSpline(self._spline.t, np.ascontiguousarray(self._spline.c[:, j]), self._spline.k)
-            crit = PPoly.from_spline(one.derivative()).roots(extrapolate=False)
-            u = np.r_[u0, uf, crit[(crit >= u0) & (crit <= uf)]]
-            q = self(u)[:, j]
-            lo, hi = int(np.argmin(q)), int(np.argmax(q))
-            out[:, j] = q[lo], u[lo], q[hi], u[hi]
+            i = np.flatnonzero((own < 2) | (own == 2 + j))
+            lo, hi = i[np.argmin(q[i, j])], i[np.argmax(q[i, j])]
+            out[:, j] = q[lo, j], u[lo], q[hi, j], u[hi]
         return (out[0], out[1]), (out[2], out[3])
 
     @property

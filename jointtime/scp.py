@@ -487,7 +487,9 @@ class _Problem:
         """All rows of all limits, linearised at ``lin = (l, k)`` at the points."""
         parts = [cons.rows(lim.order, self.pts, cf, lin, slack) for lim, cf in zip(self.limits, self.pts.coeffs)]
         shape = _leave_like_rest_rows(self.pts, lin, self.ramps, self.shape_jerk)
-        return Rows.concat(parts if shape is None else [*parts, shape])
+        if shape is not None:
+            parts.append(shape)
+        return Rows.concat(parts)  # (hands the parts over)
 
     def lk(self, x):
         """``(l, k, k')`` at the sample points."""
@@ -725,6 +727,35 @@ ELASTIC_WEIGHT = 1e3
 MAX_ELASTIC = 12
 
 
+#: Sample points from which the SCP hands freed memory back after each iteration.
+_TRIM_POINTS = 20_000
+
+
+def _release_freed_memory() -> None:
+    """Return the heap's free pages to the system (glibc's ``malloc_trim``; elsewhere nothing).
+
+    glibc keeps freed heap memory for reuse, and after the first large array is freed
+    it serves arrays up to that size from the heap: each SCP iteration's rows and
+    temporaries then left ~20 MB more resident, 80 MB over a 10,000-waypoint walk
+    (peak 510 MB; 428 MB with a fixed mmap threshold).  Trimming once per iteration
+    releases what the last one freed, without changing the allocator's policy for the
+    rest of the process.
+    """
+    global _malloc_trim
+    if _malloc_trim is None:
+        try:
+            import ctypes
+
+            _malloc_trim = ctypes.CDLL("libc.so.6").malloc_trim
+        except (OSError, AttributeError):  # not glibc
+            _malloc_trim = False
+    if _malloc_trim:
+        _malloc_trim(0)
+
+
+_malloc_trim = None
+
+
 def _solve_elastic(qp: QPSolver, P, c, A, b, G, h):
     """Phase-1 QP: ``min 0.5 x'Px + c'x + W s  s.t.  A x = b,  G x - s <= h,  s >= 0``.
 
@@ -950,6 +981,8 @@ def solve(path, limits, method: str, opts: Options, boundary) -> tuple:
         step = 0.25 * (np.abs(k) + 1.0) if x_prev is None else prob.pts.K @ (st.x - x_prev)
         x_prev = st.x
         rows = None  # (the last iteration's rows go before the new ones are built: 45 MB at 10^4 waypoints)
+        if len(prob.pts) >= _TRIM_POINTS:
+            _release_freed_memory()
         rows = prob.rows((l, k, kd, step), slack)  # 1. linearise
         # working set: rows far below their bound stay out while the QP keeps them
         active = rows.score >= opts.active_threshold if slack is None else np.ones(len(rows), bool)
