@@ -81,7 +81,7 @@ limits = jointtime.Limits(rob.limits.velocity, rob.limits.acceleration)  # the w
 rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 t0 = time.perf_counter()
 jointtime.retime(path, limits)
-print(time.perf_counter() - t0, rss0 / 1024, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
+print(time.perf_counter() - t0, rss0 * 1024 / 1e6, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024 / 1e6)  # MB = 10^6 B
 """
 
 
@@ -313,7 +313,7 @@ def main(argv=None) -> int:
                "TOPP-RA at the same node count.", "",
                common.md_table(["waypoints", "cells", "ours [s]", "us per cell", "SCP its", "QP [s]", "checks [s]",
                                 "toppra [s]", "ours / toppra", "toppra-grid [s]", "ours / toppra-grid",
-                                "COPP [ms]", "ours / COPP", "alone [s]", "peak RSS [MB]", "T / T_toppra-grid"], wt),
+                                "COPP [ms]", "ours / COPP", "alone [s]", "peak RSS [MB, 10^6 B]", "T / T_toppra-grid"], wt),
                ""]
         per_cell = [r["ours"]["time"] / ((r["ours"].get("grid_points") or r["nodes"]) - 1)
                     for r in walk_rows if r["ours"]["ok"]]

@@ -488,7 +488,7 @@ def _row_blocks(n: int, block: int = 1 << 16):
 #: ``Rows`` fields as :meth:`Rows.concat` stores them: name, dtype (None: float64 as built) and,
 #: for the optional ones, what a part without the field contributes.
 _ROW_FIELDS = (("point", np.int32, None), ("alpha", np.float32, None), ("beta", None, None),
-               ("h", None, None), ("score", None, None), ("gamma", np.float64, 0.0), ("shape", bool, False))
+               ("h", None, None), ("score", np.float32, None), ("gamma", np.float64, 0.0), ("shape", bool, False))
 
 
 @dataclass(frozen=True)
@@ -515,9 +515,10 @@ class Rows:
     @staticmethod
     def concat(parts: list["Rows"]) -> "Rows":
         """One set of rows, in compact types: the rows of a refined 10,000-waypoint path are
-        ~1.4 million, held while the next iterate's are built.  ``point`` fits int32 and
-        ``alpha`` (the power of ``udot``: 0 to 3) is exact in float32; ``gamma`` and ``shape``
-        stay None unless a part has them.
+        ~1.4 million, held while the next iterate's are built.  ``point`` fits int32,
+        ``alpha`` (the power of ``udot``: 0 to 3) is exact in float32, ``score`` is only
+        compared with thresholds (float32); ``gamma`` and ``shape`` stay None unless a part
+        has them.
 
         ``parts`` is handed over: it is emptied field by field as the copy proceeds, so
         that the copy costs one field's memory on top of the parts instead of all fields.
