@@ -294,6 +294,7 @@ class _Problem:
         sd0, sdd0, sdf, sddf = boundary
         path = cons.SamePoints(path)  # the limits share path evaluations at the same samples
         self.path, self.limits, self.opts, self.boundary = path, limits, opts, boundary
+        self.jerk = any(lim.order == 3 for lim in limits)
         ends = np.array([0.0, 1.0])
         _, alpha_ends = _order2_caps(limits, path, ends)
         cfs_ends = [lim.coefficients(path, ends) for lim in limits]
@@ -446,11 +447,18 @@ class _Problem:
         return seg, frac * p.h[seg]
 
     def _points(self, seg, tau, margin, old: Points | None = None) -> Points:
-        """Sample points ``(seg, tau)``; the first ``len(old)`` are ``old``'s (coefficients reused)."""
+        """Sample points ``(seg, tau)``; the first ``len(old)`` are ``old``'s (maps and coefficients reused)."""
         u = self.param.u[seg] + tau
-        L, lc, K, kc = self.param.maps(seg, tau)
-        D, dc = self.param.slope_map(seg, tau)
         n_old = 0 if old is None else len(old)
+        new_seg, new_tau = seg[n_old:], tau[n_old:]
+        L, lc, K, kc = self.param.maps(new_seg, new_tau)
+        if self.jerk:
+            D, dc = self.param.slope_map(new_seg, new_tau)
+        else:  # k' = dk/du enters the order-3 rows only
+            D, dc = sp.csr_matrix((len(new_seg), self.param.nx)), np.zeros(len(new_seg))
+        if old is not None:
+            L, K, D = (sp.vstack([a, b], format="csr") for a, b in ((old.L, L), (old.K, K), (old.D, D)))
+            lc, kc, dc = np.r_[old.lc, lc], np.r_[old.kc, kc], np.r_[old.dc, dc]
         coeffs = []
         u_new = u[n_old:]  # one array object for all limits (shared path evaluations)
         for i, lim in enumerate(self.limits):
