@@ -528,8 +528,9 @@ class Rows:
         for f, dtype, fill in _ROW_FIELDS:
             arrays = [getattr(r, f) for r in parts]
             if fill is None or any(x is not None for x in arrays):
-                out[f] = np.concatenate([np.full(n, fill, dtype) if x is None else x
-                                         for x, n in zip(arrays, sizes)], dtype=dtype, casting="same_kind")
+                with np.errstate(over="ignore"):  # (a score beyond float32's range is inf: as far out)
+                    out[f] = np.concatenate([np.full(n, fill, dtype) if x is None else x
+                                             for x, n in zip(arrays, sizes)], dtype=dtype, casting="same_kind")
             del arrays
             parts[:] = [dataclasses.replace(r, **{f: None}) for r in parts]
         parts.clear()

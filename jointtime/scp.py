@@ -507,10 +507,12 @@ class _Problem:
     def point_ratios(self, x) -> np.ndarray:
         """Worst limit ratio (shifted bounds) at each sample point for the unknowns ``x``."""
         l, k, kd = self.lk(x)
-        sd = np.exp(l)
-        sddd = sd**3 * (kd + 2.0 * k**2)  # d^3u/dt^3 = udot^3 (k' + 2 k^2)
-        return np.max([cons.ratios(lim.order, cf, sd, k * sd**2, shifted=True, sddd=sddd).max(axis=1)
-                       for lim, cf in zip(self.limits, self.pts.coeffs)], axis=0)
+        # (a QP solution far out, before the line search, can overflow: its ratios are inf)
+        with np.errstate(over="ignore", invalid="ignore"):
+            sd = np.exp(l)
+            sddd = sd**3 * (kd + 2.0 * k**2)  # d^3u/dt^3 = udot^3 (k' + 2 k^2)
+            return np.max([cons.ratios(lim.order, cf, sd, k * sd**2, shifted=True, sddd=sddd).max(axis=1)
+                           for lim, cf in zip(self.limits, self.pts.coeffs)], axis=0)
 
     def ratio_at_points(self, x) -> float:
         return float(self.point_ratios(x).max())
