@@ -278,7 +278,8 @@ def _leave_like_rest_rows(pts: Points, lin, reach: np.ndarray, jerk: np.ndarray)
         if not p.size:
             continue
         log_c = 0.5 * np.log(2.0 * jerk[end])
-        K = np.clip(sign * k[p], np.exp(log_c - 1.5 * pts.l_cap[p]), np.exp(log_c - 1.5 * np.minimum(l[p], 350.0)))
+        with np.errstate(over="ignore"):  # (a floor beyond range is inf: the clip then gives the cap)
+            K = np.clip(sign * k[p], np.exp(log_c - 1.5 * pts.l_cap[p]), np.exp(log_c - 1.5 * np.minimum(l[p], 350.0)))
         with np.errstate(over="ignore"):
             score = sign * k[p] * np.exp(1.5 * l[p] - log_c)
         parts.append(Rows(p, np.full(p.size, 1.5), sign / K,
