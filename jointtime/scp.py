@@ -852,8 +852,8 @@ def _solve_qp(st: _State, prob: _Problem, rows: Rows, active, P, c):
             # a row left out can be broken where every limit still holds (with its cell's
             # bounds): rows linearised far from where they bind are conservative, and a
             # 10,000-waypoint walk re-solved its QP up to 5 times per iteration for a few
-            # such rows at points 30-70 % of the way to a limit.  The point is feasible,
-            # which is all the iterate needs (_accept checks it); a shape row is no limit
+            # such rows at points 30-70 % of the way to a limit.  The limits hold at the point,
+            # which is what _accept checks of the iterate; a shape row is no limit
             holds = prob.point_ratios(x) <= prob.pts.margin
             broken &= ~holds[rows.point] if rows.shape is None else (~holds[rows.point] | rows.shape)
         if not broken.any():
@@ -1023,8 +1023,10 @@ def solve(path, limits, method: str, opts: Options, boundary) -> tuple:
         # the profile has settled: its peaks between the points stay where they are.  Refining
         # an iterate still moving by more than settle_tol spends the rounds on peaks that move
         # on (a 41-waypoint walk used all 8 while its time fell 7 %, and a uniform slow-down of
-        # 2.7 % removed what remained); the first iterate of a phase is always checked
-        settled = st.prev is None or abs(obj - st.prev) <= opts.settle_tol * max(abs(obj), 1e-12)
+        # 2.7 % removed what remained); the first iterate of a phase is always checked, and a
+        # converged one too whatever the two tolerances (with tol above settle_tol, moving ends
+        # were left above a limit that no slow-down may remove)
+        settled = converged or st.prev is None or abs(obj - st.prev) <= opts.settle_tol * max(abs(obj), 1e-12)
         st.prev = obj
         # a converged iterate is checked as densely as retime's final gate will
         # check it, so that the gate finds nothing the refinement could still fix

@@ -79,11 +79,12 @@ def test_refinement_waits_for_a_settled_profile():
     assert_valid(traj, case.velocity, case.acceleration)
 
 
-def test_a_long_walk_solves_about_one_qp_per_iteration():
+def test_a_long_walk_solves_fewer_than_two_qps_per_iteration():
     # the working set re-solves for left-out rows the QP breaks only where a limit breaks
     # too: rows linearised far from where they bind are conservative, and a 300-waypoint
     # walk took 16 QP solves for 7 iterations re-solving for rows at points far below
-    # their limits (11 for 8 now).  A work count, not a timing: deterministic
+    # their limits (11 for 8 now; other seeds up to 1.67 per iteration).  A work count,
+    # not a timing: deterministic
     import jointtime
 
     robot = jointtime.load_robot("panda")
@@ -92,6 +93,22 @@ def test_a_long_walk_solves_about_one_qp_per_iteration():
     limits = jointtime.Limits(robot.limits.velocity, robot.limits.acceleration)
     traj = retime(jointtime.JointPath.from_waypoints(w), limits)
     d = traj.info.details
-    assert d["timings"]["qp_solves"] <= 1.5 * d["iterations"], (d["timings"]["qp_solves"], d["iterations"])
+    assert d["timings"]["qp_solves"] < 2 * d["iterations"], (d["timings"]["qp_solves"], d["iterations"])
     ref = retime(traj.path, limits, "toppra", grid_points=2000).duration
     assert traj.duration <= 1.05 * ref
+
+
+def test_a_converged_iterate_is_checked_whatever_the_tolerances():
+    # with tol above settle_tol a converged iterate had not "settled", so it was neither
+    # checked densely nor refined: with moving ends, where no uniform slow-down may take
+    # the excess out, retime raised SolverError on 3 of 4 such paths.  Oracle: the limits
+    # by finite differences, and the motion must exist (TOPP-RA with the same end speeds)
+    from conftest import assert_valid
+
+    import jointtime
+
+    robot = jointtime.load_robot("panda")
+    for seed in range(4):
+        path = random_path(robot, seed=seed, n_min=3)
+        traj = retime(path, robot.limits, start_velocity=0.3, end_velocity=0.2, tol=5e-3)
+        assert_valid(traj, robot.limits.velocity, robot.limits.acceleration)
