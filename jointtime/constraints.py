@@ -44,7 +44,6 @@ lives here:
 from __future__ import annotations
 
 import dataclasses
-
 from dataclasses import dataclass
 from functools import cached_property
 from typing import Protocol, Sequence

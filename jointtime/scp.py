@@ -6,8 +6,9 @@ The loop (:func:`solve`) reads as its steps; its state is one :class:`_State`:
    ones linearised around the current iterate (eqs. 29-30, see
    :mod:`jointtime.constraints`), and the objective gets its quadratic model;
 2. **solve the QP** (eq. 31) on a working set of rows, adding any row the
-   solution breaks at a point where it also breaks a limit (:func:`_solve_qp`).  Around an infeasible iterate (the
-   first guess, or after a refinement) the linearised rows, inner
+   solution breaks at a point where it also breaks a limit (:func:`_solve_qp`).
+   Around an infeasible iterate (the first guess, or after a refinement) the
+   linearised rows, inner
    approximations, can have no common point although motions exist; the QP is
    then solved in elastic (phase-1) form with one shared slack until the slack
    vanishes;
@@ -15,8 +16,9 @@ The loop (:func:`solve`) reads as its steps; its state is one :class:`_State`:
    (convex combinations of points of the linearised feasible set stay in it);
 4. **check and refine**: limits must hold at every instant, not only at the
    sample points, so every feasible iterate that has settled (objective change
-   below ``settle_tol``) is checked densely inside every cell; where a limit is exceeded, the worst point becomes a new sample
-   point, the cell's bounds are tightened by the excess, and the loop goes on;
+   below ``settle_tol``) is checked densely inside every cell; where a limit is
+   exceeded, the worst point becomes a new sample point, the cell's bounds are
+   tightened by the excess, and the loop goes on;
 5. **decide**: converged (objective change below ``tol`` after a step the line
    search took; a refused step is followed by one more linearisation around the
    same point) or not.
@@ -33,7 +35,9 @@ uniform slow-down remove a residual excess below ``refine_above``.
 
 from __future__ import annotations
 
+import ctypes
 import dataclasses
+import functools
 import time
 from dataclasses import dataclass, field
 
@@ -295,7 +299,7 @@ class _Problem:
         sd0, sdd0, sdf, sddf = boundary
         path = cons.SamePoints(path)  # the limits share path evaluations at the same samples
         self.path, self.limits, self.opts, self.boundary = path, limits, opts, boundary
-        self.jerk = any(lim.order == 3 for lim in limits)
+        self.jerk = any(lim.order == 3 for lim in limits)  # order-3 (jerk-like) limits present
         ends = np.array([0.0, 1.0])
         _, alpha_ends = _order2_caps(limits, path, ends)
         cfs_ends = [lim.coefficients(path, ends) for lim in limits]
@@ -399,7 +403,7 @@ class _Problem:
         ``cfs``: every limit's coefficients at the two ends; ``alpha`` and ``s``: the path
         acceleration from rest and the order-1 speed cap there.
         """
-        if not any(lim.order == 3 for lim in self.limits):
+        if not self.jerk:
             return np.full(2, self.opts.ramp_fraction), np.full(2, np.inf)
         with np.errstate(divide="ignore", invalid="ignore"):
             j = np.min([np.where(np.abs(cf.a) > 1e-14, np.minimum(cf.up, cf.down) / np.abs(cf.a), np.inf).min(axis=1)
@@ -434,7 +438,7 @@ class _Problem:
         # a node's sample serves both cells where the limited quantity is continuous
         # there; it is not where k jumps ("discontinuous") or k' jumps (jerk, order 3:
         # the jerk has a one-sided value at each end of every cell)
-        one_sided = not p.continuous or any(lim.order == 3 for lim in self.limits)
+        one_sided = not p.continuous or self.jerk
         ends = exp & (True if one_sided else ~nxt_exp)
         d = np.array([1.0, 0.75, 0.5, 0.25, 0.1, 0.01])  # ramps: 0 itself is trivially feasible
         groups = [(cells[exp], np.arange(n + 1) / (n + 1)),
@@ -752,19 +756,18 @@ def _release_freed_memory() -> None:
     releases what the last one freed, without changing the allocator's policy for the
     rest of the process.
     """
-    global _malloc_trim
-    if _malloc_trim is None:
-        try:
-            import ctypes
-
-            _malloc_trim = ctypes.CDLL("libc.so.6").malloc_trim
-        except (OSError, AttributeError):  # not glibc
-            _malloc_trim = False
-    if _malloc_trim:
-        _malloc_trim(0)
+    trim = _malloc_trim()
+    if trim is not None:
+        trim(0)
 
 
-_malloc_trim = None
+@functools.cache
+def _malloc_trim():
+    """glibc's ``malloc_trim``, or None elsewhere."""
+    try:
+        return ctypes.CDLL("libc.so.6").malloc_trim
+    except (OSError, AttributeError):  # not glibc
+        return None
 
 
 def _solve_elastic(qp: QPSolver, P, c, A, b, G, h):
@@ -814,8 +817,7 @@ def _solve_qp(st: _State, prob: _Problem, rows: Rows, active, P, c):
 
     Solves with the ``active`` rows, adding rows the solution breaks (and those
     within 5 % of their bound) until none is broken at a point where a limit
-    is broken too.  When PIQP does not
-    solve: all rows (a left-out row may be what bounds the QP); then, if the
+    is broken too.  When PIQP does not solve: all rows (a left-out row may be what bounds the QP); then, if the
     iterate is infeasible, elastic mode (an empty QP is often reported as
     "max iterations" rather than certified infeasible).
     """
@@ -1018,15 +1020,16 @@ def solve(path, limits, method: str, opts: Options, boundary) -> tuple:
             _warm_up(st)
         obj = st.history[-1]
         tol = opts.tol if st.phase == opts.objective else 10 * opts.tol  # (28) only warms up "time"
-        converged = st.feasible and st.prev is not None and abs(obj - st.prev) <= tol * max(abs(obj), 1e-12) \
-            and st.rejected != 1  # (twice in a row: no descent from here)
+        change = np.inf if st.prev is None else abs(obj - st.prev)  # since the last iterate (same phase)
+        scale = max(abs(obj), 1e-12)
+        converged = st.feasible and change <= tol * scale and st.rejected != 1  # (twice in a row: no descent from here)
         # the profile has settled: its peaks between the points stay where they are.  Refining
         # an iterate still moving by more than settle_tol spends the rounds on peaks that move
         # on (a 41-waypoint walk used all 8 while its time fell 7 %, and a uniform slow-down of
         # 2.7 % removed what remained); the first iterate of a phase is always checked, and a
         # converged one too whatever the two tolerances (with tol above settle_tol, moving ends
         # were left above a limit that no slow-down may remove)
-        settled = converged or st.prev is None or abs(obj - st.prev) <= opts.settle_tol * max(abs(obj), 1e-12)
+        settled = converged or st.prev is None or change <= opts.settle_tol * scale
         st.prev = obj
         # a converged iterate is checked as densely as retime's final gate will
         # check it, so that the gate finds nothing the refinement could still fix
