@@ -101,6 +101,11 @@ class Coefficients:
         return not np.any(self.c[:1] if _is_row(self.c) else self.c)
 
     @cached_property
+    def symmetric(self) -> bool:
+        """``lo = -hi``, one row broadcast over the points (the joint limits' boxes)."""
+        return _is_row(self.lo) and _is_row(self.hi) and bool(np.array_equal(self.lo[:1], -self.hi[:1]))
+
+    @cached_property
     def _scales(self):
         """``(1/hi, 1/lo, 1/up, -1/down, c is zero)``: ratios as products (one pass cheaper than
         divisions, and an infinite bound gives an exact 0)."""
@@ -315,15 +320,18 @@ def _ratios_of(v: np.ndarray, cf: Coefficients, shifted: bool) -> np.ndarray:
     NaN marks a non-finite value (reported as inf).
     """
     inv_hi, inv_lo, inv_up, neg_inv_down, c_zero = cf._scales
-    with np.errstate(invalid="ignore"):
-        if shifted:
-            d = v if c_zero else v - cf.c
+    with np.errstate(invalid="ignore", over="ignore"):
+        if shifted and not c_zero:
+            d = v - cf.c
             r = np.maximum(d * inv_up, d * neg_inv_down)
+        elif cf.symmetric:  # lo = -hi: the larger product is |v| / hi, bit for bit
+            r = np.abs(v)
+            r *= inv_hi
         else:
             r = np.maximum(v * inv_hi, v * inv_lo)
-        bad = np.isnan(r) | np.isinf(r)
-    if bad.any():
-        r[bad] = np.inf
+        # one reduction finds a NaN or inf (a sum of finite ratios that overflows is looked at too)
+        if not np.isfinite(r.sum()):
+            r[np.isnan(r) | np.isinf(r)] = np.inf
     return r
 
 
@@ -825,6 +833,9 @@ def _pieces(law, knots: np.ndarray):
     return cell, t0, w
 
 
+CACHE_ALL_SAMPLES = 20_000  # first-level samples up to which dense_check's cache keeps every limit
+
+
 def dense_check(path, law, limits: Sequence[Limit], points: int, cache: dict | None = None,
                 chunk: int = 20_000) -> LimitCheck:
     """Worst limit ratios over a sampling that resolves both the path and the time law.
@@ -840,9 +851,9 @@ def dense_check(path, law, limits: Sequence[Limit], points: int, cache: dict | N
 
     ``cache`` (a dict kept by the caller) holds the limits' coefficients at the
     first-level samples, which depend on the time law's nodes only: the SCP
-    checks many profiles on one grid (limits whose ``cache_coefficients`` is
-    False, the joint limits, are recomputed instead).  Memory stays flat in
-    chunks of ``chunk`` samples.
+    checks many profiles on one grid (beyond :data:`CACHE_ALL_SAMPLES` samples, limits
+    whose ``cache_coefficients`` is False, the joint limits, are recomputed
+    instead).  Memory stays flat in chunks of ``chunk`` samples.
     """
     path = path if isinstance(path, SamePoints) else SamePoints(path)
     cell, t0, w = _pieces(law, np.asarray(path.knots_u, dtype=float))
@@ -856,7 +867,10 @@ def dense_check(path, law, limits: Sequence[Limit], points: int, cache: dict | N
     piece_tau = np.zeros(n)
     best = {lim.name: (-np.inf, 0, 0.0, 0.0, 0.0) for lim in limits}  # ratio, joint, u, value, bound
     per = max(1, chunk // points)
-    cached = [getattr(lim, "cache_coefficients", True) for lim in limits]
+    # on a small grid every limit's coefficients are kept: recomputing them is then most
+    # of a check's cost and keeping them costs little (2,600 samples at 100 nodes)
+    small = n * points <= CACHE_ALL_SAMPLES
+    cached = [small or getattr(lim, "cache_coefficients", True) for lim in limits]
 
     def scan(pieces, frac, coeffs):
         tau = (t0[pieces, None] + w[pieces, None] * frac).ravel()

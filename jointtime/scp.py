@@ -762,12 +762,47 @@ def _release_freed_memory() -> None:
 
 
 @functools.cache
+def _glibc():
+    """glibc (``libc.so.6`` with ``malloc_trim``), or None elsewhere."""
+    try:
+        libc = ctypes.CDLL("libc.so.6")
+        libc.malloc_trim  # noqa: B018 (raises AttributeError where it is not glibc)
+    except (OSError, AttributeError):
+        return None
+    libc.malloc.restype, libc.malloc.argtypes = ctypes.c_void_p, [ctypes.c_size_t]
+    libc.free.restype, libc.free.argtypes = None, [ctypes.c_void_p]
+    return libc
+
+
 def _malloc_trim():
     """glibc's ``malloc_trim``, or None elsewhere."""
-    try:
-        return ctypes.CDLL("libc.so.6").malloc_trim
-    except (OSError, AttributeError):  # not glibc
-        return None
+    libc = _glibc()
+    return None if libc is None else libc.malloc_trim
+
+
+#: Block whose release sets glibc's dynamic mmap threshold (see :func:`_warm_allocator`).
+_ALLOCATOR_BLOCK = 4 << 20
+
+
+@functools.cache
+def _warm_allocator() -> None:
+    """Once per process: let glibc serve the SCP's temporaries from its heap.
+
+    glibc maps every block above its mmap threshold (128 KiB at start) fresh from the
+    system and returns its heap's top once more than twice that is free; both
+    thresholds rise only when a mapped block is freed, to that block's size.  The
+    SCP's temporaries on a 100-node grid are 150-300 KiB (2,600 samples x 7 joints),
+    straddling the start values: each was mapped, faulted in page by page and
+    unmapped again, ~140,000 page faults over 60 small paths.  Freeing one 4 MiB
+    block, as any numpy program that once held such an array has done, moves the
+    thresholds where glibc's own rule puts them (4 MiB, heap top kept up to 8 MiB):
+    measured 10 % faster per path (alternating runs, 60 Panda paths), with glibc's
+    adaptive policy left on (a fixed threshold, ``mallopt``, made the 10,000-waypoint
+    walk 1.7x slower).  Nothing elsewhere than glibc.
+    """
+    libc = _glibc()
+    if libc is not None:
+        libc.free(libc.malloc(_ALLOCATOR_BLOCK))
 
 
 def _solve_elastic(qp: QPSolver, P, c, A, b, G, h):
@@ -960,6 +995,7 @@ def solve(path, limits, method: str, opts: Options, boundary) -> tuple:
     ``boundary = (udot_0, uddot_0, udot_f, uddot_f)`` in the path's parameter.
     """
     t_start = time.perf_counter()
+    _warm_allocator()
     check_boundary(path, limits, boundary)
     unit = _UnitPath(path)
     boundary_in = boundary
