@@ -33,6 +33,7 @@ class QPSolver:
         self._settings = dict(eps_abs=eps_abs, eps_rel=eps_rel, max_iter=max_iter)
         self._solver = None
         self._pattern = None
+        self._equalities = None  # (A, b) as given, and as normalised (the SCP passes the same ones)
 
     def _new_solver(self):
         s = piqp.SparseSolver()
@@ -78,10 +79,17 @@ class QPSolver:
         P = sp.csc_matrix(P)
         if not self._upper(P):
             P = sp.triu(P, format="csc")
-        A, b = self._normalise_rows(A, np.asarray(b, dtype=float))
+        if self._equalities is not None and self._equalities[0] is A and self._equalities[1] is b:
+            A, b = self._equalities[2:]
+        else:
+            A_in, b_in = A, b
+            A, b = self._normalise_rows(A, np.asarray(b, dtype=float))
+            A = sp.csc_matrix(A)
+            A.sort_indices()
+            self._equalities = (A_in, b_in, A, b)
         G, h = self._normalise_rows(G, np.asarray(h, dtype=float))
-        A, G = sp.csc_matrix(A), sp.csc_matrix(G)
-        for m in (P, A, G):
+        G = sp.csc_matrix(G)
+        for m in (P, G):
             m.sort_indices()
         sig = self._signature(P, A, G)
         t0 = time.perf_counter()

@@ -269,6 +269,24 @@ class ConstantAccelerationProfile:
         return u, self.sd[seg] + a * tau, a, np.zeros_like(t)
 
 
+def _csr_from_triplets(r: np.ndarray, c: np.ndarray, v: np.ndarray, shape) -> sp.csr_matrix:
+    """The CSR matrix with entries ``v`` at ``(r, c)``, duplicates summed, zeros left out, indices
+    sorted: what ``csr_matrix((v, (r, c)))`` and ``eliminate_zeros()`` give, in one construction
+    (scipy's COO route cost more than the maps' own arithmetic on a 100-node grid)."""
+    order = np.lexsort((c, r))
+    r, c, v = r[order], c[order], v[order]
+    if r.size:
+        new = np.r_[True, (r[1:] != r[:-1]) | (c[1:] != c[:-1])]
+        if not new.all():
+            start = np.flatnonzero(new)
+            r, c, v = r[start], c[start], np.add.reduceat(v, start)
+    nz = v != 0
+    r, c, v = r[nz], c[nz], v[nz]
+    indptr = np.zeros(shape[0] + 1, dtype=np.int32)
+    np.cumsum(np.bincount(r, minlength=shape[0]), out=indptr[1:])
+    return sp.csr_matrix((v, c.astype(np.int32), indptr), shape=shape)
+
+
 class Parametrization:
     """Maps the QP unknowns ``x`` to the profile for one method on one grid.
 
@@ -410,9 +428,7 @@ class Parametrization:
         if fx.any():
             const = const + np.bincount(r[fx], weights=v[fx] * self.fixed[c[fx]], minlength=P)
         keep = ~fx
-        M = sp.csr_matrix((v[keep] * self.col_scale[c[keep]], (r[keep], c[keep])), shape=(P, self.nx))
-        M.eliminate_zeros()
-        return M, const
+        return _csr_from_triplets(r[keep], c[keep], v[keep] * self.col_scale[c[keep]], (P, self.nx)), const
 
     def _equalities(self, sd0: float, sdd0: float, sdf: float, sddf: float):
         """Linear equalities in ``(l, k)``: trapezoid rule, ramp joins and boundary states.

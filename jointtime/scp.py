@@ -202,19 +202,23 @@ def _bang_bang(limits, path, u, l_cap, sd0: float, sdf: float) -> np.ndarray:
         top = np.where(flat, np.inf, np.where(a > 0, up, -down) / a)  # uddot <= top - slope x
         bottom = np.where(flat, -np.inf, np.where(a > 0, -down, up) / a)  # uddot >= bottom - slope x
         slope = np.where(flat, 0.0, b / a)
-    h = np.diff(u)
+    # the recurrence on Python floats: a handful of components per node, for which
+    # numpy's per-call overhead was most of the first guess's cost (same IEEE operations)
+    h, cap = np.diff(u).tolist(), xcap.tolist()
+    top, bottom, slope = top.tolist(), bottom.tolist(), slope.tolist()
     N = len(h)
-    fwd = np.empty(N + 1)
-    fwd[0] = min(sd0**2, xcap[0])
+    fwd = [min(sd0**2, cap[0])]
     for i in range(N):
-        acc = float(np.min(top[i] - slope[i] * fwd[i]))
-        fwd[i + 1] = min(xcap[i + 1], max(fwd[i] + 2.0 * h[i] * acc, 0.0))
-    x = np.empty(N + 1)
+        f = fwd[i]
+        acc = min([t - s * f for t, s in zip(top[i], slope[i])])
+        fwd.append(min(cap[i + 1], max(f + 2.0 * h[i] * acc, 0.0)))
+    x = [0.0] * (N + 1)
     x[N] = min(sdf**2, fwd[N])
     for i in range(N - 1, -1, -1):
-        dec = -float(np.max(bottom[i + 1] - slope[i + 1] * x[i + 1]))
-        x[i] = min(fwd[i], max(x[i + 1] + 2.0 * h[i] * dec, 0.0))
-    return x
+        xn = x[i + 1]
+        dec = -max([t - s * xn for t, s in zip(bottom[i + 1], slope[i + 1])])
+        x[i] = min(fwd[i], max(xn + 2.0 * h[i] * dec, 0.0))
+    return np.array(x)
 
 
 def _jerk_start(dist: np.ndarray, sd: float, j: float) -> np.ndarray:
