@@ -296,6 +296,14 @@ def _leave_like_rest_rows(pts: Points, lin, reach: np.ndarray, jerk: np.ndarray)
     return Rows.concat(parts) if parts else None
 
 
+def _stack_rows(a: sp.csr_matrix, b: sp.csr_matrix) -> sp.csr_matrix:
+    """``vstack([a, b])`` of two CSR matrices from their arrays (scipy's vstack costs more than
+    a refinement's own maps on a 100-node grid)."""
+    n = a.indptr[-1]
+    return sp.csr_matrix((np.r_[a.data[:n], b.data[:b.indptr[-1]]], np.r_[a.indices[:n], b.indices[:b.indptr[-1]]],
+                          np.r_[a.indptr, b.indptr[1:] + n]), shape=(a.shape[0] + b.shape[0], a.shape[1]))
+
+
 class _Problem:
     """One method on one grid: sample points, equalities, objective pieces."""
 
@@ -466,7 +474,7 @@ class _Problem:
         else:  # k' = dk/du enters the order-3 rows only
             D, dc = sp.csr_matrix((len(new_seg), self.param.nx)), np.zeros(len(new_seg))
         if old is not None:
-            L, K, D = (sp.vstack([a, b], format="csr") for a, b in ((old.L, L), (old.K, K), (old.D, D)))
+            L, K, D = (_stack_rows(a, b) for a, b in ((old.L, L), (old.K, K), (old.D, D)))
             lc, kc, dc = np.r_[old.lc, lc], np.r_[old.kc, kc], np.r_[old.dc, dc]
         coeffs = []
         u_new = u[n_old:]  # one array object for all limits (shared path evaluations)
@@ -550,8 +558,8 @@ class _Problem:
     def objective_model(self, x, phase: str):
         """``(P, c)`` of the QP objective ``0.5 x'Px + c'x`` for ``phase`` "paper" or "time"."""
         nx = self.param.nx
-        reg = sp.identity(nx, format="csc") * 1e-9
         if phase == "paper":  # eq. (28) on the free l unknowns
+            reg = sp.identity(nx, format="csc") * 1e-9
             i, ls = self._paper_nodes()
             w = np.zeros(nx)
             w[i] = 2.0
@@ -996,11 +1004,11 @@ def solve(path, limits, method: str, opts: Options, boundary) -> tuple:
     """Run the SCP; returns ``(profile, ScpInfo)``.
 
     ``limits`` is a sequence of limit objects (:mod:`jointtime.constraints`);
-    ``boundary = (udot_0, uddot_0, udot_f, uddot_f)`` in the path's parameter.
+    ``boundary = (udot_0, uddot_0, udot_f, uddot_f)`` in the path's parameter, already
+    through :func:`check_boundary` (as :func:`jointtime.retime` does first).
     """
     t_start = time.perf_counter()
     _warm_allocator()
-    check_boundary(path, limits, boundary)
     unit = _UnitPath(path)
     boundary_in = boundary
     boundary = tuple(b / unit.L for b in boundary)  # udot and uddot both scale by 1 / L
