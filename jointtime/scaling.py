@@ -45,7 +45,7 @@ _GL_W = 0.5 * _GL_W
 
 
 def make_grid(u0: float, uf: float, segments: int, end_cells: tuple, grading: float = 2.0,
-              ramp: float = 0.0) -> np.ndarray:
+              ramp: float = 0.0, after_ramp: tuple = (None, None)) -> np.ndarray:
     """Nodes ``u_0 < ... < u_N``: uniform, refined geometrically towards the ends.
 
     The interior has ``segments`` uniform cells.  ``end_cells = (h_start,
@@ -59,6 +59,11 @@ def make_grid(u0: float, uf: float, segments: int, end_cells: tuple, grading: fl
     bounded factor (see ``scp._Problem``), which tends to 0 with the speed, so
     that a start at ``udot -> 0`` sees the rest grid plus a doubling chain of
     cells inside the ramp's length.
+
+    ``after_ramp = (f_start, f_end)`` (``None``: nothing) grades the cells after a first
+    cell of length ``r`` further, from ``f r`` up by ``grading`` until they reach the next
+    node or the uniform length: after a jerk-limited rest ramp (see
+    ``scp._Problem._ramp_lengths``), whose constant path jerk the motion keeps beyond it.
     """
     h = (uf - u0) / segments
     nodes = [np.linspace(u0, uf, segments + 1)]
@@ -80,7 +85,25 @@ def make_grid(u0: float, uf: float, segments: int, end_cells: tuple, grading: fl
             n2 = int(np.ceil(np.log2(d[-1] / h_end) - 1e-9))
             d = np.r_[d, d[-1] * 0.5 ** np.arange(1, n2 + 1, dtype=float)]
         nodes.append(end + sign * d)
-    return np.unique(np.concatenate(nodes))
+    nodes = np.unique(np.concatenate(nodes))
+    for end, sign, f in ((u0, 1.0, after_ramp[0]), (uf, -1.0, after_ramp[1])):
+        if f is None:
+            continue
+        dist = np.abs(nodes - end)
+        r, nxt = np.sort(dist)[1:3]
+        long_ramp = end_cells[0 if sign > 0 else 1] > h  # no graded cells after it: up to h
+        room = np.inf if long_ramp else nxt - r
+        c, pos, extra = f * r, 0.0, []
+        while c < h and pos + c + 0.5 * c * grading < room:  # (the last cell at least half the next)
+            pos += c
+            extra.append(r + pos)
+            c *= grading
+        if not extra:
+            continue
+        if long_ramp:  # the uniform nodes within the graded cells go, and a sliver beyond them
+            nodes = nodes[(dist <= r * (1 + 1e-12)) | (dist >= extra[-1] + 0.5 * h)]
+        nodes = np.unique(np.r_[nodes, end + sign * np.array(extra)])
+    return nodes
 
 
 @dataclass(frozen=True)

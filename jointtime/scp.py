@@ -244,6 +244,17 @@ def _jerk_start(dist: np.ndarray, sd: float, j: float) -> np.ndarray:
 RAMP_CAP = 1.0 / 12.0
 
 
+#: First cell after a jerk-limited rest ramp, relative to the ramp's length.  Beyond the
+#: ramp the motion keeps (or reverses) its constant path jerk ``udot^3 (k' + 2 k^2)`` while
+#: ``k ~ 1 / dist``; a cell's linear ``k`` follows ``2 k^2`` only over a small fraction of
+#: the distance.  The rest grid's 0.25 (grading 1.25) held it to 0.76 of the jerk limit
+#: in the ramp and reversed it over ~5 cells.  Measured (scratch runs, 0.01 x libfranka's
+#: jerk): lines 1.076 -> 1.037 of the double S (median), 20 Panda paths 1.0208 -> 1.0163
+#: of COPP-1000 (worst 1.108 -> 1.058), no measurable wall-time change; 0.02 gave 1.031 /
+#: 1.0145 at 1.3x the wall time.
+AFTER_JERK_RAMP = 0.05
+
+
 def _ramp_jerk(ramp: np.ndarray, alpha: np.ndarray, speed: np.ndarray) -> np.ndarray:
     """Path jerk of a rest ramp of length ``ramp`` that ends at the path acceleration
     ``alpha`` or at the speed ``speed``, whichever comes first.
@@ -347,9 +358,14 @@ class _Problem:
             cands.append(self._frozen_length(end, sd, sdd, 1.0 / opts.segments))
             return min(cands)
 
+        # a jerk-limited rest ramp ends where the motion still keeps its constant path jerk
+        # (udot ~ dist^(2/3), k ~ 1 / dist): the cells after it start at AFTER_JERK_RAMP of
+        # its length (see that constant)
+        after = tuple(AFTER_JERK_RAMP if self.jerk and sd == 0 and r > opts.ramp_fraction else None
+                      for sd, r in ((sd0, ramps[0]), (sdf, ramps[1])))
         grid = make_grid(0.0, 1.0, opts.segments, (end_cell(0, sd0, sdd0, alpha_ends[0], ramps[0]),
                                                    end_cell(1, sdf, sddf, alpha_ends[1], ramps[1])),
-                         opts.grading, ramp=opts.ramp_fraction)
+                         opts.grading, ramp=opts.ramp_fraction, after_ramp=after)
         self.param = Parametrization(grid, method, boundary)
         self.A, self.b = self.param.equalities()
         self.Lq, self.lcq, self.wq = self.param.time_quadrature()
