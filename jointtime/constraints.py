@@ -159,6 +159,28 @@ class Limit(Protocol):
     # cache_coefficients: bool
 
 
+def _row_reduce(op, x: np.ndarray) -> np.ndarray:
+    """``op.reduce(x, axis=1)`` of a (P, m) array with few components, as ``m - 1`` column
+    operations: numpy's reduction along a short row took ~5x as long (138 against 29 us
+    for 2,600 x 7), and the dense check does it for every limit twice per check."""
+    if x.ndim != 2 or not 1 <= x.shape[1] <= 32:
+        return op.reduce(x, axis=1)
+    out = x[:, 0].copy()
+    for j in range(1, x.shape[1]):
+        op(out, x[:, j], out=out)
+    return out
+
+
+def row_max(x: np.ndarray) -> np.ndarray:
+    """``x.max(axis=1)`` (NaN propagates), see :func:`_row_reduce`."""
+    return _row_reduce(np.maximum, x)
+
+
+def row_min(x: np.ndarray) -> np.ndarray:
+    """``x.min(axis=1)`` (NaN propagates), see :func:`_row_reduce`."""
+    return _row_reduce(np.minimum, x)
+
+
 def _zeros(shape) -> np.ndarray:
     """A read-only (P, m) array of zeros that takes no memory (a broadcast scalar)."""
     return np.broadcast_to(np.zeros(1), shape)
@@ -339,7 +361,7 @@ def log_speed_limit(cf: Coefficients) -> np.ndarray:
     """``log`` of the largest ``udot`` an order-1 limit allows at each point (eq. 20); +inf if none."""
     with np.errstate(divide="ignore", invalid="ignore"):
         s = np.where(cf.a > _TINY, cf.up / cf.a, np.where(cf.a < -_TINY, cf.down / -cf.a, np.inf))
-    return np.log(s.min(axis=1))
+    return np.log(row_min(s))
 
 
 def speed_caps(cf: Coefficients) -> tuple[np.ndarray, np.ndarray]:
@@ -351,8 +373,8 @@ def speed_caps(cf: Coefficients) -> tuple[np.ndarray, np.ndarray]:
     """
     with np.errstate(divide="ignore", invalid="ignore"):
         side = np.where(cf.b > 0, cf.up, cf.down)
-        l_curv = 0.5 * np.log(np.where(np.abs(cf.b) > _TINY, side / np.abs(cf.b), np.inf).min(axis=1))
-        alpha = np.where(np.abs(cf.a) > _TINY, np.minimum(cf.up, cf.down) / np.abs(cf.a), np.inf).min(axis=1)
+        l_curv = 0.5 * np.log(row_min(np.where(np.abs(cf.b) > _TINY, side / np.abs(cf.b), np.inf)))
+        alpha = row_min(np.where(np.abs(cf.a) > _TINY, np.minimum(cf.up, cf.down) / np.abs(cf.a), np.inf))
     return l_curv, alpha
 
 
@@ -890,7 +912,7 @@ def dense_check(path, law, limits: Sequence[Limit], points: int, cache: dict | N
                 v = float(v_all[p, j])
                 best[lim.name] = (float(true[p, j]), int(j), float(u[p]), v,
                                   float(cf.hi[p, j] if v >= 0 else cf.lo[p, j]))
-            out[i] = shifted.max(axis=1).reshape(len(pieces), -1)
+            out[i] = row_max(shifted).reshape(len(pieces), -1)
         return out, tau.reshape(len(pieces), -1)
 
     for lo in range(0, n, per):

@@ -544,7 +544,7 @@ class _Problem:
         with np.errstate(over="ignore", invalid="ignore"):
             sd = np.exp(l)
             sddd = sd**3 * (kd + 2.0 * k**2)  # d^3u/dt^3 = udot^3 (k' + 2 k^2)
-            return np.max([cons.ratios(lim.order, cf, sd, k * sd**2, shifted=True, sddd=sddd).max(axis=1)
+            return np.max([cons.row_max(cons.ratios(lim.order, cf, sd, k * sd**2, shifted=True, sddd=sddd))
                            for lim, cf in zip(self.limits, self.pts.coeffs)], axis=0)
 
     def ratio_at_points(self, x) -> float:
