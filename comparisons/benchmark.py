@@ -24,7 +24,11 @@ Prints the median of the per-path time ratios and where our time goes
 SCP is set-up, dense limit checks and refinement; the rest of ``retime`` is
 input checks and building the Trajectory).
 
-    python comparisons/benchmark.py [--quick] [--paths N] [--seed S] [--robots panda,ur5] [--out DIR]
+    python comparisons/benchmark.py [--quick] [--paths N] [--limit-paths M] [--seed S] [--robots panda,ur5] [--out DIR]
+
+Then, on the first ``--limit-paths`` of them, the other limit kinds against their peers:
+libfranka's jerk against COPP's TOPP3-SOCP (100 and 1000 stations), binding torque limits
+against TOPP-RA with toppra's torque constraint (see :func:`run_limit_kinds`).
 
 Every path gets its own line with the ratios (``benchmark.md``, ``benchmark.json``).
 """
@@ -111,9 +115,79 @@ def run(n_paths: int, seed: int, robots=common.ROBOTS):
     return rows
 
 
+def run_limit_kinds(n_paths: int, seed: int):
+    """Jerk- and torque-limited retiming against the peer for each, alternating per path.
+
+    The first ``n_paths`` benchmark paths (Panda): ``robot.controller_limits`` (libfranka's
+    jerk) against COPP's TOPP3-SOCP at 100 and 1000 stations (``jerk.copp_topp3``, as in
+    ``jerk.py``), and torque limits from ``torque.torque_limits`` (torque binds) against
+    ``retime(method="toppra")`` with toppra's ``JointTorqueConstraint`` (1000 grid points).
+    Returns one dict per path: wall times and durations (None where a call failed).
+    """
+    import jerk
+    import torque
+
+    rb = jointtime.load_robot("panda")
+    calls = ("ours-jerk", "copp3-100", "copp3-1000", "ours-torque", "toppra-torque")
+    rows = []
+    for i in range(n_paths):
+        rng = np.random.default_rng([seed, i])
+        path = jointtime.JointPath.from_waypoints(rb.random_waypoints(int(rng.integers(2, 9)), rng))
+        lim_j = rb.controller_limits
+        lim_t = jointtime.Limits(rb.limits.velocity, rb.limits.acceleration, torque=torque.torque_limits(rb, path),
+                                 model=rb.model)
+        row = {"index": i, "waypoints": len(path.waypoints)}
+        k = i % len(calls)
+        for c in calls[k:] + calls[:k]:
+            if c.startswith("copp3"):
+                res, wall = jerk.copp_topp3(path, lim_j, int(c.split("-")[1]))
+                dur = res["duration"] if isinstance(res, dict) else None
+            else:
+                lim, method = (lim_j, "continuous") if c == "ours-jerk" else (
+                    lim_t, "continuous" if c == "ours-torque" else "toppra")
+                out, wall = common.timed(jointtime.retime, path, lim, method)
+                dur = out.duration if isinstance(out, jointtime.Trajectory) else None
+            row[c] = {"time": wall, "duration": dur}
+        rows.append(row)
+        print(f"[{i + 1:3d}/{n_paths}] limit kinds: " + "  ".join(
+            f"{c} {1e3 * row[c]['time']:.1f} ms" for c in calls), flush=True)
+    return rows
+
+
+def limit_kinds_md(rows) -> list[str]:
+    def ratio(a, b, what):
+        r = np.array([x[a][what] / x[b][what] for x in rows if x[a]["duration"] and x[b]["duration"]])
+        return f"{np.median(r):.3f} ({r.min():.3f}-{r.max():.3f})" if len(r) else "n/a"
+
+    def med_ms(c):
+        return f"{1e3 * np.median([x[c]['time'] for x in rows]):.1f}"
+
+    def fails(c):
+        return str(sum(x[c]["duration"] is None for x in rows))
+
+    table = [["jerk (libfranka's, `controller_limits`)", "COPP TOPP3-SOCP, 100 stations", med_ms("ours-jerk"),
+              med_ms("copp3-100"), ratio("ours-jerk", "copp3-100", "time"),
+              ratio("ours-jerk", "copp3-100", "duration"), f"{fails('ours-jerk')} / {fails('copp3-100')}"],
+             ["jerk (libfranka's, `controller_limits`)", "COPP TOPP3-SOCP, 1000 stations", med_ms("ours-jerk"),
+              med_ms("copp3-1000"), ratio("ours-jerk", "copp3-1000", "time"),
+              ratio("ours-jerk", "copp3-1000", "duration"), f"{fails('ours-jerk')} / {fails('copp3-1000')}"],
+             ["torque (binding, `torque.py`'s rule)", "TOPP-RA + JointTorqueConstraint, 1000", med_ms("ours-torque"),
+              med_ms("toppra-torque"), ratio("ours-torque", "toppra-torque", "time"),
+              ratio("ours-torque", "toppra-torque", "duration"),
+              f"{fails('ours-torque')} / {fails('toppra-torque')}"]]
+    return ["## With every limit kind", "",
+            f"The first {len(rows)} paths (Panda), the five calls alternating per path (`run_limit_kinds`). "
+            "Ratios are ours / the peer per path, median (range); durations are not comparable across rows "
+            "(different limits). Limit ratios of these motions are checked in `jerk.py` and `torque.py`.", "",
+            common.md_table(["limits", "peer", "ours [ms]", "peer [ms]", "time ours / peer", "duration ours / peer",
+                             "failures (ours / peer)"], table), ""]
+
+
 def main(argv=None) -> int:
     def extra(p):
         p.add_argument("--paths", type=int, default=None, help="number of paths (default 60, quick 4)")
+        p.add_argument("--limit-paths", type=int, default=None,
+                       help="paths with jerk and with torque limits (default 20, quick 2)")
         p.add_argument("--seed", type=int, default=7)
         p.add_argument("--robots", default="panda", help="comma-separated, in turn (default panda)")
 
@@ -127,6 +201,7 @@ def main(argv=None) -> int:
     toppra_own(path.waypoints, rob.limits, path.knots_u)
     common.copp_topp2(path, rob.limits, 100)
     rows = run(n, args.seed, robots)
+    kinds = run_limit_kinds(args.limit_paths or (2 if args.quick else 20), args.seed)
 
     t = {c: np.array([r[c]["time"] for r in rows]) for c in CALLS}
     ratio = {c: t["ours"] / t[c] for c in CALLS[1:]}
@@ -214,6 +289,7 @@ def main(argv=None) -> int:
           "## Where our time goes (medians over the paths)", "",
           common.md_table(["part of `retime()`", "median [ms]", "share of the call (median)"], split), "",
           extra_info, "",
+          *limit_kinds_md(kinds),
           "## Per path", "",
           common.md_table(["path", "robot", "waypoints", "ours [ms]", "SCP its", *(f"ours / {c}" for c in CALLS[1:])],
                           [[str(r["index"]), r["robot"], str(r["waypoints"]), f"{1e3 * r['ours']['time']:.1f}",
@@ -221,7 +297,8 @@ def main(argv=None) -> int:
                            for r in rows])]
     common.write_text(args.out / "benchmark.md", "\n".join(md))
     common.write_json(args.out / "benchmark.json", {"command": common.command_line("benchmark.py", args.argv),
-                                                  "library": common.library_version(), "rows": rows})
+                                                  "library": common.library_version(), "rows": rows,
+                                                  "limit_kinds": kinds})
     return 0
 
 
