@@ -524,6 +524,20 @@ class _Problem:
         seg = np.r_[self.pts.seg, cells]
         self.pts = self._points(seg, np.r_[self.pts.tau, tau], self.cell_margin[seg], self.pts)
 
+    def window(self, cells: np.ndarray) -> np.ndarray | None:
+        """Unknowns of the cells within :data:`WINDOW_CELLS` of ``cells`` (a mask over ``x``),
+        or None if those are more than :data:`WINDOW_FRACTION` of the grid."""
+        p = self.param
+        near = np.unique(np.clip(cells[:, None] + np.arange(-WINDOW_CELLS, WINDOW_CELLS + 1), 0, p.N - 1))
+        if len(near) > WINDOW_FRACTION * p.N:
+            return None
+        nodes = np.unique(np.r_[near, near + 1])
+        cols = np.zeros(p.nx, bool)
+        cols[p.il(nodes)] = True
+        if p.continuous:
+            cols[p.ik(nodes)] = True
+        return cols
+
     def rows(self, lin, slack=None) -> Rows:
         """All rows of all limits, linearised at ``lin = (l, k)`` at the points."""
         parts = [cons.rows(lim.order, self.pts, cf, lin, slack) for lim, cf in zip(self.limits, self.pts.coeffs)]
@@ -770,6 +784,14 @@ ELASTIC_WEIGHT = 1e3
 MAX_ELASTIC = 12
 
 
+#: A refinement that touches few cells is followed by a QP in the unknowns of those cells
+#: and WINDOW_CELLS cells on each side only, the others held (:func:`_solve_in_window`), if
+#: that is at most WINDOW_FRACTION of the grid.  The last rounds on a 10,000-waypoint walk
+#: refine 1-14 of 20,000 cells, each round a full QP of about a second before; an excess
+#: that a refinement removes moves to the neighbouring cells at most (measured: 4 cells).
+WINDOW_CELLS = 4
+WINDOW_FRACTION = 0.1
+
 #: Sample points from which the SCP hands freed memory back after each iteration.
 _TRIM_POINTS = 20_000
 
@@ -850,6 +872,26 @@ def _solve_elastic(qp: QPSolver, P, c, A, b, G, h):
     return res, res.x[:nx], sigma
 
 
+def _solve_in_window(qp: QPSolver, P, c, A, b, G, h, x0: np.ndarray, cols: np.ndarray):
+    """The QP with the unknowns outside ``cols`` held at ``x0``; returns ``(result, x)``.
+
+    Rows that involve no unknown of the window are constants there and drop out; the
+    others keep their part in the window, the held part moved to the right-hand side.
+    The objective's cross terms (``P`` holds its upper triangle) enter the linear part.
+    """
+    held = np.where(cols, 0.0, x0)
+    G, A = sp.csr_matrix(G), sp.csr_matrix(A)
+    Gw, Aw = G[:, cols], A[:, cols]
+    g_rows, a_rows = np.diff(Gw.indptr) > 0, np.diff(Aw.indptr) > 0
+    Ph = P @ held + P.T @ held - P.diagonal() * held  # the full symmetric P times the held part
+    res = qp.solve(P[cols][:, cols], c[cols] + Ph[cols], Aw[a_rows], (b - A @ held)[a_rows],
+                   Gw[g_rows], (h - G @ held)[g_rows])
+    x = x0.copy()
+    if res.status == SOLVED:
+        x[cols] = res.x
+    return res, x
+
+
 @dataclass
 class _State:
     """Everything the SCP loop changes."""
@@ -863,6 +905,7 @@ class _State:
     refinements: int = 0
     elastic_iterations: int = 0
     qp_solves: int = 0
+    window_solves: int = 0  # QPs solved in the unknowns of a local refinement only
     qp_time: float = 0.0
     t_rows: float = 0.0
     t_model: float = 0.0
@@ -870,6 +913,7 @@ class _State:
     warmed_up: bool = False  # eq. (28) was run first (see _warm_up)
     rejected: int = 0  # consecutive QP steps the line search refused (see _accept)
     checked: tuple | None = None  # (x, points, dense check result) of the last dense check
+    window: np.ndarray | None = None  # unknowns the next QP may move (after a local refinement), or all
     history: list = field(default_factory=list)
     durations: list = field(default_factory=list)
     phases: list = field(default_factory=list)
@@ -880,33 +924,42 @@ def _solve_qp(st: _State, prob: _Problem, rows: Rows, active, P, c):
 
     Solves with the ``active`` rows, adding rows the solution breaks (and those
     within 5 % of their bound) until none is broken at a point where a limit
-    is broken too.  When PIQP does not solve: all rows (a left-out row may be what bounds the QP); then, if the
+    is broken too; after a local refinement in the unknowns of ``st.window`` only
+    (:func:`_solve_in_window`), the whole QP if that fails.  When PIQP does not solve: all rows (a left-out row may be what bounds the QP); then, if the
     iterate is infeasible, elastic mode (an empty QP is often reported as
     "max iterations" rather than certified infeasible).
     """
     tried = []
     everything = ~rows.redundant(prob.pts)  # "all rows" below: all that can bind
+    window, st.window = st.window, None  # one QP (and its working-set re-solves) per local refinement
     active &= everything
     while True:
         if st.elastic:  # all rows: the slack must see every broken one
             active |= everything
+            window = None
         G = rows.matrix(prob.pts, active, prob.param.nx)
         if st.elastic:
             res, x, sigma = _solve_elastic(st.qp, P, c, prob.A, prob.b, G, rows.h[active])
+        elif window is not None:
+            res, x = _solve_in_window(st.qp, P, c, prob.A, prob.b, G, rows.h[active], st.x, window)
         else:
             res = st.qp.solve(P, c, prob.A, prob.b, G, rows.h[active])
             x = res.x
         st.qp_time += res.setup_time + res.solve_time
         st.qp_solves += 1
         if res.status != SOLVED:
-            tried.append(f"{res.status} ({st.qp.size}{', elastic' if st.elastic else ''})")
-            if not active[everything].all():
+            tried.append(f"{res.status} ({st.qp.size}{', elastic' if st.elastic else ''}"
+                         f"{', window' if window is not None else ''})")
+            if window is not None:  # the whole QP next
+                window = None
+            elif not active[everything].all():
                 active |= everything
             elif not st.feasible and not st.elastic:  # the phase-1 QP always has a solution
                 st.elastic = True
             else:
                 return None, tried
             continue
+        st.window_solves += window is not None
         value = rows.values(prob.pts, x)
         broken = ~active & (value > rows.h + 1e-9)
         if st.elastic and not broken.any():
@@ -1013,6 +1066,7 @@ def _refine(st: _State, prob: _Problem, refine_above: float, points: int) -> boo
     st.refinements += 1
     prob.refine(bad, where[bad], worst[bad])
     st.feasible = False
+    st.window = prob.window(bad)  # the other cells' profile stands: only these need a new QP
     return True
 
 
@@ -1140,7 +1194,8 @@ def solve(path, limits, method: str, opts: Options, boundary) -> tuple:
         worst_ratio_before_scaling=worst_ratio,
         scaled_by=float(np.exp(shift)),
         timings={"rows": st.t_rows, "objective": st.t_model, "qp": st.qp_time, "check": st.t_check,
-                 "qp_solves": st.qp_solves, "elastic_iterations": st.elastic_iterations},
+                 "qp_solves": st.qp_solves, "window_solves": st.window_solves,
+                 "elastic_iterations": st.elastic_iterations},
         phases=tuple(st.phases),
     )
     return profile, info

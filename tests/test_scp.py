@@ -112,3 +112,58 @@ def test_a_converged_iterate_is_checked_whatever_the_tolerances():
         path = random_path(robot, seed=seed, n_min=3)
         traj = retime(path, robot.limits, start_velocity=0.3, end_velocity=0.2, tol=5e-3)
         assert_valid(traj, robot.limits.velocity, robot.limits.acceleration)
+
+
+def test_a_window_qp_is_the_qp_with_the_other_unknowns_held():
+    # oracle: the whole QP with equality rows x_j = x0_j for the held unknowns
+    import scipy.sparse as sp
+
+    from jointtime.qp import SOLVED, QPSolver
+    from jointtime.scp import _solve_in_window
+
+    rng = np.random.default_rng(3)
+    n, me, mi = 30, 6, 40
+    M = rng.normal(size=(n, n))
+    P = sp.triu(sp.csc_matrix(M @ M.T + 0.1 * np.eye(n)), format="csc")
+    c = rng.normal(size=n)
+    A = sp.random(me, n, density=0.15, random_state=1, format="csr")
+    A = A + sp.csr_matrix((np.ones(me), (np.arange(me), np.arange(me))), shape=(me, n))  # no empty row
+    x0 = rng.normal(size=n)
+    b = A @ x0
+    G = sp.random(mi, n, density=0.15, random_state=2, format="csr")
+    h = G @ x0 + rng.uniform(0.1, 1.0, mi)  # x0 strictly feasible
+    cols = np.zeros(n, bool)
+    cols[5:17] = True
+    res, x = _solve_in_window(QPSolver(), P, c, A, b, G, h, x0, cols)
+    assert res.status == SOLVED
+    held = np.flatnonzero(~cols)
+    pin = sp.csr_matrix((np.ones(len(held)), (np.arange(len(held)), held)), shape=(len(held), n))
+    ref = QPSolver().solve(P, c, sp.vstack([A, pin]), np.r_[b, x0[held]], G, h)
+    assert ref.status == SOLVED
+    np.testing.assert_array_equal(x[~cols], x0[~cols])
+    np.testing.assert_allclose(x[cols], ref.x[cols], atol=1e-6)
+    assert (G @ x <= h + 1e-7).all() and np.allclose(A @ x, b, atol=1e-7)
+
+
+def test_a_local_refinement_is_solved_in_its_window(monkeypatch):
+    # the 300-waypoint walk's last refinement touches a few of 600 cells: its QP moves the
+    # unknowns of those cells and 4 on each side only.  Same limits by finite differences,
+    # and the motion is as fast as with whole QPs (1e-6) and within 1.05x TOPP-RA at 2000
+    from conftest import TOL, motion_ratios
+
+    import jointtime
+    from jointtime import scp
+
+    robot = jointtime.load_robot("panda")
+    rng = np.random.default_rng(0)
+    w = robot.random_waypoints(1, rng) + np.cumsum(rng.normal(scale=0.01, size=(300, 7)), axis=0)
+    limits = jointtime.Limits(robot.limits.velocity, robot.limits.acceleration)
+    path = jointtime.JointPath.from_waypoints(w)
+    traj = retime(path, limits)
+    assert traj.info.details["timings"]["window_solves"] >= 1
+    assert max(motion_ratios(traj, limits.velocity, limits.acceleration)) <= 1 + TOL["limit"]
+    monkeypatch.setattr(scp, "WINDOW_FRACTION", 0.0)  # every QP over the whole grid
+    whole = retime(path, limits)
+    assert whole.info.details["timings"]["window_solves"] == 0
+    assert traj.duration <= whole.duration * (1 + 1e-6)
+    assert traj.duration <= 1.05 * retime(path, limits, "toppra", grid_points=2000).duration
