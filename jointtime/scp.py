@@ -528,6 +528,8 @@ class _Problem:
         """Unknowns of the cells within :data:`WINDOW_CELLS` of ``cells`` (a mask over ``x``),
         or None if those are more than :data:`WINDOW_FRACTION` of the grid."""
         p = self.param
+        if p.N < WINDOW_MIN_CELLS:
+            return None
         near = np.unique(np.clip(cells[:, None] + np.arange(-WINDOW_CELLS, WINDOW_CELLS + 1), 0, p.N - 1))
         if len(near) > WINDOW_FRACTION * p.N:
             return None
@@ -789,8 +791,16 @@ MAX_ELASTIC = 12
 #: that is at most WINDOW_FRACTION of the grid.  The last rounds on a 10,000-waypoint walk
 #: refine 1-14 of 20,000 cells, each round a full QP of about a second before; an excess
 #: that a refinement removes moves to the neighbouring cells at most (measured: 4 cells).
+#: Only on grids of WINDOW_MIN_CELLS cells or more, where a whole QP costs 50 ms and more.
+#: The window changes the iterates, and the SCP's stop (objective change below ``tol``)
+#: can then come a few iterations earlier or later in a slow descent: on walks of 24-55
+#: waypoints (~100 cells) 28 of 10,000 fuzz cases came out more than 0.1 % longer (at
+#: most 0.58 %), for ~1 ms a round.  A whole QP after a window's convergence, to confirm
+#: it, left 4 such cases (at most 0.39 %) but made the 10,000-waypoint walk slower than
+#: without windows (21 QP solves instead of 17: the whole QP moved peaks, new rounds).
 WINDOW_CELLS = 4
 WINDOW_FRACTION = 0.1
+WINDOW_MIN_CELLS = 1000
 
 #: Sample points from which the SCP hands freed memory back after each iteration.
 _TRIM_POINTS = 20_000

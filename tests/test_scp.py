@@ -146,9 +146,10 @@ def test_a_window_qp_is_the_qp_with_the_other_unknowns_held():
 
 
 def test_a_local_refinement_is_solved_in_its_window(monkeypatch):
-    # the 300-waypoint walk's last refinement touches a few of 600 cells: its QP moves the
-    # unknowns of those cells and 4 on each side only.  Same limits by finite differences,
-    # and the motion is as fast as with whole QPs (1e-6) and within 1.05x TOPP-RA at 2000
+    # the 300-waypoint walk's last refinement touches a few of its 600 cells (windows are
+    # used from 1000 cells; here from any size): its QP moves the unknowns of those cells
+    # and 4 on each side only.  Same limits by finite differences, and the motion is as
+    # fast as with whole QPs (1e-6) and within 1.05x TOPP-RA at 2000 points
     from conftest import TOL, motion_ratios
 
     import jointtime
@@ -159,11 +160,11 @@ def test_a_local_refinement_is_solved_in_its_window(monkeypatch):
     w = robot.random_waypoints(1, rng) + np.cumsum(rng.normal(scale=0.01, size=(300, 7)), axis=0)
     limits = jointtime.Limits(robot.limits.velocity, robot.limits.acceleration)
     path = jointtime.JointPath.from_waypoints(w)
+    whole = retime(path, limits)  # 600 cells: every QP over the whole grid
+    assert whole.info.details["timings"]["window_solves"] == 0
+    monkeypatch.setattr(scp, "WINDOW_MIN_CELLS", 0)
     traj = retime(path, limits)
     assert traj.info.details["timings"]["window_solves"] >= 1
     assert max(motion_ratios(traj, limits.velocity, limits.acceleration)) <= 1 + TOL["limit"]
-    monkeypatch.setattr(scp, "WINDOW_FRACTION", 0.0)  # every QP over the whole grid
-    whole = retime(path, limits)
-    assert whole.info.details["timings"]["window_solves"] == 0
     assert traj.duration <= whole.duration * (1 + 1e-6)
     assert traj.duration <= 1.05 * retime(path, limits, "toppra", grid_points=2000).duration
