@@ -248,12 +248,11 @@ RAMP_CAP = 1.0 / 12.0
 #: ramp the motion keeps (or reverses) its constant path jerk ``udot^3 (k' + 2 k^2)`` while
 #: ``k ~ 1 / dist``; a cell's linear ``k`` follows ``2 k^2`` only over a small fraction of
 #: the distance.  The rest grid's 0.25 (grading 1.25) held it to 0.76 of the jerk limit
-#: in the ramp and reversed it over ~5 cells.  Measured at 0.01 x libfranka's jerk
-#: (scratch runs, 30 of jerk.py's paths, duration / COPP-1000 median and our wall time
-#: relative to 0.05): 0.05: 1.0138, 1; 0.1: 1.0161, 0.85; 0.25: 1.0184, 0.76 (before,
-#: without these cells: 1.0197 on all 60).  Lines: 1.076 -> 1.044 of the double S at
-#: 0.1 (1.037 at 0.05).  0.1 keeps the wall time within 0.2x COPP-1000's.
-AFTER_JERK_RAMP = 0.1
+#: in the ramp and reversed it over ~5 cells.  Measured (scratch runs, 0.01 x libfranka's
+#: jerk): lines 1.076 -> 1.037 of the double S (median), 20 Panda paths 1.0208 -> 1.0163
+#: of COPP-1000 (worst 1.108 -> 1.058), no measurable wall-time change; 0.02 gave 1.031 /
+#: 1.0145 at 1.3x the wall time.
+AFTER_JERK_RAMP = 0.05
 
 
 def _ramp_jerk(ramp: np.ndarray, alpha: np.ndarray, speed: np.ndarray) -> np.ndarray:

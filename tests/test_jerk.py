@@ -199,7 +199,7 @@ def test_the_cells_after_a_jerk_limited_ramp_keep_its_jerk():
     # first jerk phase, and the cells after it continue (then reverse) that constant jerk
     # while k ~ 1 / distance.  With the rest grid's cells after it (a quarter of the ramp
     # and more) the ramp held 0.76 of the jerk limit and the reversal took ~5 cells: 1.076x
-    # the double S on the 2.4e-3 rad line 7 and 1.112x on line 4 (now 1.064 and 1.036)
+    # the double S on the 2.4e-3 rad line 7 and 1.112x on line 4 (now 1.055 and 1.025)
     lo, hi = PANDA.limits.position
     rng = np.random.default_rng(0)
     lines = []
@@ -216,6 +216,6 @@ def test_the_cells_after_a_jerk_limited_ramp_keep_its_jerk():
         d = np.abs(q1 - q0) / np.linalg.norm(q1 - q0)
         best = double_s_duration(path.length, *(np.min(x / d) for x in (lim.velocity, lim.acceleration, lim.jerk)))
         traj = retime(path, lim)
-        assert 1.0 - 1e-6 <= traj.duration / best <= 1.07, (i, traj.duration / best)
+        assert 1.0 - 1e-6 <= traj.duration / best <= 1.06, (i, traj.duration / best)
         assert jerk_ratio_by_finite_differences(traj, jmax) <= 1 + JERK_TOL, i
         assert max(motion_ratios(traj, lim.velocity, lim.acceleration)) <= 1 + TOL["limit"], i
