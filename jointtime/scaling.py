@@ -86,12 +86,12 @@ def make_grid(u0: float, uf: float, segments: int, end_cells: tuple, grading: fl
             d = np.r_[d, d[-1] * 0.5 ** np.arange(1, n2 + 1, dtype=float)]
         nodes.append(end + sign * d)
     nodes = np.unique(np.concatenate(nodes))
-    for end, sign, f in ((u0, 1.0, after_ramp[0]), (uf, -1.0, after_ramp[1])):
+    for end, sign, f, h_end in ((u0, 1.0, after_ramp[0], end_cells[0]), (uf, -1.0, after_ramp[1], end_cells[1])):
         if f is None:
             continue
         dist = np.abs(nodes - end)
         r, nxt = np.sort(dist)[1:3]
-        long_ramp = end_cells[0 if sign > 0 else 1] > h  # no graded cells after it: up to h
+        long_ramp = h_end > h  # no graded cells after it: up to h
         room = np.inf if long_ramp else nxt - r
         c, pos, extra = f * r, 0.0, []
         while c < h and pos + c + 0.5 * c * grading < room:  # (the last cell at least half the next)

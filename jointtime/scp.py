@@ -248,10 +248,11 @@ RAMP_CAP = 1.0 / 12.0
 #: ramp the motion keeps (or reverses) its constant path jerk ``udot^3 (k' + 2 k^2)`` while
 #: ``k ~ 1 / dist``; a cell's linear ``k`` follows ``2 k^2`` only over a small fraction of
 #: the distance.  The rest grid's 0.25 (grading 1.25) held it to 0.76 of the jerk limit
-#: in the ramp and reversed it over ~5 cells.  Measured (scratch runs, 0.01 x libfranka's
-#: jerk): lines 1.076 -> 1.037 of the double S (median), 20 Panda paths 1.0208 -> 1.0163
-#: of COPP-1000 (worst 1.108 -> 1.058), no measurable wall-time change; 0.02 gave 1.031 /
-#: 1.0145 at 1.3x the wall time.
+#: in the ramp and reversed it over ~5 cells.  Measured at 0.01 x libfranka's jerk
+#: (jerk.py, 60 Panda paths): 1.0197 -> 1.0148 of COPP-1000 (worst 1.110 -> 1.058), wall
+#: 0.182 -> 0.202 of COPP-1000's (scratch runs: 10-30 % of it from these cells); lines
+#: (double_s.py) 1.076 -> 1.037 of the double S.  1/10 gave 1.0165 at the same wall time,
+#: 0.02 (scratch) 1.0145 at 1.3x it.
 AFTER_JERK_RAMP = 0.05
 
 
@@ -726,8 +727,12 @@ class _WeightedGram:
     def product(self, x: np.ndarray) -> np.ndarray:
         """``M' diag(w) M x`` for the last call's ``w``, without ``reg``: unknowns that no
         row touches (fixed ones) may hold anything, and do not enter."""
-        U = self._last
-        return U @ x + U.T @ x - U.diagonal() * x
+        return _symmetric_product(self._last, x)
+
+
+def _symmetric_product(U, x: np.ndarray) -> np.ndarray:
+    """``P x`` for the symmetric ``P`` whose upper triangle ``U`` holds (PIQP's storage)."""
+    return U @ x + U.T @ x - U.diagonal() * x
 
 
 def _boundary_values(limits, path, boundary):
@@ -816,9 +821,9 @@ def _release_freed_memory() -> None:
     releases what the last one freed, without changing the allocator's policy for the
     rest of the process.
     """
-    trim = _malloc_trim()
-    if trim is not None:
-        trim(0)
+    libc = _glibc()
+    if libc is not None:
+        libc.malloc_trim(0)
 
 
 @functools.cache
@@ -832,12 +837,6 @@ def _glibc():
     libc.malloc.restype, libc.malloc.argtypes = ctypes.c_void_p, [ctypes.c_size_t]
     libc.free.restype, libc.free.argtypes = None, [ctypes.c_void_p]
     return libc
-
-
-def _malloc_trim():
-    """glibc's ``malloc_trim``, or None elsewhere."""
-    libc = _glibc()
-    return None if libc is None else libc.malloc_trim
 
 
 #: Block whose release sets glibc's dynamic mmap threshold (see :func:`_warm_allocator`).
@@ -893,7 +892,7 @@ def _solve_in_window(qp: QPSolver, P, c, A, b, G, h, x0: np.ndarray, cols: np.nd
     G, A = sp.csr_matrix(G), sp.csr_matrix(A)
     Gw, Aw = G[:, cols], A[:, cols]
     g_rows, a_rows = np.diff(Gw.indptr) > 0, np.diff(Aw.indptr) > 0
-    Ph = P @ held + P.T @ held - P.diagonal() * held  # the full symmetric P times the held part
+    Ph = _symmetric_product(P, held)
     res = qp.solve(P[cols][:, cols], c[cols] + Ph[cols], Aw[a_rows], (b - A @ held)[a_rows],
                    Gw[g_rows], (h - G @ held)[g_rows])
     x = x0.copy()
@@ -935,7 +934,8 @@ def _solve_qp(st: _State, prob: _Problem, rows: Rows, active, P, c):
     Solves with the ``active`` rows, adding rows the solution breaks (and those
     within 5 % of their bound) until none is broken at a point where a limit
     is broken too; after a local refinement in the unknowns of ``st.window`` only
-    (:func:`_solve_in_window`), the whole QP if that fails.  When PIQP does not solve: all rows (a left-out row may be what bounds the QP); then, if the
+    (:func:`_solve_in_window`), the whole QP if that fails.  When PIQP does not
+    solve: all rows (a left-out row may be what bounds the QP); then, if the
     iterate is infeasible, elastic mode (an empty QP is often reported as
     "max iterations" rather than certified infeasible).
     """
