@@ -44,6 +44,7 @@ lives here:
 from __future__ import annotations
 
 import dataclasses
+import functools
 from dataclasses import dataclass
 from functools import cached_property
 from typing import Protocol, Sequence
@@ -181,16 +182,26 @@ def row_min(x: np.ndarray) -> np.ndarray:
     return _row_reduce(np.minimum, x)
 
 
+# The broadcasts below are read-only and are kept: the SCP and its checks ask for the
+# same few shapes again and again (~200 per small path), and np.broadcast_to costs more
+# than the rest of a velocity limit's coefficients.
+
+@functools.lru_cache(maxsize=64)
 def _zeros(shape) -> np.ndarray:
     """A read-only (P, m) array of zeros that takes no memory (a broadcast scalar)."""
     return np.broadcast_to(np.zeros(1), shape)
 
 
+@functools.lru_cache(maxsize=64)
+def _box_of(bound: bytes, P: int) -> tuple[np.ndarray, np.ndarray]:
+    b = np.frombuffer(bound, dtype=float)
+    return np.broadcast_to(-b, (P, len(b))), np.broadcast_to(b, (P, len(b)))
+
+
 def _box(bound: np.ndarray, P: int) -> tuple[np.ndarray, np.ndarray]:
     # both one row broadcast over the points (no (P, m) arrays: the dense check of a
     # 10,000-waypoint path holds coefficients for half a million samples)
-    b = np.asarray(bound, dtype=float)
-    return np.broadcast_to(-b, (P, len(b))), np.broadcast_to(b, (P, len(b)))
+    return _box_of(np.asarray(bound, dtype=float).tobytes(), P)
 
 
 class JointVelocity:
@@ -893,12 +904,13 @@ def dense_check(path, law, limits: Sequence[Limit], points: int, cache: dict | N
     # of a check's cost and keeping them costs little (2,600 samples at 100 nodes)
     small = n * points <= CACHE_ALL_SAMPLES
     cached = [small or getattr(lim, "cache_coefficients", True) for lim in limits]
+    jerk = any(lim.order == 3 for lim in limits)
 
     def scan(pieces, frac, coeffs):
         tau = (t0[pieces, None] + w[pieces, None] * frac).ravel()
         seg = np.repeat(cell[pieces], frac.shape[1])
         u = np.minimum(nodes[seg] + tau, nodes[-1])
-        sd, sdd, sddd = law.derivatives(u, seg, tau)
+        sd, sdd, sddd = law.derivatives(u, seg, tau, jerk=jerk)
         out = np.zeros((n_lim, len(pieces), frac.shape[1]))
         for i, (lim, cf) in enumerate(zip(limits, coeffs)):
             if cf is None:

@@ -40,6 +40,16 @@ class QPSolver:
         for k, v in self._settings.items():
             setattr(s.settings, k, v)
         s.settings.verbose = False
+        # The SCP's QPs have several times more inequality rows than unknowns (a 100-node
+        # grid: 202 unknowns, 104 equalities, ~800 rows; 10^4 waypoints: 40,000, 20,000 and
+        # ~160,000), and each row touches the unknowns of one or two neighbouring cells.
+        # PIQP's default factorises the whole KKT system, rows included; condensing the
+        # inequalities into P + G' W G (banded like P) factorises one of unknowns and
+        # equalities only, in as many PIQP iterations, to the same solution within its
+        # tolerances.  Measured alternating with the default: the 10,000-waypoint walk
+        # 0.70x the time and 30 MB less peak memory, jerk-limited paths at a hundredth of
+        # libfranka's jerk 0.61x, 60 small Panda paths 0.97x.
+        s.settings.kkt_solver = piqp.KKTSolver.sparse_ldlt_ineq_cond
         return s
 
     @staticmethod

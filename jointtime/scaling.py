@@ -31,6 +31,7 @@ those affine maps as sparse matrices.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -39,9 +40,17 @@ import scipy.sparse as sp
 EXP, RAMP_START, RAMP_END = 0, 1, 2
 BETA = {"continuous": 2.0 / 3.0, "discontinuous": 0.5}
 
-_GL_X, _GL_W = np.polynomial.legendre.leggauss(16)
-_GL_X = 0.5 * (_GL_X + 1.0)  # nodes on [0, 1]
-_GL_W = 0.5 * _GL_W
+@functools.cache
+def gauss_legendre(order: int) -> tuple[np.ndarray, np.ndarray]:
+    """Gauss-Legendre nodes and weights on [0, 1] (read-only; numpy computes them anew
+    at every call, 0.5 ms, which was 2 % of a small path's retime)."""
+    x, w = np.polynomial.legendre.leggauss(order)
+    x, w = 0.5 * (x + 1.0), 0.5 * w
+    x.flags.writeable = w.flags.writeable = False
+    return x, w
+
+
+_GL_X, _GL_W = gauss_legendre(16)
 
 
 def make_grid(u0: float, uf: float, segments: int, end_cells: tuple, grading: float = 2.0,
@@ -154,29 +163,33 @@ class ExponentialProfile:
         """Segment index of each ``u`` (half-open ``[u_i, u_{i+1})``, last one closed)."""
         return np.clip(np.searchsorted(self.u, u, side="right") - 1, 0, len(self.kind) - 1)
 
-    def derivatives(self, u: np.ndarray, seg: np.ndarray | None = None, tau: np.ndarray | None = None):
+    def derivatives(self, u: np.ndarray, seg: np.ndarray | None = None, tau: np.ndarray | None = None,
+                    jerk: bool = True):
         """``(udot, uddot, udddot)`` at path positions ``u`` [1/s, 1/s^2, 1/s^3 in u units].
 
         ``seg`` forces the segment each point belongs to (used at nodes, where
         the ``"discontinuous"`` profile has two one-sided accelerations);
         ``tau``, the offsets into those segments, if known more precisely than
-        ``u - u[seg]``.
+        ``u - u[seg]``.  ``jerk=False``: ``udddot`` is not computed (None), for
+        callers with no limit of order 3.
         """
         u = np.asarray(u, dtype=float)
         seg = self.segment_of(u) if seg is None else seg
         tau = u - self.u[seg] if tau is None else np.asarray(tau, dtype=float)
         h = self.h[seg]
         kind = self.kind[seg]
-        sd, sdd, sddd = (np.zeros_like(u) for _ in range(3))
+        sd, sdd = np.empty_like(u), np.empty_like(u)  # every entry is an EXP or a ramp one
+        sddd = np.zeros_like(u) if jerk else None
         e = kind == EXP
         if e.any():
             s, ta, hh = seg[e], tau[e], h[e]
             ka, kb = self.ka[s], self.kb[s]
             k = ka + (kb - ka) * ta / hh
-            dk = (kb - ka) / hh
-            sd[e] = np.exp(self._l_exp(s, ta))
-            sdd[e] = k * sd[e] ** 2  # eq. (17)
-            sddd[e] = sd[e] ** 3 * (dk + 2.0 * k**2)
+            sd_e = np.exp(self._l_exp(s, ta))
+            sd[e] = sd_e
+            sdd[e] = k * sd_e**2  # eq. (17)
+            if jerk:
+                sddd[e] = sd_e**3 * ((kb - ka) / hh + 2.0 * k**2)
         r = ~e
         if r.any():
             b = self.beta
@@ -187,7 +200,7 @@ class ExponentialProfile:
             # closed forms of d^m/dt^m of u for udot = E (dist/h)^beta, finite at dist = 0
             sd[r] = E * (dist / hh) ** b
             sdd[r] = sign * b * E**2 * dist ** (2 * b - 1) / hh ** (2 * b)
-            if b * (2 * b - 1) != 0.0:
+            if jerk and b * (2 * b - 1) != 0.0:
                 sddd[r] = b * (2 * b - 1) * E**3 * dist ** (3 * b - 2) / hh ** (3 * b)
         return sd, sdd, sddd
 
@@ -272,15 +285,17 @@ class ConstantAccelerationProfile:
     def duration(self) -> float:
         return float(self.t_nodes[-1])
 
-    def derivatives(self, u: np.ndarray, seg: np.ndarray | None = None, tau: np.ndarray | None = None):
-        """``(udot, uddot, udddot)`` at path positions ``u`` (segments ``seg``, offsets ``tau`` if given)."""
+    def derivatives(self, u: np.ndarray, seg: np.ndarray | None = None, tau: np.ndarray | None = None,
+                    jerk: bool = True):
+        """``(udot, uddot, udddot)`` at path positions ``u`` (segments ``seg``, offsets ``tau`` if given;
+        ``udddot`` is zero, or None with ``jerk=False``)."""
         u = np.asarray(u, dtype=float)
         if seg is None:
             seg = np.clip(np.searchsorted(self.u, u, side="right") - 1, 0, len(self.acc) - 1)
         tau = u - self.u[seg] if tau is None else tau
         a = self.acc[seg]
         sd = np.sqrt(np.maximum(self.sd[seg] ** 2 + 2.0 * a * tau, 0.0))
-        return sd, a, np.zeros_like(u)
+        return sd, a, np.zeros_like(u) if jerk else None
 
     def state(self, t: np.ndarray):
         """``(u, udot, uddot, udddot)`` at times ``t``."""
@@ -506,8 +521,7 @@ class Parametrization:
         Gauss-Legendre on EXP segments; a ramp contributes its closed-form time
         ``h exp(-l_a) / (1 - beta)`` as one term.
         """
-        gx, gw = np.polynomial.legendre.leggauss(order)
-        gx, gw = 0.5 * (gx + 1), 0.5 * gw
+        gx, gw = gauss_legendre(order)
         ex = np.flatnonzero(self.kind == EXP)
         seg = np.repeat(ex, order)
         tau = (self.h[ex][:, None] * gx).ravel()
