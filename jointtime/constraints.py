@@ -673,7 +673,7 @@ def _rows_order2(pts: Points, cf: Coefficients, lin, slack=None) -> Rows:
             value = g * speed2[p]
         for i, (sign, bound) in enumerate(((1.0, cf.up), (-1.0, cf.down))):
             bounds = bound[p, j] * margin
-            with np.errstate(over="ignore"):
+            with np.errstate(over="ignore", invalid="ignore"):  # (inf * 0: an unbounded component, dropped below)
                 cap = bounds * cap_scale[p]
             floor = bounds * floor_scale[p]
             J = np.minimum(sign * g, cap) if slack is None else slack[i][p, j]

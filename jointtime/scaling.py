@@ -54,7 +54,7 @@ _GL_X, _GL_W = gauss_legendre(16)
 
 
 def make_grid(u0: float, uf: float, segments: int, end_cells: tuple, grading: float = 2.0,
-              ramp: float = 0.0, after_ramp: tuple = (None, None)) -> np.ndarray:
+              ramp: float = 0.0, after_ramp: tuple = (None, None), after_grading: float = 1.5) -> np.ndarray:
     """Nodes ``u_0 < ... < u_N``: uniform, refined geometrically towards the ends.
 
     The interior has ``segments`` uniform cells.  ``end_cells = (h_start,
@@ -70,9 +70,9 @@ def make_grid(u0: float, uf: float, segments: int, end_cells: tuple, grading: fl
     cells inside the ramp's length.
 
     ``after_ramp = (f_start, f_end)`` (``None``: nothing) grades the cells after a first
-    cell of length ``r`` further, from ``f r`` up by ``grading`` until they reach the next
-    node or the uniform length: after a jerk-limited rest ramp (see
-    ``scp._Problem._ramp_lengths``), whose constant path jerk the motion keeps beyond it.
+    cell of length ``r`` instead, from ``f r`` up by ``after_grading`` to the uniform length:
+    after a jerk-limited rest ramp (see ``scp._Problem._ramp_lengths``), whose constant
+    path jerk the motion keeps beyond it, and reverses, with ``k ~ 1 / distance``.
     """
     h = (uf - u0) / segments
     nodes = [np.linspace(u0, uf, segments + 1)]
@@ -95,23 +95,21 @@ def make_grid(u0: float, uf: float, segments: int, end_cells: tuple, grading: fl
             d = np.r_[d, d[-1] * 0.5 ** np.arange(1, n2 + 1, dtype=float)]
         nodes.append(end + sign * d)
     nodes = np.unique(np.concatenate(nodes))
-    for end, sign, f, h_end in ((u0, 1.0, after_ramp[0], end_cells[0]), (uf, -1.0, after_ramp[1], end_cells[1])):
+    for end, sign, f in ((u0, 1.0, after_ramp[0]), (uf, -1.0, after_ramp[1])):
         if f is None:
             continue
         dist = np.abs(nodes - end)
-        r, nxt = np.sort(dist)[1:3]
-        long_ramp = h_end > h  # no graded cells after it: up to h
-        room = np.inf if long_ramp else nxt - r
-        c, pos, extra = f * r, 0.0, []
-        while c < h and pos + c + 0.5 * c * grading < room:  # (the last cell at least half the next)
+        r = np.sort(dist)[1]
+        c, pos, extra = f * r, r, []
+        while c < h and pos + c < 0.5 * (uf - u0) - h:  # (each end's cells and removals within its half)
             pos += c
-            extra.append(r + pos)
-            c *= grading
-        if not extra:
-            continue
-        if long_ramp:  # the uniform nodes within the graded cells go, and a sliver beyond them
-            nodes = nodes[(dist <= r * (1 + 1e-12)) | (dist >= extra[-1] + 0.5 * h)]
-        nodes = np.unique(np.r_[nodes, end + sign * np.array(extra)])
+            extra.append(pos)
+            c *= after_grading
+        # the graded cells replace the nodes they cover (the rest grid's, whose cells jump
+        # from a fifth of h to h, and uniform ones), and a sliver beyond them
+        if extra:
+            nodes = nodes[(dist <= r * (1 + 1e-12)) | (dist >= pos + 0.5 * h)]
+            nodes = np.unique(np.r_[nodes, end + sign * np.array(extra)])
     return nodes
 
 

@@ -255,6 +255,15 @@ RAMP_CAP = 1.0 / 12.0
 #: 0.02 (scratch) 1.0145 at 1.3x it.
 AFTER_JERK_RAMP = 0.05
 
+#: Growth of those cells, up to the uniform length (they replace the rest grid's nodes
+#: there, whose cells jump from a fifth of a uniform cell to a whole one: where the motion
+#: still reverses its jerk, at a hundredth of libfranka's jerk ours took 7-20 % longer than
+#: COPP-1000 over the first and last 4 % of a path).  Measured at 0.01x (20 Panda paths of
+#: jerk.py, alternating in one process): duration / COPP-1000 1.0163 (worst 1.058) with the
+#: jump, 1.0095 (1.030) with growth 1.4, 1.0117 (1.030) with 1.5; wall / COPP-1000 0.199,
+#: 0.232 and 0.218 (1.25, the rest grid's: 1.0060 at 1.7x the wall time of the jump).
+AFTER_JERK_GRADING = 1.5
+
 
 def _ramp_jerk(ramp: np.ndarray, alpha: np.ndarray, speed: np.ndarray) -> np.ndarray:
     """Path jerk of a rest ramp of length ``ramp`` that ends at the path acceleration
@@ -366,7 +375,7 @@ class _Problem:
                       for sd, r in ((sd0, ramps[0]), (sdf, ramps[1])))
         grid = make_grid(0.0, 1.0, opts.segments, (end_cell(0, sd0, sdd0, alpha_ends[0], ramps[0]),
                                                    end_cell(1, sdf, sddf, alpha_ends[1], ramps[1])),
-                         opts.grading, ramp=opts.ramp_fraction, after_ramp=after)
+                         opts.grading, ramp=opts.ramp_fraction, after_ramp=after, after_grading=AFTER_JERK_GRADING)
         self.param = Parametrization(grid, method, boundary)
         self.A, self.b = self.param.equalities()
         self.Lq, self.lcq, self.wq = self.param.time_quadrature()
