@@ -194,12 +194,8 @@ def test_a_failed_step_back_keeps_the_feasible_iterate():
     assert max(motion_ratios(traj, lim.velocity, lim.acceleration)) <= 1 + TOL["limit"]
 
 
-def test_the_cells_after_a_jerk_limited_ramp_keep_its_jerk():
-    # double_s.py's lines at a hundredth of libfranka's jerk: the rest ramp is the double S's
-    # first jerk phase, and the cells after it continue (then reverse) that constant jerk
-    # while k ~ 1 / distance.  With the rest grid's cells after it (a quarter of the ramp
-    # and more) the ramp held 0.76 of the jerk limit and the reversal took ~5 cells: 1.076x
-    # the double S on the 2.4e-3 rad line 7 and 1.112x on line 4 (now 1.055 and 1.025)
+def _double_s_lines():
+    """double_s.py's lines: 6 long ones, then short ones (1e-3 to 1e-1 of a long one)."""
     lo, hi = PANDA.limits.position
     rng = np.random.default_rng(0)
     lines = []
@@ -208,14 +204,37 @@ def test_the_cells_after_a_jerk_limited_ramp_keep_its_jerk():
         if i >= 6:
             q1 = q0 + (q1 - q0) * 10 ** rng.uniform(-3, -1)
         lines.append((q0, q1))
-    jmax = 0.01 * FRANKA_JERK
+    return lines
+
+
+def _against_double_s(q0, q1, level: float, at_most: float, what):
+    jmax = level * FRANKA_JERK
     lim = Limits(PANDA.limits.velocity, PANDA.limits.acceleration, jerk=jmax)
+    path = JointPath.from_waypoints([q0, q1])
+    d = np.abs(q1 - q0) / np.linalg.norm(q1 - q0)
+    best = double_s_duration(path.length, *(np.min(x / d) for x in (lim.velocity, lim.acceleration, lim.jerk)))
+    traj = retime(path, lim)
+    assert 1.0 - 1e-6 <= traj.duration / best <= at_most, (what, traj.duration / best)
+    assert jerk_ratio_by_finite_differences(traj, jmax) <= 1 + JERK_TOL, what
+    assert max(motion_ratios(traj, lim.velocity, lim.acceleration)) <= 1 + TOL["limit"], what
+
+
+def test_the_cells_after_a_jerk_limited_ramp_keep_its_jerk():
+    # at a hundredth of libfranka's jerk: the rest ramp is the double S's first jerk phase,
+    # and the cells after it continue (then reverse) that constant jerk while k ~ 1 /
+    # distance.  With the rest grid's cells after it (a quarter of the ramp and more) the
+    # ramp held 0.76 of the jerk limit and the reversal took ~5 cells: 1.076x the double S
+    # on the 2.4e-3 rad line 7 and 1.112x on line 4 (now 1.055 and 1.025)
+    lines = _double_s_lines()
     for i in (4, 7):
-        q0, q1 = lines[i]
-        path = JointPath.from_waypoints([q0, q1])
-        d = np.abs(q1 - q0) / np.linalg.norm(q1 - q0)
-        best = double_s_duration(path.length, *(np.min(x / d) for x in (lim.velocity, lim.acceleration, lim.jerk)))
-        traj = retime(path, lim)
-        assert 1.0 - 1e-6 <= traj.duration / best <= 1.06, (i, traj.duration / best)
-        assert jerk_ratio_by_finite_differences(traj, jmax) <= 1 + JERK_TOL, i
-        assert max(motion_ratios(traj, lim.velocity, lim.acceleration)) <= 1 + TOL["limit"], i
+        _against_double_s(*lines[i], 0.01, 1.06, i)
+
+
+def test_the_cells_after_a_jerk_limited_ramp_grow_smoothly_to_the_uniform_ones():
+    # at a tenth of libfranka's jerk the ramp is shorter than a uniform cell; the rest
+    # grid's cells after it jumped from a fifth of a uniform cell to a whole one while the
+    # motion still reversed its jerk: 1.006x and 1.011x the double S on lines 3 and 6
+    # (1.002 and 1.003 with cells growing by AFTER_JERK_GRADING up to the uniform length)
+    lines = _double_s_lines()
+    for i in (3, 6):
+        _against_double_s(*lines[i], 0.1, 1.005, i)
