@@ -262,6 +262,9 @@ AFTER_JERK_RAMP = 0.05
 #: jerk.py, alternating in one process): duration / COPP-1000 1.0163 (worst 1.058) with the
 #: jump, 1.0095 (1.030) with growth 1.4, 1.0117 (1.030) with 1.5; wall / COPP-1000 0.199,
 #: 0.232 and 0.218 (1.25, the rest grid's: 1.0060 at 1.7x the wall time of the jump).
+#: After a ramp longer than a uniform cell (no rest grid there; lines, short motions) the
+#: cells grow by the rest grid's 1.25 as before: 1.5 made lines 1.02-1.03x COPP-1000
+#: instead of 1.01.  Full jerk.py at 0.01x: 1.0148 (1.058) -> 1.0117 (1.021).
 AFTER_JERK_GRADING = 1.5
 
 

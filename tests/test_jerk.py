@@ -233,8 +233,8 @@ def test_the_cells_after_a_jerk_limited_ramp_keep_its_jerk():
 def test_the_cells_after_a_jerk_limited_ramp_grow_smoothly_to_the_uniform_ones():
     # at a tenth of libfranka's jerk the ramp is shorter than a uniform cell; the rest
     # grid's cells after it jumped from a fifth of a uniform cell to a whole one while the
-    # motion still reversed its jerk: 1.006x and 1.011x the double S on lines 3 and 6
-    # (1.002 and 1.003 with cells growing by AFTER_JERK_GRADING up to the uniform length)
+    # motion still reversed its jerk: 1.0057x and 1.011x the double S on lines 3 and 6
+    # (1.0038 and 1.0050 with cells growing by AFTER_JERK_GRADING up to the uniform length)
     lines = _double_s_lines()
-    for i in (3, 6):
-        _against_double_s(*lines[i], 0.1, 1.005, i)
+    for i, at_most in ((3, 1.0048), (6, 1.008)):
+        _against_double_s(*lines[i], 0.1, at_most, i)
