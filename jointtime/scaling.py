@@ -41,7 +41,7 @@ EXP, RAMP_START, RAMP_END = 0, 1, 2
 BETA = {"continuous": 2.0 / 3.0, "discontinuous": 0.5}
 
 @functools.cache
-def gauss_legendre(order: int) -> tuple[np.ndarray, np.ndarray]:
+def _gauss_legendre(order: int) -> tuple[np.ndarray, np.ndarray]:
     """Gauss-Legendre nodes and weights on [0, 1] (read-only; numpy computes them anew
     at every call, 0.5 ms, which was 2 % of a small path's retime)."""
     x, w = np.polynomial.legendre.leggauss(order)
@@ -50,11 +50,11 @@ def gauss_legendre(order: int) -> tuple[np.ndarray, np.ndarray]:
     return x, w
 
 
-_GL_X, _GL_W = gauss_legendre(16)
+_GL_X, _GL_W = _gauss_legendre(16)
 
 
 def make_grid(u0: float, uf: float, segments: int, end_cells: tuple, grading: float = 2.0,
-              ramp: float = 0.0, after_ramp: tuple = (None, None), after_grading: float = 1.5) -> np.ndarray:
+              ramp: float = 0.0, after_ramp: tuple = (None, None), after_grading: float | None = None) -> np.ndarray:
     """Nodes ``u_0 < ... < u_N``: uniform, refined geometrically towards the ends.
 
     The interior has ``segments`` uniform cells.  ``end_cells = (h_start,
@@ -70,8 +70,8 @@ def make_grid(u0: float, uf: float, segments: int, end_cells: tuple, grading: fl
     cells inside the ramp's length.
 
     ``after_ramp = (f_start, f_end)`` (``None``: nothing) grades the cells after a first
-    cell of length ``r`` instead, from ``f r`` up by ``after_grading`` (by ``grading`` after
-    a first cell longer than a uniform one) to the uniform length:
+    cell of length ``r`` instead, from ``f r`` up by ``after_grading`` (default: ``grading``;
+    always ``grading`` after a first cell longer than a uniform one) to the uniform length:
     after a jerk-limited rest ramp (see ``scp._Problem._ramp_lengths``), whose constant
     path jerk the motion keeps beyond it, and reverses, with ``k ~ 1 / distance``.
     """
@@ -103,7 +103,7 @@ def make_grid(u0: float, uf: float, segments: int, end_cells: tuple, grading: fl
         r = np.sort(dist)[1]
         # after a ramp longer than a uniform cell (there is no rest grid) the cells start at
         # a twentieth of the ramp, a sizeable part of h, and grow as the rest grid's
-        ratio = grading if h_end > h else after_grading
+        ratio = grading if h_end > h or after_grading is None else after_grading
         c, pos, extra = f * r, r, []
         while c < h and pos + c < 0.5 * (uf - u0) - h:  # (each end's cells and removals within its half)
             pos += c
@@ -523,7 +523,7 @@ class Parametrization:
         Gauss-Legendre on EXP segments; a ramp contributes its closed-form time
         ``h exp(-l_a) / (1 - beta)`` as one term.
         """
-        gx, gw = gauss_legendre(order)
+        gx, gw = _gauss_legendre(order)
         ex = np.flatnonzero(self.kind == EXP)
         seg = np.repeat(ex, order)
         tau = (self.h[ex][:, None] * gx).ravel()
