@@ -183,8 +183,9 @@ def test_is_valid_tightens_the_corner_until_every_sample_is_valid():
 def test_is_valid_failing_on_the_polyline_itself_raises_where():
     W, _, _, _ = _disk_world()
 
-    def is_valid(q):  # forbids a spot on the first straight segment
-        return float(np.linalg.norm(q - np.array([0.5, 0.0]))) > 0.05
+    def is_valid(q):  # forbids a spot on the first straight segment (samples every 0.01:
+        # the first inside is u = 0.45, 0.005 within the radius, not on its edge)
+        return float(np.linalg.norm(q - np.array([0.5, 0.0]))) > 0.055
     with pytest.raises(InfeasibleError, match=r"u = 0\.45 \(between waypoints 0 and 1.*polyline itself"):
         JointPath.from_waypoints(W, max_deviation=0.1, is_valid=is_valid, check_step=0.01)
 
