@@ -90,7 +90,11 @@ def _piecewise_polynomials(spline: BSpline) -> list:
     The same polynomials as the B-spline's, evaluated in half the time at a thousand
     samples (Horner's rule per sample instead of de Boor's recursion; the dense checks
     evaluate ``q'`` and ``q''`` at thousands of samples per SCP iteration); they agree
-    with the B-spline to ~1e-15 relative.
+    with the B-spline to ~1e-15 relative.  Also returns ``q, q', q'', q'''`` at the two
+    ends from the B-spline itself, shape (4, 2, dof): a polynomial summed out to the
+    right end of its piece leaves rounding where the B-spline's end coefficients give
+    what the construction imposed (an end tangent with exactly zero components for the
+    joints that stop moving there, which boundary states are checked against).
     """
     k = spline.k
     x = np.unique(spline.t[k:len(spline.t) - k])  # the pieces' ends
@@ -99,7 +103,8 @@ def _piecewise_polynomials(spline: BSpline) -> list:
     derivs = [spline] + [spline.derivative(m) for m in range(1, k + 1)]
     coef = np.stack([derivs[m](x[:-1]) / math.factorial(m) for m in range(k, -1, -1)])  # (k + 1, pieces, dof)
     pp = PPoly(coef, x)
-    return [pp] + [pp.derivative(m) for m in range(1, 4)]
+    ends = np.stack([derivs[m](x[[0, -1]]) for m in range(4)])  # (degree >= 3)
+    return [pp] + [pp.derivative(m) for m in range(1, 4)], ends
 
 
 def _merge_duplicates(w: np.ndarray) -> np.ndarray:
@@ -388,7 +393,7 @@ class JointPath(_PathBase):
     def __init__(self, spline: BSpline, waypoints: np.ndarray, knots_u: np.ndarray, *,
                  corner_radii: np.ndarray | None = None, deviation_bound: float | None = None):
         self._spline = spline
-        self._derivs = _piecewise_polynomials(spline)
+        self._derivs, self._ends = _piecewise_polynomials(spline)
         self.waypoints = waypoints
         self.knots_u = knots_u
         self.corner_radii = corner_radii
@@ -402,7 +407,7 @@ class JointPath(_PathBase):
         sp = self._spline
         spline = BSpline(np.array(sp.t, dtype=float), np.array(sp.c, dtype=float), sp.k)
         self._spline = spline
-        self._derivs = _piecewise_polynomials(spline)
+        self._derivs, self._ends = _piecewise_polynomials(spline)
 
     @classmethod
     def from_waypoints(
@@ -649,6 +654,9 @@ class JointPath(_PathBase):
             # leaves the last bit to rounding, so the ends are returned exactly
             out[u <= u0] = self.waypoints[0]
             out[u >= uf] = self.waypoints[-1]
+        else:  # the B-spline's own end derivatives (see _piecewise_polynomials)
+            out[u <= u0] = self._ends[order, 0]
+            out[u >= uf] = self._ends[order, 1]
         return out
 
 
