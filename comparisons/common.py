@@ -28,6 +28,27 @@ METHODS = ("continuous", "discontinuous", "toppra")
 ROBOTS = ("panda", "ur5", "talos_arm")
 
 
+#: Prepended to the scripts that measure a fresh process's memory.  Linux keeps
+#: ``ru_maxrss`` across fork and exec, so a child started from a large process reports
+#: at least the parent's resident set at the fork (a child of a 600 MB process reported
+#: 627 MB, its own high-water mark 11 MB); ``VmHWM`` is the new image's own.
+PEAK_RSS = """
+def peak_rss_mb():
+    \"\"\"This process's own peak resident set [MB of 10^6 bytes] (``VmHWM``; elsewhere
+    ``ru_maxrss``, which may include the parent's).\"\"\"
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) * 1024 / 1e6
+    except OSError:
+        pass
+    import resource, sys
+    r = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return r / 1e6 if sys.platform == "darwin" else r * 1024 / 1e6  # (bytes on macOS, kB on Linux)
+"""
+
+
 def parse_args(description: str, argv=None, extra=None) -> argparse.Namespace:
     """``--quick`` (a small subset, for a smoke run) and ``--out`` (default results/ or results/quick/)."""
     p = argparse.ArgumentParser(description=description)

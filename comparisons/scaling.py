@@ -70,18 +70,18 @@ def grid_sweep(n_paths: int, sizes, cap: float, seed: int):
 
 WALKS = (50, 100, 250, 500, 1000, 2500, 5000, 10_000)
 
-_RSS = """
-import resource, sys, time, numpy as np, jointtime
+_RSS = common.PEAK_RSS + """
+import sys, time, numpy as np, jointtime
 n, seed = int(sys.argv[1]), int(sys.argv[2])
 rob = jointtime.load_robot("panda")
 rng = np.random.default_rng(seed)
 w = rob.random_waypoints(1, rng) + np.cumsum(rng.normal(scale=0.01, size=(n, 7)), axis=0)
 path = jointtime.JointPath.from_waypoints(w)
 limits = jointtime.Limits(rob.limits.velocity, rob.limits.acceleration)  # the walk leaves the joint ranges
-rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+rss0 = peak_rss_mb()
 t0 = time.perf_counter()
 jointtime.retime(path, limits)
-print(time.perf_counter() - t0, rss0 * 1024 / 1e6, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024 / 1e6)  # MB = 10^6 B
+print(time.perf_counter() - t0, rss0, peak_rss_mb())  # MB = 10^6 B
 """
 
 

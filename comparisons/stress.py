@@ -31,6 +31,7 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent / "tests"))
 
+import common  # noqa: E402
 import test_fuzz as fz  # noqa: E402  (the case generator and the checks live with the tests)
 
 
@@ -104,13 +105,13 @@ def one(seed: int, fast: bool, samples: int) -> int:
     return 0 if out.ok else 1
 
 
-_BIG = """
-import resource, sys, time, tracemalloc, numpy as np, jointtime
+_BIG = common.PEAK_RSS + """
+import sys, time, tracemalloc, numpy as np, jointtime
 n, seed, traced = int(sys.argv[1]), int(sys.argv[2]), sys.argv[3] == "1"
 robot = jointtime.load_robot("panda")
 rng = np.random.default_rng(seed)
 w = robot.random_waypoints(1, rng) + np.cumsum(rng.normal(scale=0.01, size=(n, 7)), axis=0)
-rss0 = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+rss0 = peak_rss_mb()
 if traced:
     tracemalloc.start()
 t0 = time.perf_counter()
@@ -126,7 +127,7 @@ t2 = time.perf_counter()
 if traced:
     print(f"  peak Python allocations (tracemalloc): {tracemalloc.get_traced_memory()[1] / 1e6:.0f} MB")
     sys.exit()
-rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+rss = peak_rss_mb()
 if traj is not None:
     d = traj.info.details
     print(f"  motion of {traj.duration:.1f} s along {path.length:.1f} rad")
@@ -136,7 +137,7 @@ if traj is not None:
     ratio = traj.limit_ratio(200001)
     print(f"  limit ratio at 200001 instants: velocity {ratio['velocity']:.6f}, "
           f"acceleration {ratio['acceleration']:.6f} ({time.perf_counter() - t3:.1f} s to sample)")
-print(f"  peak memory: process max RSS {rss / 1e3:.0f} MB ({rss0 / 1e3:.0f} MB after imports)")
+print(f"  peak memory: process peak RSS {rss:.0f} MB ({rss0:.0f} MB after imports; MB of 10^6 bytes)")
 """
 
 
