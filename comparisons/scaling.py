@@ -107,7 +107,7 @@ def walk_sweep(sizes, seed: int):
 
     rows = []
     # untimed warm-up of every call: the first one in a process pays for lazy imports and
-    # first-use set-ups (the 50-waypoint walk, timed first, took twice as long per cell)
+    # first-use set-ups
     limits, W, path = walk(20, seed)
     jointtime.retime(path, limits)
     toppra_own(W, limits, path.knots_u)
