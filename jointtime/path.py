@@ -91,10 +91,11 @@ def _piecewise_polynomials(spline: BSpline) -> list:
     samples (Horner's rule per sample instead of de Boor's recursion; the dense checks
     evaluate ``q'`` and ``q''`` at thousands of samples per SCP iteration); they agree
     with the B-spline to ~1e-15 relative.  Also returns ``q, q', q'', q'''`` at the two
-    ends from the B-spline itself, shape (4, 2, dof): a polynomial summed out to the
-    right end of its piece leaves rounding where the B-spline's end coefficients give
-    what the construction imposed (an end tangent with exactly zero components for the
-    joints that stop moving there, which boundary states are checked against).
+    ends from the B-spline itself, shape (4, 2, dof): boundary states are checked against
+    the end tangent, and a polynomial summed out to the right end of its piece rounds
+    differently from the B-spline's end coefficients (on two fuzz paths it left 2e-16
+    where the B-spline gave an exact 0, and an end acceleration of 1e15, allowed by that
+    0, was then refused).
     """
     k = spline.k
     x = np.unique(spline.t[k:len(spline.t) - k])  # the pieces' ends
