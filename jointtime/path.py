@@ -93,9 +93,8 @@ def _piecewise_polynomials(spline: BSpline) -> list:
     with the B-spline to ~1e-15 relative.  Also returns ``q, q', q'', q'''`` at the two
     ends from the B-spline itself, shape (4, 2, dof): boundary states are checked against
     the end tangent, and a polynomial summed out to the right end of its piece rounds
-    differently from the B-spline's end coefficients (on two fuzz paths it left 2e-16
-    where the B-spline gave an exact 0, and an end acceleration of 1e15, allowed by that
-    0, was then refused).
+    differently from the B-spline's end coefficients (on fuzz paths it left 2e-16 where
+    the B-spline gave an exact 0, and end states that the exact 0 allowed were refused).
     """
     k = spline.k
     x = np.unique(spline.t[k:len(spline.t) - k])  # the pieces' ends
