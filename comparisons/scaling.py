@@ -105,42 +105,43 @@ def walk_sweep(sizes, seed: int):
 
     from benchmark import toppra_own
 
-    rows = []
+    def measure(c, path, limits, W, nodes):
+        """One call ``c`` on one walk: its row entry, ``time`` its wall-clock seconds."""
+        if c == "ours":
+            tr, wall = common.timed(jointtime.retime, path, limits)
+            ok = not isinstance(tr, Exception)
+            return dict(time=wall, ok=ok, duration=tr.duration if ok else None,
+                        iterations=tr.info.iterations if ok else None,
+                        timings=dict(tr.info.details["timings"]) if ok else None,
+                        grid_points=tr.info.details["grid_points"] if ok else None,
+                        error=None if ok else f"{type(tr).__name__}: {tr}")
+        if c == "toppra":
+            dur, wall, grid, _ = toppra_own(W, limits, path.knots_u)
+            return dict(time=wall, duration=dur, grid_points=grid)
+        if c == "toppra-grid":
+            tr, wall = common.timed(jointtime.retime, path, limits, "toppra", grid_points=nodes)
+            ok = not isinstance(tr, Exception)
+            return dict(time=wall, duration=tr.duration if ok else None,
+                        inner=tr.info.details.get("toppra_time") if ok else None)
+        dur, wall = common.copp_topp2(path, limits, nodes)
+        return dict(time=wall, duration=dur)
+
+    calls = ["ours", "toppra", "toppra-grid", "copp-grid"]
     # untimed warm-up of every call: the first one in a process pays for lazy imports and
     # first-use set-ups
     limits, W, path = walk(20, seed)
-    jointtime.retime(path, limits)
-    toppra_own(W, limits, path.knots_u)
-    jointtime.retime(path, limits, "toppra", grid_points=common.grid_nodes(path))
-    common.copp_topp2(path, limits, common.grid_nodes(path))
+    for c in calls:
+        measure(c, path, limits, W, common.grid_nodes(path))
+    rows = []
     for k, n in enumerate(sizes):
         limits, W, path = walk(n, seed)
         nodes = common.grid_nodes(path)
         row = dict(waypoints=n, nodes=nodes)
-        calls = ["ours", "toppra", "toppra-grid", "copp-grid"]
         # WALK_REPEATS rounds, the calls in turn: each keeps its fastest round (this
         # machine's speed moves single calls by up to 2x, a call after an idle spell most)
         for _ in range(WALK_REPEATS):
             for c in calls[k % 4:] + calls[:k % 4]:
-                if c == "ours":
-                    tr, wall = common.timed(jointtime.retime, path, limits)
-                    ok = not isinstance(tr, Exception)
-                    res = dict(time=wall, ok=ok, duration=tr.duration if ok else None,
-                               iterations=tr.info.iterations if ok else None,
-                               timings=dict(tr.info.details["timings"]) if ok else None,
-                               grid_points=tr.info.details["grid_points"] if ok else None,
-                               error=None if ok else f"{type(tr).__name__}: {tr}")
-                elif c == "toppra":
-                    dur, wall, grid, _ = toppra_own(W, limits, path.knots_u)
-                    res = dict(time=wall, duration=dur, grid_points=grid)
-                elif c == "toppra-grid":
-                    tr, wall = common.timed(jointtime.retime, path, limits, "toppra", grid_points=nodes)
-                    ok = not isinstance(tr, Exception)
-                    res = dict(time=wall, duration=tr.duration if ok else None,
-                               inner=tr.info.details.get("toppra_time") if ok else None)
-                else:
-                    dur, wall = common.copp_topp2(path, limits, nodes)
-                    res = dict(time=wall, duration=dur)
+                res = measure(c, path, limits, W, nodes)
                 if c not in row or res["time"] < row[c]["time"]:
                     row[c] = res
         out = subprocess.run([sys.executable, "-c", _RSS, str(n), str(seed)], capture_output=True, text=True)
@@ -317,7 +318,7 @@ def main(argv=None) -> int:
     if walk_rows:
         wt = walk_table(walk_rows)
         md += [f"## Long paths: Panda random walks (steps N(0, 0.01) rad per joint, seed 0)", "",
-               f"Default `retime()` (two cells per waypoint gap), alternating per size with toppra as its "
+               "Default `retime()` (two cells per waypoint gap), alternating per size with toppra as its "
                "documentation uses it (`toppra`: `SplineInterpolator` on the chord length, default grid, "
                "`compute_trajectory()`), TOPP-RA at our node count on our path (`retime(method=\"toppra\", "
                "grid_points=nodes)`, its final dense check included) and COPP's TOPP2-RA at our node count, "

@@ -83,18 +83,21 @@ def _path_points(u, order: int, interval: tuple[float, float]) -> np.ndarray:
     return np.clip(u, u0, uf)
 
 
-def _piecewise_polynomials(spline: BSpline) -> list:
+def _piecewise_polynomials(spline: BSpline, end_points: np.ndarray) -> tuple[list, np.ndarray]:
     """``spline`` and its first three derivatives as ``scipy.interpolate.PPoly`` (Taylor
-    coefficients at each piece's left end, all joints at once).
+    coefficients at each piece's left end, all joints at once), and ``q, q', q'', q'''``
+    at the two ends, shape (4, 2, dof).
 
     The same polynomials as the B-spline's, evaluated in half the time at a thousand
     samples (Horner's rule per sample instead of de Boor's recursion; the dense checks
     evaluate ``q'`` and ``q''`` at thousands of samples per SCP iteration); they agree
-    with the B-spline to ~1e-15 relative.  Also returns ``q, q', q'', q'''`` at the two
-    ends from the B-spline itself, shape (4, 2, dof): boundary states are checked against
-    the end tangent, and a polynomial summed out to the right end of its piece rounds
-    differently from the B-spline's end coefficients (on fuzz paths it left 2e-16 where
-    the B-spline gave an exact 0, and end states that the exact 0 allowed were refused).
+    with the B-spline to ~1e-15 relative.  The ends are returned exactly: ``q`` as
+    ``end_points`` (both constructions interpolate the end waypoints; the B-spline sum
+    leaves the last bit to rounding), its derivatives from the B-spline itself, since
+    boundary states are checked against the end tangent and a polynomial summed out to
+    the right end of its piece rounds differently from the B-spline's end coefficients
+    (on fuzz paths it left 2e-16 where the B-spline gave an exact 0, and end states that
+    the exact 0 allowed were refused).
     """
     k = spline.k
     x = np.unique(spline.t[k:len(spline.t) - k])  # the pieces' ends
@@ -103,7 +106,7 @@ def _piecewise_polynomials(spline: BSpline) -> list:
     derivs = [spline] + [spline.derivative(m) for m in range(1, k + 1)]
     coef = np.stack([derivs[m](x[:-1]) / math.factorial(m) for m in range(k, -1, -1)])  # (k + 1, pieces, dof)
     pp = PPoly(coef, x)
-    ends = np.stack([derivs[m](x[[0, -1]]) for m in range(4)])  # (degree >= 3)
+    ends = np.stack([end_points] + [derivs[m](x[[0, -1]]) for m in range(1, 4)])  # (degree >= 3)
     return [pp] + [pp.derivative(m) for m in range(1, 4)], ends
 
 
@@ -393,7 +396,7 @@ class JointPath(_PathBase):
     def __init__(self, spline: BSpline, waypoints: np.ndarray, knots_u: np.ndarray, *,
                  corner_radii: np.ndarray | None = None, deviation_bound: float | None = None):
         self._spline = spline
-        self._derivs, self._ends = _piecewise_polynomials(spline)
+        self._derivs, self._ends = _piecewise_polynomials(spline, waypoints[[0, -1]])
         self.waypoints = waypoints
         self.knots_u = knots_u
         self.corner_radii = corner_radii
@@ -407,7 +410,7 @@ class JointPath(_PathBase):
         sp = self._spline
         spline = BSpline(np.array(sp.t, dtype=float), np.array(sp.c, dtype=float), sp.k)
         self._spline = spline
-        self._derivs, self._ends = _piecewise_polynomials(spline)
+        self._derivs, self._ends = _piecewise_polynomials(spline, self.waypoints[[0, -1]])
 
     @classmethod
     def from_waypoints(
@@ -649,14 +652,8 @@ class JointPath(_PathBase):
         u = _path_points(u, order, self.interval)
         u0, uf = self.interval
         out = self._derivs[order](u).reshape(u.size, self.dof)
-        if order == 0:
-            # both constructions interpolate the end waypoints; the B-spline sum
-            # leaves the last bit to rounding, so the ends are returned exactly
-            out[u <= u0] = self.waypoints[0]
-            out[u >= uf] = self.waypoints[-1]
-        else:  # the B-spline's own end derivatives (see _piecewise_polynomials)
-            out[u <= u0] = self._ends[order, 0]
-            out[u >= uf] = self._ends[order, 1]
+        out[u <= u0] = self._ends[order, 0]  # the ends exactly (see _piecewise_polynomials)
+        out[u >= uf] = self._ends[order, 1]
         return out
 
 
