@@ -221,6 +221,56 @@ def _bang_bang(limits, path, u, l_cap, sd0: float, sdf: float) -> np.ndarray:
     return np.array(x)
 
 
+def _path_jerk(limits, cfs) -> np.ndarray:
+    """Path jerk ``udddot`` the order-3 limits allow at each point, from their ``a`` terms
+    (``a udddot`` is what the path jerk adds to each component, ``a = q'`` for joint jerk):
+    ``min bound / |a|`` over components and limits; ``inf`` where none bounds it."""
+    out = np.full(len(cfs[0]), np.inf)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for lim, cf in zip(limits, cfs):
+            if lim.order == 3:
+                j = np.where(np.abs(cf.a) > 1e-14, np.minimum(cf.up, cf.down) / np.abs(cf.a), np.inf)
+                out = np.minimum(out, j.min(axis=1))
+    return out
+
+
+def _law_position(t: np.ndarray, tn: np.ndarray, un: np.ndarray, vn: np.ndarray) -> np.ndarray:
+    """``u(t)`` of a law with constant acceleration between nodes ``(tn, un, vn)`` (time,
+    position, speed), held at its end positions outside ``[tn_0, tn_N]``."""
+    i = np.clip(np.searchsorted(tn, t, side="right") - 1, 0, len(tn) - 2)
+    dt = tn[i + 1] - tn[i]
+    s = np.clip(t - tn[i], 0.0, dt)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        acc = np.where(dt > 0, (vn[i + 1] - vn[i]) / dt, 0.0)
+    return un[i] + vn[i] * s + 0.5 * acc * s * s
+
+
+def _moving_average(u: np.ndarray, sq: np.ndarray, tau: float) -> np.ndarray:
+    """``udot^2`` at the nodes ``u`` of a rest-to-rest law averaged over a window of ``tau`` in time.
+
+    The bang-bang law (``sq = udot^2`` linear in ``u`` per cell) has constant path
+    acceleration per cell: cell ``i`` takes ``2 h_i / (udot_i + udot_(i+1))`` and its
+    speed is linear in time.  The moving average of the speed over ``[t - tau/2, t +
+    tau/2]`` is then exactly ``(u(t + tau/2) - u(t - tau/2)) / tau``: it reaches the same
+    end in ``tau`` more time, keeps its speed and acceleration within the largest the
+    law had, and turns every jump of the acceleration by ``da`` into a ramp of path jerk
+    ``da / tau``.  That is how a FIR filter of length ``tau = alpha / j`` turns a
+    trapezoidal speed profile into the jerk-limited double S (Biagiotti & Melchiorri,
+    *Trajectory Planning for Automatic Machines and Robots*, 2008, sec. 4.4).  The
+    averaged law's speed is read back at the nodes through its position, the integral
+    of its speed on a fine time grid.
+    """
+    v = np.sqrt(sq)
+    with np.errstate(divide="ignore"):
+        tn = np.r_[0.0, np.cumsum(2.0 * np.diff(u) / (v[:-1] + v[1:]))]
+    t = np.linspace(-0.5 * tau, tn[-1] + 0.5 * tau, max(20 * len(u), 2000))
+    v_avg = (_law_position(t + 0.5 * tau, tn, u, v) - _law_position(t - 0.5 * tau, tn, u, v)) / tau
+    u_avg = np.r_[0.0, np.cumsum(0.5 * (v_avg[1:] + v_avg[:-1]) * np.diff(t))]
+    u_avg = u[0] + u_avg * ((u[-1] - u[0]) / u_avg[-1])  # (the trapezoid sum's last digits)
+    moves = np.r_[True, np.diff(u_avg) > 0]
+    return np.interp(u, u_avg[moves], v_avg[moves]) ** 2
+
+
 def _jerk_start(dist: np.ndarray, sd: float, j: float) -> np.ndarray:
     """Path speed at distance ``dist`` of a start from speed ``sd`` at zero acceleration and
     constant path jerk ``j``: ``udot = sd + j t^2 / 2`` where ``dist = sd t + j t^3 / 6``.
@@ -446,9 +496,8 @@ class _Problem:
         """
         if not self.jerk:
             return np.full(2, self.opts.ramp_fraction), np.full(2, np.inf)
+        j = _path_jerk(self.limits, cfs)
         with np.errstate(divide="ignore", invalid="ignore"):
-            j = np.min([np.where(np.abs(cf.a) > 1e-14, np.minimum(cf.up, cf.down) / np.abs(cf.a), np.inf).min(axis=1)
-                        for lim, cf in zip(self.limits, cfs) if lim.order == 3], axis=0)
             reach = np.minimum(alpha**3 / (6.0 * j**2), s**1.5 / (6.0 * np.sqrt(j)))
         reach = np.where(np.isfinite(reach), reach, 0.0)
         return np.clip(reach, self.opts.ramp_fraction, RAMP_CAP), j
@@ -637,11 +686,14 @@ class _Problem:
         """
         p = self.param
         u = p.u
-        l0 = np.minimum(_order1_cap(self.limits, [lim.coefficients(self.path, u) for lim in self.limits]),
-                        self.l_reach)
-        l_curv, _ = _order2_caps(self.limits, self.path, u)
+        cfs = [lim.coefficients(self.path, u) for lim in self.limits]
+        l0 = np.minimum(_order1_cap(self.limits, cfs), self.l_reach)
+        l_curv, alpha = _order2_caps(self.limits, self.path, u)
         sd0, sdd0, sdf, sddf = self.boundary
-        sq = _bang_bang(self.limits, self.path, u, np.minimum(l0, l_curv), sd0, sdf)
+        cap = np.minimum(l0, l_curv)
+        sq = _bang_bang(self.limits, self.path, u, cap, sd0, sdf)
+        if self.jerk and sd0 == 0 and sdf == 0:
+            sq = self._jerk_filtered(u, sq, cap, alpha, cfs)
         # with jerk limits, no faster than a jerk-limited start (and stop) from the boundary
         # speed: a bang-bang start from a slowly moving end has path jerk ~ alpha^2 / udot_0
         sq = np.minimum(sq, np.minimum(_jerk_start(u, sd0, self.path_jerk[0]),
@@ -663,6 +715,29 @@ class _Problem:
                 l0[-2] = l0[-1] - p.h[-1] * k0[-1]
             return p.to_x(l0)
         return p.to_x(l0, k0)
+
+    def _jerk_filtered(self, u, sq, cap, alpha, cfs) -> np.ndarray:
+        """The bang-bang ``udot^2`` of a rest-to-rest motion through :func:`_moving_average`
+        with ``tau = alpha / j`` (median over the nodes), below the speed caps again.
+
+        The bang-bang law jumps its acceleration (from 0 to ``alpha`` at rest, from
+        ``alpha`` to a deceleration at a switch), which the jerk limits forbid; the SCP
+        slowed those parts down over 12-24 iterations at a hundredth of libfranka's jerk,
+        from a first guess 16-20 % faster than the result.  Averaged, the start from rest
+        has exactly the path jerk ``j``, a switch twice that at most.  Measured alternating
+        in one process on jerk.py's 60 Panda paths in 5 subsets of 12: at 0.01x libfranka's
+        jerk 0.47-0.50x the wall time (median), 0.1x 0.67x, 1x 0.96x; durations within
+        -0.9 % .. +0.07 % (the SCP's rows are not convex: another first guess can end in
+        another local optimum).
+        """
+        ratio = alpha / _path_jerk(self.limits, cfs)
+        ratio = ratio[np.isfinite(ratio) & (ratio > 0)]
+        if not ratio.size:
+            return sq
+        smooth = _moving_average(u, sq, float(np.median(ratio)))
+        if not np.isfinite(smooth).all():
+            return sq
+        return np.minimum(smooth, np.exp(2.0 * np.minimum(cap, 350.0)))
 
     def dense_check(self, profile: ExponentialProfile, points: int | None = None):
         """Per cell: worst shifted ratio (n_limits, N), overall worst (N,), ``tau`` of the worst (N,).

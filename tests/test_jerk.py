@@ -238,3 +238,32 @@ def test_the_cells_after_a_jerk_limited_ramp_grow_smoothly_to_the_uniform_ones()
     lines = _double_s_lines()
     for i, at_most in ((3, 1.0048), (6, 1.008)):
         _against_double_s(*lines[i], 0.1, at_most, i)
+
+
+def _double_s_by_phases(L, V, A, J, n=20_001):
+    """Position and speed of the double S with both ``A`` and ``V`` reached, from its seven
+    jerk phases (``+J, 0, -J, 0, -J, 0, +J``) in closed form: an oracle by construction."""
+    tj, ta = A / J, V / A + A / J
+    tv = L / V - ta
+    assert V * J >= A * A and tv >= 0.0  # (the case these phases describe)
+    pos, speed, (p, v, a) = [], [], (0.0, 0.0, 0.0)
+    for d, j in zip([tj, ta - 2 * tj, tj, tv, tj, ta - 2 * tj, tj], [J, 0.0, -J, 0.0, -J, 0.0, J]):
+        s = np.linspace(0.0, d, n)
+        pos.append(p + v * s + a * s**2 / 2 + j * s**3 / 6)
+        speed.append(v + a * s + j * s**2 / 2)
+        p, v, a = pos[-1][-1], speed[-1][-1], a + j * d
+    assert abs(p - L) < 1e-12 and abs(v) < 1e-12
+    return np.concatenate(pos), np.concatenate(speed)
+
+
+@pytest.mark.parametrize("L, V, A, J", [(1.0, 0.5, 2.0, 20.0), (2.0, 1.0, 1.0, 100.0), (1.0, 0.5, 1.0, 4.0)])
+def test_the_first_guess_filter_turns_the_trapezoid_into_the_double_s(L, V, A, J):
+    # with jerk limits the first guess is the bang-bang law averaged over tau = A / J in time
+    # (scp._moving_average): along a line that is the classical FIR construction of the double
+    # S from the trapezoid, so its speed profile must be the double S's, built here from its phases
+    from jointtime import scp
+    u = np.linspace(0.0, L, 2001)
+    trapezoid = np.minimum.reduce([2.0 * A * u, np.full_like(u, V * V), 2.0 * A * (L - u)])
+    guess = np.sqrt(scp._moving_average(u, trapezoid, A / J))
+    pos, speed = _double_s_by_phases(L, V, A, J)
+    assert np.max(np.abs(guess - np.interp(u, pos, speed))) <= 1e-5 * V  # (a tau 10 % off: >= 1.2e-4)
