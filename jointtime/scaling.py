@@ -54,7 +54,7 @@ _GL_X, _GL_W = _gauss_legendre(16)
 
 
 def make_grid(u0: float, uf: float, segments: int, end_cells: tuple, grading: float = 2.0,
-              ramp: float = 0.0, after_ramp: tuple = (None, None), after_grading: float | None = None) -> np.ndarray:
+              ramp: float = 0.0, after_ramp: tuple = (None, None)) -> np.ndarray:
     """Nodes ``u_0 < ... < u_N``: uniform, refined geometrically towards the ends.
 
     The interior has ``segments`` uniform cells.  ``end_cells = (h_start,
@@ -70,8 +70,7 @@ def make_grid(u0: float, uf: float, segments: int, end_cells: tuple, grading: fl
     cells inside the ramp's length.
 
     ``after_ramp = (f_start, f_end)`` (``None``: nothing) grades the cells after a first
-    cell of length ``r`` instead, from ``f r`` up by ``after_grading`` (default: ``grading``;
-    always ``grading`` after a first cell longer than a uniform one) to the uniform length:
+    cell of length ``r`` instead, from ``f r`` up by ``grading`` to the uniform length:
     after a jerk-limited rest ramp (see ``scp._Problem._ramp_lengths``), whose constant
     path jerk the motion keeps beyond it, and reverses, with ``k ~ 1 / distance``.
     """
@@ -96,19 +95,16 @@ def make_grid(u0: float, uf: float, segments: int, end_cells: tuple, grading: fl
             d = np.r_[d, d[-1] * 0.5 ** np.arange(1, n2 + 1, dtype=float)]
         nodes.append(end + sign * d)
     nodes = np.unique(np.concatenate(nodes))
-    for end, sign, f, h_end in ((u0, 1.0, after_ramp[0], end_cells[0]), (uf, -1.0, after_ramp[1], end_cells[1])):
+    for end, sign, f in ((u0, 1.0, after_ramp[0]), (uf, -1.0, after_ramp[1])):
         if f is None:
             continue
         dist = np.abs(nodes - end)
         r = np.sort(dist)[1]
-        # after a ramp longer than a uniform cell (there is no rest grid) the cells start at
-        # a twentieth of the ramp, a sizeable part of h, and grow as the rest grid's
-        ratio = grading if h_end > h or after_grading is None else after_grading
         c, pos, extra = f * r, r, []
         while c < h and pos + c < 0.5 * (uf - u0) - h:  # (each end's cells and removals within its half)
             pos += c
             extra.append(pos)
-            c *= ratio
+            c *= grading
         # the graded cells replace the nodes they cover (the rest grid's, whose cells jump
         # from a fifth of h to h, and uniform ones), and a sliver beyond them
         if extra:

@@ -293,6 +293,15 @@ def _jerk_start(dist: np.ndarray, sd: float, j: float) -> np.ndarray:
 #: jerk phase covers ``J T^3 / 6`` of at least ``2 J T^3``)
 RAMP_CAP = 1.0 / 12.0
 
+#: Share of that first jerk phase the rest ramp covers.  The ramp holds one constant path
+#: jerk, that of the limits at the resting end; along a curved path the jerk the limits
+#: allow changes within the phase (``q''`` and ``q'''`` enter it), and a ramp over the whole
+#: phase stays below the limit over most of it.  Graded cells take over from half of it.
+#: Measured at 0.01 x libfranka's jerk (20 of jerk.py's Panda paths, alternating in one
+#: process, after-ramp cells growing by 1.25): duration / COPP-1000 1.0063 (worst 1.0213) with the
+#: whole phase, 1.0038 (1.0102) with half, 1.0047 (1.0109) with a quarter; 1.2x the wall time.
+RAMP_SHARE = 0.5
+
 
 #: First cell after a jerk-limited rest ramp, relative to the ramp's length.  Beyond the
 #: ramp the motion keeps (or reverses) its constant path jerk ``udot^3 (k' + 2 k^2)`` while
@@ -305,17 +314,17 @@ RAMP_CAP = 1.0 / 12.0
 #: 0.02 (scratch) 1.0145 at 1.3x it.
 AFTER_JERK_RAMP = 0.05
 
-#: Growth of those cells, up to the uniform length (they replace the rest grid's nodes
-#: there, whose cells jump from a fifth of a uniform cell to a whole one: where the motion
-#: still reverses its jerk, at a hundredth of libfranka's jerk ours took 7-20 % longer than
-#: COPP-1000 over the first and last 4 % of a path).  Measured at 0.01x (20 Panda paths of
-#: jerk.py, alternating in one process): duration / COPP-1000 1.0163 (worst 1.058) with the
-#: jump, 1.0095 (1.030) with growth 1.4, 1.0117 (1.030) with 1.5; wall / COPP-1000 0.199,
-#: 0.232 and 0.218 (1.25, the rest grid's: 1.0060 at 1.7x the wall time of the jump).
-#: After a ramp longer than a uniform cell (no rest grid there; lines, short motions) the
-#: cells grow by the rest grid's 1.25 as before: 1.5 made lines 1.02-1.03x COPP-1000
-#: instead of 1.01.  Full jerk.py at 0.01x: 1.0148 (1.058) -> 1.0117 (1.021).
-AFTER_JERK_GRADING = 1.5
+#: Those cells grow by the rest grid's ``grading`` (1.25) up to the uniform length, replacing
+#: the rest grid's nodes there, whose cells jump from a fifth of a uniform cell to a whole
+#: one: where the motion still reverses its jerk, at a hundredth of libfranka's jerk ours
+#: took 7-20 % longer than COPP-1000 over the first and last 4 % of a path.  Measured at
+#: 0.01x (20 Panda paths of jerk.py, alternating in one process; first guess the plain
+#: bang-bang): duration / COPP-1000 1.0163 (worst 1.058) with the jump, 1.0117 (1.030) with
+#: growth 1.5, 1.0060 with 1.25 at 1.7x the wall time of the jump.  With the jerk-filtered
+#: first guess (:meth:`_Problem._jerk_filtered`) the SCP converges in about half the time,
+#: and 1.25 (with :data:`RAMP_SHARE`) gives, on 30 paths at 0.01x, 1.0031 (1.0102) instead
+#: of 1.5's 1.0120 (1.0213) at 1.37x the wall time; at 0.1x 0.9954 instead of 0.9959, at 1x
+#: 0.9953 either way, in the same time.
 
 
 def _ramp_jerk(ramp: np.ndarray, alpha: np.ndarray, speed: np.ndarray) -> np.ndarray:
@@ -428,7 +437,7 @@ class _Problem:
                       for sd, r in ((sd0, ramps[0]), (sdf, ramps[1])))
         grid = make_grid(0.0, 1.0, opts.segments, (end_cell(0, sd0, sdd0, alpha_ends[0], ramps[0]),
                                                    end_cell(1, sdf, sddf, alpha_ends[1], ramps[1])),
-                         opts.grading, ramp=opts.ramp_fraction, after_ramp=after, after_grading=AFTER_JERK_GRADING)
+                         opts.grading, ramp=opts.ramp_fraction, after_ramp=after)
         self.param = Parametrization(grid, method, boundary)
         self.A, self.b = self.param.equalities()
         self.Lq, self.lcq, self.wq = self.param.time_quadrature()
@@ -488,7 +497,7 @@ class _Problem:
         order-2 limits: at ``dist = alpha^3 / (6 j^2)``) or, if the speed limit ``s``
         (order 1) comes first, until half of it (at ``dist = s^(3/2) / (6 sqrt(j))``: the
         acceleration then falls with ``-j`` over the second half), and within
-        :data:`RAMP_CAP` of the path.  A ramp shorter than ``ramp_fraction`` is not used:
+        :data:`RAMP_CAP` of the path; the ramp covers :data:`RAMP_SHARE` of it.  A ramp shorter than ``ramp_fraction`` is not used:
         jerk limits that do not bind leave the profile as it is without them.
 
         ``cfs``: every limit's coefficients at the two ends; ``alpha`` and ``s``: the path
@@ -498,7 +507,7 @@ class _Problem:
             return np.full(2, self.opts.ramp_fraction), np.full(2, np.inf)
         j = _path_jerk(self.limits, cfs)
         with np.errstate(divide="ignore", invalid="ignore"):
-            reach = np.minimum(alpha**3 / (6.0 * j**2), s**1.5 / (6.0 * np.sqrt(j)))
+            reach = RAMP_SHARE * np.minimum(alpha**3 / (6.0 * j**2), s**1.5 / (6.0 * np.sqrt(j)))
         reach = np.where(np.isfinite(reach), reach, 0.0)
         return np.clip(reach, self.opts.ramp_fraction, RAMP_CAP), j
 

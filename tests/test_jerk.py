@@ -234,7 +234,7 @@ def test_the_cells_after_a_jerk_limited_ramp_grow_smoothly_to_the_uniform_ones()
     # at a tenth of libfranka's jerk the ramp is shorter than a uniform cell; the rest
     # grid's cells after it jumped from a fifth of a uniform cell to a whole one while the
     # motion still reversed its jerk: 1.0057x and 1.011x the double S on lines 3 and 6
-    # (1.0038 and 1.0050 with cells growing by AFTER_JERK_GRADING up to the uniform length)
+    # (1.0038 and 1.0050 with cells growing by 1.25 up to the uniform length)
     lines = _double_s_lines()
     for i, at_most in ((3, 1.0048), (6, 1.008)):
         _against_double_s(*lines[i], 0.1, at_most, i)
