@@ -236,17 +236,18 @@ def _path_jerk(limits, cfs) -> np.ndarray:
 
 def _law_position(t: np.ndarray, tn: np.ndarray, un: np.ndarray, vn: np.ndarray) -> np.ndarray:
     """``u(t)`` of a law with constant acceleration between nodes ``(tn, un, vn)`` (time,
-    position, speed), held at its end positions outside ``[tn_0, tn_N]``."""
+    position, speed), continued at its end speeds outside ``[tn_0, tn_N]``."""
     i = np.clip(np.searchsorted(tn, t, side="right") - 1, 0, len(tn) - 2)
     dt = tn[i + 1] - tn[i]
     s = np.clip(t - tn[i], 0.0, dt)
     with np.errstate(divide="ignore", invalid="ignore"):
         acc = np.where(dt > 0, (vn[i + 1] - vn[i]) / dt, 0.0)
-    return un[i] + vn[i] * s + 0.5 * acc * s * s
+    inside = un[i] + vn[i] * s + 0.5 * acc * s * s
+    return np.where(t < tn[0], un[0] + vn[0] * (t - tn[0]), np.where(t > tn[-1], un[-1] + vn[-1] * (t - tn[-1]), inside))
 
 
 def _moving_average(u: np.ndarray, sq: np.ndarray, tau: float) -> np.ndarray:
-    """``udot^2`` at the nodes ``u`` of a rest-to-rest law averaged over a window of ``tau`` in time.
+    """``udot^2`` at the nodes ``u`` of a law averaged over a window of ``tau`` in time.
 
     The bang-bang law (``sq = udot^2`` linear in ``u`` per cell) has constant path
     acceleration per cell: cell ``i`` takes ``2 h_i / (udot_i + udot_(i+1))`` and its
@@ -256,9 +257,11 @@ def _moving_average(u: np.ndarray, sq: np.ndarray, tau: float) -> np.ndarray:
     law had, and turns every jump of the acceleration by ``da`` into a ramp of path jerk
     ``da / tau``.  That is how a FIR filter of length ``tau = alpha / j`` turns a
     trapezoidal speed profile into the jerk-limited double S (Biagiotti & Melchiorri,
-    *Trajectory Planning for Automatic Machines and Robots*, 2008, sec. 4.4).  The
-    averaged law's speed is read back at the nodes through its position, the integral
-    of its speed on a fine time grid.
+    *Trajectory Planning for Automatic Machines and Robots*, 2008, sec. 4.4).  Before
+    and after, the law goes on at its end speeds (at rest: stays), so the averaged
+    position runs from ``u_0 - udot_0 tau / 2`` to ``u_N + udot_N tau / 2``; the averaged
+    law's speed is read back at the nodes through that position, the integral of its
+    speed on a fine time grid.
     """
     v = np.sqrt(sq)
     with np.errstate(divide="ignore"):
@@ -266,7 +269,8 @@ def _moving_average(u: np.ndarray, sq: np.ndarray, tau: float) -> np.ndarray:
     t = np.linspace(-0.5 * tau, tn[-1] + 0.5 * tau, max(20 * len(u), 2000))
     v_avg = (_law_position(t + 0.5 * tau, tn, u, v) - _law_position(t - 0.5 * tau, tn, u, v)) / tau
     u_avg = np.r_[0.0, np.cumsum(0.5 * (v_avg[1:] + v_avg[:-1]) * np.diff(t))]
-    u_avg = u[0] + u_avg * ((u[-1] - u[0]) / u_avg[-1])  # (the trapezoid sum's last digits)
+    first, last = u[0] - 0.5 * tau * v[0], u[-1] + 0.5 * tau * v[-1]
+    u_avg = first + u_avg * ((last - first) / u_avg[-1])  # (the trapezoid sum's last digits)
     moves = np.r_[True, np.diff(u_avg) > 0]
     return np.interp(u, u_avg[moves], v_avg[moves]) ** 2
 
@@ -701,7 +705,7 @@ class _Problem:
         sd0, sdd0, sdf, sddf = self.boundary
         cap = np.minimum(l0, l_curv)
         sq = _bang_bang(self.limits, self.path, u, cap, sd0, sdf)
-        if self.jerk and sd0 == 0 and sdf == 0:
+        if self.jerk:
             sq = self._jerk_filtered(u, sq, cap, alpha, cfs)
         # with jerk limits, no faster than a jerk-limited start (and stop) from the boundary
         # speed: a bang-bang start from a slowly moving end has path jerk ~ alpha^2 / udot_0
@@ -726,7 +730,7 @@ class _Problem:
         return p.to_x(l0, k0)
 
     def _jerk_filtered(self, u, sq, cap, alpha, cfs) -> np.ndarray:
-        """The bang-bang ``udot^2`` of a rest-to-rest motion through :func:`_moving_average`
+        """The bang-bang ``udot^2`` through :func:`_moving_average`
         with ``tau = alpha / j`` (median over the nodes), below the speed caps again.
 
         The bang-bang law jumps its acceleration (from 0 to ``alpha`` at rest, from

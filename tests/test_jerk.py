@@ -267,3 +267,13 @@ def test_the_first_guess_filter_turns_the_trapezoid_into_the_double_s(L, V, A, J
     guess = np.sqrt(scp._moving_average(u, trapezoid, A / J))
     pos, speed = _double_s_by_phases(L, V, A, J)
     assert np.max(np.abs(guess - np.interp(u, pos, speed))) <= 1e-5 * V  # (a tau 10 % off: >= 1.2e-4)
+
+
+def test_the_first_guess_filter_keeps_a_motion_that_goes_on_at_its_end_speeds():
+    # a moving end's law goes on at its speed before and after (scp._moving_average): a
+    # constant speed averaged stays that speed up to both ends (held positions there, as
+    # at rest, halved it at the ends)
+    from jointtime import scp
+    u = np.linspace(0.0, 0.3, 301)
+    out = scp._moving_average(u, np.full_like(u, 0.7**2), 0.05)
+    assert np.max(np.abs(np.sqrt(out) - 0.7)) <= 1e-9
