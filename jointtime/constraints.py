@@ -697,6 +697,19 @@ def _rows_order2(pts: Points, cf: Coefficients, lin, slack=None) -> Rows:
     return Rows(point[rows], alpha, beta[rows], h[rows], score[rows])
 
 
+#: Largest share of the room an order-3 limit leaves for ``F`` at the iterate's speed
+#: (``B_s e^(-3 l) / |a|``) that the secant's excess ``2 |a| delta^2`` may take.  The width
+#: floor ``0.05 (|k| + 1)`` alone is in units of the path length: where the speed is high
+#: (a short path at a tenth of its speed cap, both ends moving: ``udot`` 1,700 path lengths
+#: per second) the excess was 8,800 times the room, the rows excluded every point near the
+#: iterate, the constant-speed motion included, and PIQP declared the QPs infeasible
+#: (``SolverError`` on two of jerk.py's short motions at 0.1x and 0.01x libfranka's jerk).
+#: Measured alternating in one process on 20 of jerk.py's Panda paths, against no cap:
+#: 0.1 gave 0.48x the wall time at 0.01x (its 229 -> 180) and 0.52x at 0.1x (160 -> 126);
+#: 0.05 0.55x and 0.49x, 0.25 0.71x and 0.45x, 1 no change; durations within 2e-4.
+SECANT_ROOM = 0.1
+
+
 def _rows_order3(pts: Points, cf: Coefficients, lin) -> Rows:
     """Jerk-like limits ``lo <= udot^3 F <= hi`` with ``F = a k' + 2 a k^2 + 3 b k + e``.
 
@@ -714,7 +727,10 @@ def _rows_order3(pts: Points, cf: Coefficients, lin) -> Rows:
       ``k_1 <= k <= k_2`` (a trust region, centred on ``k^k``, as wide as the
       last step in ``k`` (see below): the secant's
       excess at ``k^k`` is ``2 s a delta^2``, which vanishes as the iterates
-      converge).  The secant is used where the row is within 4x of its bound
+      converge).  The width is also capped so that this excess stays within
+      :data:`SECANT_ROOM` of ``B_s e^(-3 l) / |a|``, what the limit leaves for
+      ``F`` at the iterate's speed: wider, the excess alone breaks the row at
+      any point of the region (see :data:`SECANT_ROOM`).  The secant is used where the row is within 4x of its bound
       at the iterate (``value / bound >= 0.25``); elsewhere the tangent, which
       leaves ``k`` free where the limit is far.  A step that makes such a row
       bind is caught by the feasibility check at the points, and the SCP then
@@ -748,6 +764,11 @@ def _rows_order3(pts: Points, cf: Coefficients, lin) -> Rows:
     near = (score >= 0.25).any(axis=(0, 2))
     convex = ((sign * a[None]) > 0) & near[None, :, None]  # (2, P, m)
     delta = np.maximum(2.0 * np.abs(step), 0.05 * (np.abs(k) + 1.0))  # k in units of 1 / path length
+    # ... but no wider than the jerk the limits leave at the iterate's speed allows: the
+    # secant's excess 2 |a| delta^2 within SECANT_ROOM of that room (cap / |a|)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        room = np.where(convex, cap / (2.0 * np.abs(a))[None], np.inf).min(axis=(0, 2))
+    delta = np.minimum(delta, np.sqrt(SECANT_ROOM * room))
     k1, k2 = k - delta, k + delta
     # S^k: the linear bound's value at the iterate (the secant's excess included)
     sF_lin = np.stack([F, -F]) + np.where(convex, 2.0 * np.abs(a)[None] * (delta**2)[None, :, None], 0.0)

@@ -277,3 +277,24 @@ def test_the_first_guess_filter_keeps_a_motion_that_goes_on_at_its_end_speeds():
     u = np.linspace(0.0, 0.3, 301)
     out = scp._moving_average(u, np.full_like(u, 0.7**2), 0.05)
     assert np.max(np.abs(np.sqrt(out) - 0.7)) <= 1e-9
+
+
+@pytest.mark.parametrize("amplitude, level", [(1.2e-4, 0.01), (1.5e-4, 0.1), (1e-3, 0.01)])
+def test_a_short_line_moving_at_both_ends_under_low_jerk(amplitude, level):
+    # both ends at a tenth of the speed cap on a straight line: the constant-speed motion
+    # is valid (no acceleration, no jerk), so the optimum exists and is no slower.  The
+    # speed is ~1,700 path lengths per second there, and the order-3 secants' trust region
+    # (0.05 in k) alone broke every row by up to 8,800x the room the jerk limit left: PIQP
+    # found the QPs infeasible and retime raised SolverError (constraints.SECANT_ROOM)
+    q0 = PANDA.random_waypoints(1, np.random.default_rng(5))[0]
+    path = JointPath.from_waypoints([q0, q0 + amplitude * np.array([1, -1, 1, 1, -1, 1, -1])])
+    jmax = level * FRANKA_JERK
+    lim = Limits(PANDA.limits.velocity, PANDA.limits.acceleration, jerk=jmax)
+    d1 = np.abs(path(np.array([path.interval[0]]), 1)[0])
+    speed = 0.1 * float(np.min(PANDA.limits.velocity / d1))
+    traj = retime(path, lim, start_velocity=speed, end_velocity=speed)
+    assert traj.duration <= path.length / speed * (1 + 1e-9)
+    _, sd, _, _ = traj.path_state(np.array([0.0, traj.duration]))
+    assert np.allclose(sd, speed, rtol=1e-6)
+    assert jerk_ratio_by_finite_differences(traj, jmax) <= 1 + JERK_TOL
+    assert max(motion_ratios(traj, PANDA.limits.velocity, PANDA.limits.acceleration)) <= 1 + TOL["limit"]
