@@ -229,7 +229,8 @@ def _path_jerk(limits, cfs) -> np.ndarray:
     with np.errstate(divide="ignore", invalid="ignore"):
         for lim, cf in zip(limits, cfs):
             if lim.order == 3:
-                j = np.where(np.abs(cf.a) > 1e-14, np.minimum(cf.up, cf.down) / np.abs(cf.a), np.inf)
+                bound = np.minimum(cf.up, cf.down)
+                j = np.where(np.abs(cf.a) > 1e-14, bound / np.abs(cf.a), np.inf)
                 out = np.minimum(out, j.min(axis=1))
     return out
 
@@ -243,7 +244,8 @@ def _law_position(t: np.ndarray, tn: np.ndarray, un: np.ndarray, vn: np.ndarray)
     with np.errstate(divide="ignore", invalid="ignore"):
         acc = np.where(dt > 0, (vn[i + 1] - vn[i]) / dt, 0.0)
     inside = un[i] + vn[i] * s + 0.5 * acc * s * s
-    return np.where(t < tn[0], un[0] + vn[0] * (t - tn[0]), np.where(t > tn[-1], un[-1] + vn[-1] * (t - tn[-1]), inside))
+    before, after = un[0] + vn[0] * (t - tn[0]), un[-1] + vn[-1] * (t - tn[-1])
+    return np.where(t < tn[0], before, np.where(t > tn[-1], after, inside))
 
 
 def _moving_average(u: np.ndarray, sq: np.ndarray, tau: float) -> np.ndarray:
@@ -302,8 +304,9 @@ RAMP_CAP = 1.0 / 12.0
 #: allow changes within the phase (``q''`` and ``q'''`` enter it), and a ramp over the whole
 #: phase stays below the limit over most of it.  Graded cells take over from half of it.
 #: Measured at 0.01 x libfranka's jerk (20 of jerk.py's Panda paths, alternating in one
-#: process, after-ramp cells growing by 1.25): duration / COPP-1000 1.0063 (worst 1.0213) with the
-#: whole phase, 1.0038 (1.0102) with half, 1.0047 (1.0109) with a quarter; 1.2x the wall time.
+#: process, after-ramp cells growing by 1.25): duration / COPP-1000 1.0063 (worst 1.0213)
+#: with the whole phase, 1.0038 (1.0102) with half, 1.0047 (1.0109) with a quarter, at
+#: 1.2x the wall time of the whole phase.
 RAMP_SHARE = 0.5
 
 
@@ -318,17 +321,17 @@ RAMP_SHARE = 0.5
 #: 0.02 (scratch) 1.0145 at 1.3x it.
 AFTER_JERK_RAMP = 0.05
 
-#: Those cells grow by the rest grid's ``grading`` (1.25) up to the uniform length, replacing
-#: the rest grid's nodes there, whose cells jump from a fifth of a uniform cell to a whole
-#: one: where the motion still reverses its jerk, at a hundredth of libfranka's jerk ours
-#: took 7-20 % longer than COPP-1000 over the first and last 4 % of a path.  Measured at
-#: 0.01x (20 Panda paths of jerk.py, alternating in one process; first guess the plain
-#: bang-bang): duration / COPP-1000 1.0163 (worst 1.058) with the jump, 1.0117 (1.030) with
-#: growth 1.5, 1.0060 with 1.25 at 1.7x the wall time of the jump.  With the jerk-filtered
-#: first guess (:meth:`_Problem._jerk_filtered`) the SCP converges in about half the time,
-#: and 1.25 (with :data:`RAMP_SHARE`) gives, on 30 paths at 0.01x, 1.0031 (1.0102) instead
-#: of 1.5's 1.0120 (1.0213) at 1.37x the wall time; at 0.1x 0.9954 instead of 0.9959, at 1x
-#: 0.9953 either way, in the same time.
+# Those cells grow by the rest grid's ``grading`` (1.25) up to the uniform length, replacing
+# the rest grid's nodes there, whose cells jump from a fifth of a uniform cell to a whole
+# one: where the motion still reverses its jerk, at a hundredth of libfranka's jerk ours
+# took 7-20 % longer than COPP-1000 over the first and last 4 % of a path.  Measured at
+# 0.01x (20 Panda paths of jerk.py, alternating in one process; first guess the plain
+# bang-bang): duration / COPP-1000 1.0163 (worst 1.058) with the jump, 1.0117 (1.030) with
+# growth 1.5, 1.0060 with 1.25 at 1.7x the wall time of the jump.  With the jerk-filtered
+# first guess (:meth:`_Problem._jerk_filtered`) the SCP converges in about half the time,
+# and 1.25 (with :data:`RAMP_SHARE`) gives, on 30 paths at 0.01x, 1.0031 (1.0102) instead
+# of 1.5's 1.0120 (1.0213) at 1.37x the wall time; at 0.1x 0.9954 instead of 0.9959, at 1x
+# 0.9953 either way, in the same time.
 
 
 def _ramp_jerk(ramp: np.ndarray, alpha: np.ndarray, speed: np.ndarray) -> np.ndarray:
@@ -501,8 +504,8 @@ class _Problem:
         order-2 limits: at ``dist = alpha^3 / (6 j^2)``) or, if the speed limit ``s``
         (order 1) comes first, until half of it (at ``dist = s^(3/2) / (6 sqrt(j))``: the
         acceleration then falls with ``-j`` over the second half), and within
-        :data:`RAMP_CAP` of the path; the ramp covers :data:`RAMP_SHARE` of it.  A ramp shorter than ``ramp_fraction`` is not used:
-        jerk limits that do not bind leave the profile as it is without them.
+        :data:`RAMP_CAP` of the path; the ramp covers :data:`RAMP_SHARE` of it.  A ramp
+        shorter than ``ramp_fraction`` is not used: jerk limits that do not bind leave the profile as it is without them.
 
         ``cfs``: every limit's coefficients at the two ends; ``alpha`` and ``s``: the path
         acceleration from rest and the order-1 speed cap there.
@@ -685,7 +688,8 @@ class _Problem:
         return H, grad - self._gram.product(x)
 
     def initial_x(self):
-        """A first profile: TOPP-RA's bang-bang on the grid nodes, below the speed caps.
+        """A first profile: TOPP-RA's bang-bang on the grid nodes, below the speed caps
+        (with jerk limits averaged in time, :meth:`_jerk_filtered`).
 
         The caps are the order-1 limits and the speed at which the path's
         curvature alone uses an order-2 limit (``k = 0``); :func:`_bang_bang`
@@ -739,9 +743,11 @@ class _Problem:
         from a first guess 16-20 % faster than the result.  Averaged, the start from rest
         has exactly the path jerk ``j``, a switch twice that at most.  Measured alternating
         in one process on jerk.py's 60 Panda paths in 5 subsets of 12: at 0.01x libfranka's
-        jerk 0.47-0.50x the wall time (median), 0.1x 0.67x, 1x 0.96x; durations within
-        -0.9 % .. +0.07 % (the SCP's rows are not convex: another first guess can end in
-        another local optimum).
+        jerk 0.44-0.71x the wall time (median per subset; 224 -> 122 iterations on one),
+        0.1x 0.67x, 1x 0.96x; durations within -0.9 % .. +0.07 % (the SCP's rows are not
+        convex: another first guess can end in another local optimum).  Both ends moving at
+        a tenth of the speed cap: 0.44x at 0.01x (191 -> 95 iterations on 15 paths),
+        unchanged at 0.1x and 1x.
         """
         ratio = alpha / _path_jerk(self.limits, cfs)
         ratio = ratio[np.isfinite(ratio) & (ratio > 0)]

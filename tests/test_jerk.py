@@ -256,7 +256,8 @@ def _double_s_by_phases(L, V, A, J, n=20_001):
     return np.concatenate(pos), np.concatenate(speed)
 
 
-@pytest.mark.parametrize("L, V, A, J", [(1.0, 0.5, 2.0, 20.0), (2.0, 1.0, 1.0, 100.0), (1.0, 0.5, 1.0, 4.0)])
+@pytest.mark.parametrize("L, V, A, J", [(1.0, 0.5, 2.0, 20.0), (2.0, 1.0, 1.0, 100.0),
+                                        (1.0, 0.5, 1.0, 4.0)])
 def test_the_first_guess_filter_turns_the_trapezoid_into_the_double_s(L, V, A, J):
     # with jerk limits the first guess is the bang-bang law averaged over tau = A / J in time
     # (scp._moving_average): along a line that is the classical FIR construction of the double
@@ -266,7 +267,8 @@ def test_the_first_guess_filter_turns_the_trapezoid_into_the_double_s(L, V, A, J
     trapezoid = np.minimum.reduce([2.0 * A * u, np.full_like(u, V * V), 2.0 * A * (L - u)])
     guess = np.sqrt(scp._moving_average(u, trapezoid, A / J))
     pos, speed = _double_s_by_phases(L, V, A, J)
-    assert np.max(np.abs(guess - np.interp(u, pos, speed))) <= 1e-5 * V  # (a tau 10 % off: >= 1.2e-4)
+    # (a tau 10 % off gives 1.2e-4 and more)
+    assert np.max(np.abs(guess - np.interp(u, pos, speed))) <= 1e-5 * V
 
 
 def test_the_first_guess_filter_keeps_a_motion_that_goes_on_at_its_end_speeds():
