@@ -277,6 +277,31 @@ def _moving_average(u: np.ndarray, sq: np.ndarray, tau: float) -> np.ndarray:
     return np.interp(u, u_avg[moves], v_avg[moves]) ** 2
 
 
+def _jerk_bound_peak_speed(length: float, j: float) -> float:
+    """Peak speed of the rest-to-rest double S over ``length`` bound by the jerk ``j`` alone:
+    four phases of ``T_j = sqrt(v_r / j)`` (jerk ``+j, -j, -j, +j``) cover ``2 v_r T_j``."""
+    return (0.5 * length * np.sqrt(j)) ** (2.0 / 3.0)
+
+
+def _jerk_bound_double_s(u: np.ndarray, sq: np.ndarray, j: float) -> np.ndarray:
+    """``udot^2`` at the nodes ``u`` of the rest-to-rest double S bound by the jerk ``j`` alone,
+    below ``sq`` (the bang-bang law) before averaging.
+
+    The law at its peak speed ``v_r`` (:func:`_jerk_bound_peak_speed`), a rectangle of
+    ``L / v_r = 2 T_j`` in time, averaged twice over ``T_j = sqrt(v_r / j)`` (see
+    :func:`_moving_average`): the acceleration becomes a triangle of ``2 T_j`` up and one
+    down, jerk ``+j, -j, -j, +j``, which is that double S (Biagiotti & Melchiorri's FIR
+    cascade with the acceleration never at its limit).  Measured alternating in one
+    process on jerk.py's 10 short motions (first version, ``v_r`` 1.59x too high):
+    0.39x the wall time at 0.01x libfranka's jerk (327 -> 230 iterations), 0.61x at 0.1x,
+    unchanged at 1x, durations identical; a short line at 240 segments (double_s.py)
+    1.019x the double S instead of stopping early at 1.62x.
+    """
+    v_r = _jerk_bound_peak_speed(u[-1] - u[0], j)
+    t_j = np.sqrt(v_r / j)
+    return _moving_average(u, _moving_average(u, np.minimum(sq, v_r**2), t_j), t_j)
+
+
 def _jerk_start(dist: np.ndarray, sd: float, j: float) -> np.ndarray:
     """Path speed at distance ``dist`` of a start from speed ``sd`` at zero acceleration and
     constant path jerk ``j``: ``udot = sd + j t^2 / 2`` where ``dist = sd t + j t^3 / 6``.
@@ -748,12 +773,25 @@ class _Problem:
         convex: another first guess can end in another local optimum).  Both ends moving at
         a tenth of the speed cap: 0.44x at 0.01x (191 -> 95 iterations on 15 paths),
         unchanged at 0.1x and 1x.
+
+        A rest-to-rest motion too short for its acceleration limit (the double S's peak
+        acceleration ``sqrt(v_r j)`` below ``alpha``, see :func:`_jerk_bound_double_s`) is
+        over before one window: its average was a plateau at ``L / tau``, flat where the
+        rest ramp's law ends with ``k = 2 / (3 r)`` (a short motion's ramp is 1/12 of the
+        path), and broke the jerk limit 7-12x in the cell after the ramp.  Its guess is
+        that double S instead.
         """
-        ratio = alpha / _path_jerk(self.limits, cfs)
-        ratio = ratio[np.isfinite(ratio) & (ratio > 0)]
-        if not ratio.size:
+        j = _path_jerk(self.limits, cfs)
+        ratio = alpha / j
+        known = np.isfinite(ratio) & (ratio > 0)
+        if not known.any():
             return sq
-        smooth = _moving_average(u, sq, float(np.median(ratio)))
+        tau, j_med = float(np.median(ratio[known])), float(np.median(j[known]))
+        v_r = _jerk_bound_peak_speed(u[-1] - u[0], j_med)
+        if not self.moving and np.sqrt(v_r * j_med) < tau * j_med:
+            smooth = _jerk_bound_double_s(u, sq, j_med)
+        else:
+            smooth = _moving_average(u, sq, tau)
         if not np.isfinite(smooth).all():
             return sq
         return np.minimum(smooth, np.exp(2.0 * np.minimum(cap, 350.0)))

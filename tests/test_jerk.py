@@ -300,3 +300,24 @@ def test_a_short_line_moving_at_both_ends_under_low_jerk(amplitude, level):
     assert np.allclose(sd, speed, rtol=1e-6)
     assert jerk_ratio_by_finite_differences(traj, jmax) <= 1 + JERK_TOL
     assert max(motion_ratios(traj, PANDA.limits.velocity, PANDA.limits.acceleration)) <= 1 + TOL["limit"]
+
+
+@pytest.mark.parametrize("L, J", [(1.0, 20.0), (0.3, 5000.0), (2e-4, 50.0)])
+def test_the_first_guess_of_a_motion_bound_by_jerk_alone_is_its_double_s(L, J):
+    # too short for its acceleration limit, a rest-to-rest motion's guess is the rectangle at
+    # the double S's peak speed averaged twice (scp._jerk_bound_double_s); against the four
+    # jerk phases +J, -J, -J, +J of T_j = (L / (2 J))^(1/3) built in closed form
+    from jointtime import scp
+    t_j = (L / (2.0 * J)) ** (1.0 / 3.0)
+    pos, speed, (p, v, a) = [], [], (0.0, 0.0, 0.0)
+    for j in (J, -J, -J, J):
+        s = np.linspace(0.0, t_j, 20_001)
+        pos.append(p + v * s + a * s**2 / 2 + j * s**3 / 6)
+        speed.append(v + a * s + j * s**2 / 2)
+        p, v, a = pos[-1][-1], speed[-1][-1], a + j * t_j
+    pos, speed = np.concatenate(pos), np.concatenate(speed)
+    u = np.linspace(0.0, L, 2001)
+    steep = 1e4 * J * t_j  # a bang-bang law whose acceleration is far from binding
+    bang_bang = np.minimum.reduce([2.0 * steep * u, np.full_like(u, 1e9), 2.0 * steep * (L - u)])
+    guess = np.sqrt(scp._jerk_bound_double_s(u, bang_bang, J))
+    assert np.max(np.abs(guess - np.interp(u, pos, speed))) <= 1e-4 * speed.max()
