@@ -292,10 +292,10 @@ def _jerk_bound_double_s(u: np.ndarray, sq: np.ndarray, j: float) -> np.ndarray:
     :func:`_moving_average`): the acceleration becomes a triangle of ``2 T_j`` up and one
     down, jerk ``+j, -j, -j, +j``, which is that double S (Biagiotti & Melchiorri's FIR
     cascade with the acceleration never at its limit).  Measured alternating in one
-    process on jerk.py's 10 short motions (first version, ``v_r`` 1.59x too high):
-    0.39x the wall time at 0.01x libfranka's jerk (327 -> 230 iterations), 0.61x at 0.1x,
-    unchanged at 1x, durations identical; a short line at 240 segments (double_s.py)
-    1.019x the double S instead of stopping early at 1.62x.
+    process on jerk.py's 10 short motions, against the one-window average: 0.036x the
+    wall time at 0.01x libfranka's jerk (327 -> 30 SCP iterations), 0.098x at 0.1x
+    (197 -> 71), unchanged at 1x, durations identical.  (A first version with ``v_r``
+    2^(2/3) too high, a bell whose middle jerk is ``2 j``: 0.39x and 0.61x.)
     """
     v_r = _jerk_bound_peak_speed(u[-1] - u[0], j)
     t_j = np.sqrt(v_r / j)
