@@ -530,7 +530,8 @@ class _Problem:
         (order 1) comes first, until half of it (at ``dist = s^(3/2) / (6 sqrt(j))``: the
         acceleration then falls with ``-j`` over the second half), and within
         :data:`RAMP_CAP` of the path; the ramp covers :data:`RAMP_SHARE` of it.  A ramp
-        shorter than ``ramp_fraction`` is not used: jerk limits that do not bind leave the profile as it is without them.
+        shorter than ``ramp_fraction`` is not used: jerk limits that do not bind leave the
+        profile as it is without them.
 
         ``cfs``: every limit's coefficients at the two ends; ``alpha`` and ``s``: the path
         acceleration from rest and the order-1 speed cap there.
@@ -788,6 +789,7 @@ class _Problem:
             return sq
         tau, j_med = float(np.median(ratio[known])), float(np.median(j[known]))
         v_r = _jerk_bound_peak_speed(u[-1] - u[0], j_med)
+        # too short for the acceleration limit (tau j: the alpha tau came from)
         if not self.moving and np.sqrt(v_r * j_med) < tau * j_med:
             smooth = _jerk_bound_double_s(u, sq, j_med)
         else:
