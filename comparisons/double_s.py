@@ -9,7 +9,7 @@ libfranka's, ``retime`` with 60 (default), 120 and 240 segments: the duration ov
 double S's, which no valid motion can beat.  It measures how well the exponential cells
 hold a constant-jerk phase.
 
-    python comparisons/double_s.py [--quick] [--out DIR]
+    python comparisons/double_s.py [--quick] [--levels 1,0.1,0.01] [--segments 60,120,240] [--out DIR]
 """
 
 from __future__ import annotations
@@ -44,17 +44,25 @@ def lines(n_long: int, n_short: int):
 
 
 def main(argv=None) -> int:
-    args = parse_args(__doc__.splitlines()[0], argv)
+    def extra(p):
+        p.add_argument("--levels", default=",".join(f"{x:g}" for x in LEVELS),
+                       help="jerk levels, x libfranka's (comma-separated)")
+        p.add_argument("--segments", default=",".join(map(str, SEGMENTS)),
+                       help="grid segments to run (comma-separated)")
+
+    args = parse_args(__doc__.splitlines()[0], argv, extra)
+    levels = tuple(float(x) for x in args.levels.split(","))
+    segments = tuple(int(x) for x in args.segments.split(","))
     rb, pairs = lines(*((2, 1) if args.quick else (6, 4)))
     rows = []
     for i, (q0, q1) in enumerate(pairs):
         path = JointPath.from_waypoints([q0, q1])
         d = np.abs(q1 - q0) / np.linalg.norm(q1 - q0)
-        for level in LEVELS:
+        for level in levels:
             lim = Limits(rb.limits.velocity, rb.limits.acceleration, jerk=level * rb.jerk)
             best = double_s_duration(path.length, *(np.min(x / d) for x in (lim.velocity, lim.acceleration,
                                                                                lim.jerk)))
-            for seg in SEGMENTS:
+            for seg in segments:
                 try:
                     traj = retime(path, lim, segments=seg)
                 except JointtimeError as e:  # counted and listed, not hidden
@@ -68,11 +76,11 @@ def main(argv=None) -> int:
     lines_md = ["# Jerk-limited motions along a line against the double S", "",
                 provenance("double_s.py", args.argv), "",
                 f"{len(pairs)} lines, duration / double S (median, range over the lines):", "",
-                "| jerk (x libfranka) | " + " | ".join(f"{s} segments" for s in SEGMENTS) + " |",
-                "| :--- | " + " | ".join("---:" for _ in SEGMENTS) + " |"]
-    for level in LEVELS:
+                "| jerk (x libfranka) | " + " | ".join(f"{s} segments" for s in segments) + " |",
+                "| :--- | " + " | ".join("---:" for _ in segments) + " |"]
+    for level in levels:
         cells = []
-        for seg in SEGMENTS:
+        for seg in segments:
             got = [x for x in rows if x["level"] == level and x["segments"] == seg]
             r = np.array([x["ratio"] for x in got if x["ratio"] is not None])
             failed = len(got) - len(r)

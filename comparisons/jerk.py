@@ -31,7 +31,11 @@ joint velocity, acceleration and jerk from our path's ``q', q'', q'''`` by the c
 rule; the jerk also as finite differences of that acceleration.  The instants fall
 between COPP's nodes as well as on them.
 
-    python comparisons/jerk.py [--quick] [--paths 50] [--short 10] [--no-copp1000]
+    python comparisons/jerk.py [--quick] [--paths 50] [--short 10] [--no-copp1000] [--levels 1,0.1,0.01]
+                               [--segments N] [--out DIR]
+
+``--segments`` gives jointtime's jerk-limited solves that many grid segments (the
+jerk-free reference keeps the default): how far a finer grid moves the durations.
 """
 
 from __future__ import annotations
@@ -43,6 +47,7 @@ from common import md_table, parse_args, provenance, robot, timed, write_json, w
 
 import jointtime
 from jointtime import JointPath, Limits, retime
+from jointtime.scp import Options
 
 INSTANTS = 20001
 LEVELS = (1.0, 0.1, 0.01)
@@ -148,8 +153,10 @@ def err(x) -> str:
     return f"{type(x).__name__}: {x}"
 
 
-def run_path(rb, i, kind, path, jerk0, copp1000: bool, fig_store: dict):
+def run_path(rb, i, kind, path, jerk0, copp1000: bool, fig_store: dict, levels=LEVELS, options=None):
+    """One path at every jerk level; ``options`` go to jointtime's ``retime`` with jerk limits."""
     lim0 = rb.limits
+    options = options or {}
     top, t_top = timed(retime, path, lim0, "toppra")
     free, t_free = timed(retime, path, lim0)
     base = dict(path=i, kind=kind, waypoints=len(path.knots_u),
@@ -159,7 +166,7 @@ def run_path(rb, i, kind, path, jerk0, copp1000: bool, fig_store: dict):
                 ours_nojerk_error=None if isinstance(free, jointtime.Trajectory) else err(free),
                 toppra_wall=t_top, ours_nojerk_wall=t_free)
     rows = []
-    for level in LEVELS:
+    for level in levels:
         lim = Limits(lim0.velocity, lim0.acceleration, jerk=level * jerk0, position=lim0.position)
         row = dict(base, level=level)
         calls = ["ours", "copp100"] + (["copp1000"] if copp1000 else [])
@@ -169,7 +176,7 @@ def run_path(rb, i, kind, path, jerk0, copp1000: bool, fig_store: dict):
             if c == "ours":
                 t0 = time.perf_counter()
                 try:
-                    out = retime(path, lim)
+                    out = retime(path, lim, **options)
                 except Exception as e:  # noqa: BLE001  (any failure is a result here)
                     out = e
                 row["ours_wall"] = time.perf_counter() - t0
@@ -215,14 +222,17 @@ def peak(x: float) -> str:
     return f"1 {x - 1:+.1e}" if abs(x - 1) < 1e-3 else f"{x:.4f}"
 
 
-def report(args, rows, n_paths, finished: bool):
+def report(args, rows, n_paths, finished: bool, levels=LEVELS):
     lines = ["# Jerk limits: jointtime vs COPP TOPP3-SOCP", "", provenance("jerk.py", args.argv), "",
              __doc__.split("\n\n", 1)[1].rsplit("\n\n", 1)[0], ""]
+    if args.segments is not None:
+        lines += [f"**jointtime's jerk-limited solves here use `segments={args.segments}`** (the default is "
+                  f"{Options().segments}); the jerk-free columns keep the default.", ""]
     if not finished:
         lines += [f"**Partial run: {len({r['path'] for r in rows})} of {n_paths} paths so far.**", ""]
     methods = [("ours", "jointtime"), ("copp100", "COPP TOPP3-SOCP, 100"), ("copp1000", "COPP TOPP3-SOCP, 1000")]
     summary = {}
-    for level in LEVELS:
+    for level in levels:
         R = [r for r in rows if r["level"] == level]
         if not R:
             continue
@@ -289,7 +299,8 @@ def report(args, rows, n_paths, finished: bool):
         + ", ".join(f"{k} {v:.6f}" for k, v in r["ours_ratio"].items()) for r in over]
     write_text(args.out / "jerk.md", "\n".join(lines))
     write_json(args.out / "jerk.json", dict(summary=summary, rows=rows, finished=finished,
-                                            seed=SEED, instants=INSTANTS, levels=LEVELS))
+                                            seed=SEED, instants=INSTANTS, levels=levels,
+                                            segments=args.segments))
     return "\n".join(lines)
 
 
@@ -330,9 +341,15 @@ def main(argv=None) -> int:
         p.add_argument("--paths", type=int, default=50, help="random waypoint paths")
         p.add_argument("--short", type=int, default=10, help="short motions (1e-4..1e-2 rad per joint)")
         p.add_argument("--no-copp1000", action="store_true", help="skip COPP at 1000 stations")
+        p.add_argument("--levels", default=",".join(f"{x:g}" for x in LEVELS),
+                       help="jerk levels, x libfranka's (comma-separated)")
+        p.add_argument("--segments", type=int, default=None,
+                       help="jointtime's segments with jerk limits (default: retime's)")
 
     args = parse_args(__doc__.splitlines()[0], argv, extra)
     n_random, n_short = (3, 1) if args.quick else (args.paths, args.short)
+    levels = tuple(float(x) for x in args.levels.split(","))
+    options = {} if args.segments is None else {"segments": args.segments}
     rb = robot("panda")
     jerk0 = panda_jerk(rb)
     paths = make_paths(rb, n_random, n_short)
@@ -341,12 +358,12 @@ def main(argv=None) -> int:
     retime(paths[0][2], rb.limits, "toppra")
     rows, fig_store = [], {}
     for k, (i, kind, path) in enumerate(paths):
-        rows += run_path(rb, i, kind, path, jerk0, not args.no_copp1000, fig_store)
+        rows += run_path(rb, i, kind, path, jerk0, not args.no_copp1000, fig_store, levels, options)
         if k % 10 == 9 and k + 1 < len(paths):
-            report(args, rows, len(paths), finished=False)
+            report(args, rows, len(paths), finished=False, levels=levels)
         if k == FIG[0] and "copp" in fig_store:
             plot(fig_store, args.out / "jerk_fig3.png")
-    text = report(args, rows, len(paths), finished=True)
+    text = report(args, rows, len(paths), finished=True, levels=levels)
     print(text)
     return 0
 
