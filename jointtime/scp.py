@@ -181,6 +181,23 @@ def _order1_cap(limits, coeffs) -> np.ndarray:
     return np.broadcast_to(out, (len(coeffs[0]),)) if np.ndim(out) == 0 else out
 
 
+def _below_cell_caps(cap: np.ndarray, seg: np.ndarray, point_cap: np.ndarray) -> np.ndarray:
+    """``cap`` at the nodes, lowered to the smallest ``point_cap`` of the points in either
+    cell next to each node (``seg``: each point's cell).
+
+    A first guess's speed between two nodes interpolates theirs, and the QP's rows sit
+    at the points inside the cells: a guess below the caps at its nodes alone broke
+    them there 2.8-4.7x on random walks (a corner between two nodes), and the first QP,
+    linearised so far from its rows, came out 3-7 % slower than the optimum.
+    """
+    cell = np.full(len(cap) - 1, np.inf)
+    np.minimum.at(cell, seg, point_cap)
+    out = cap.copy()
+    out[:-1] = np.minimum(out[:-1], cell)
+    out[1:] = np.minimum(out[1:], cell)
+    return out
+
+
 def _bang_bang(limits, path, u, l_cap, sd0: float, sdf: float) -> np.ndarray:
     """``udot^2`` at the nodes ``u``: TOPP-RA's forward and backward passes on the order-2 limits.
 
@@ -725,7 +742,11 @@ class _Problem:
         around, but the closer it is, the fewer QP solves and SCP iterations:
         a 2000-waypoint random walk took 13 QP solves in 6 iterations instead of
         20 in 7 from the caps with constant-acceleration end ramps (the first
-        iterate 8 % slower than the optimum).
+        iterate 8 % slower than the optimum).  Without jerk limits a node's caps are
+        also the smallest at the sample points of its two cells
+        (:func:`_below_cell_caps`): on Panda random walks of 50 to 2500 waypoints (two
+        seeds each, alternating in one process) 65 SCP iterations instead of 91, 0.72x
+        the wall time (median), durations -3.7e-4 .. +1.0e-4; 60 small paths unchanged.
         """
         p = self.param
         u = p.u
@@ -734,6 +755,12 @@ class _Problem:
         l_curv, alpha = _order2_caps(self.limits, self.path, u)
         sd0, sdd0, sdf, sddf = self.boundary
         cap = np.minimum(l0, l_curv)
+        if not self.jerk:
+            # with jerk limits the guess is averaged in time (below) and must stay smooth:
+            # held below these caps, a step function at the nodes, it had kinks where it met
+            # them, and at 0.01x libfranka's jerk took 110 instead of 86 SCP iterations on
+            # 20 Panda paths (107 with only the bang-bang pass below them; 0.1x and 1x: equal)
+            cap = _below_cell_caps(cap, self.pts.seg, self._point_caps())
         sq = _bang_bang(self.limits, self.path, u, cap, sd0, sdf)
         if self.jerk:
             sq = self._jerk_filtered(u, sq, cap, alpha, cfs)
@@ -758,6 +785,14 @@ class _Problem:
                 l0[-2] = l0[-1] - p.h[-1] * k0[-1]
             return p.to_x(l0)
         return p.to_x(l0, k0)
+
+    def _point_caps(self) -> np.ndarray:
+        """The speed caps of :meth:`initial_x` (order-1 limits, curvature speed) at the sample points."""
+        pts, cap = self.pts, self.pts.l_cap
+        for lim, cf in zip(self.limits, pts.coeffs):
+            if lim.order == 2:
+                cap = np.minimum(cap, cons.speed_caps(cf)[0])
+        return cap
 
     def _jerk_filtered(self, u, sq, cap, alpha, cfs) -> np.ndarray:
         """The bang-bang ``udot^2`` through :func:`_moving_average`

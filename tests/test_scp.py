@@ -146,7 +146,7 @@ def test_a_window_qp_is_the_qp_with_the_other_unknowns_held():
 
 
 def test_a_local_refinement_is_solved_in_its_window(monkeypatch):
-    # the 300-waypoint walk's last refinement touches a few of its 600 cells (windows are
+    # the 400-waypoint walk's last refinement touches a few of its 800 cells (windows are
     # used from 1000 cells; here from any size): its QP moves the unknowns of those cells
     # and 4 on each side only.  Same limits by finite differences, and the motion is as
     # fast as with whole QPs (1e-6) and within 1.05x TOPP-RA at 2000 points
@@ -157,10 +157,10 @@ def test_a_local_refinement_is_solved_in_its_window(monkeypatch):
 
     robot = jointtime.load_robot("panda")
     rng = np.random.default_rng(0)
-    w = robot.random_waypoints(1, rng) + np.cumsum(rng.normal(scale=0.01, size=(300, 7)), axis=0)
+    w = robot.random_waypoints(1, rng) + np.cumsum(rng.normal(scale=0.01, size=(400, 7)), axis=0)
     limits = jointtime.Limits(robot.limits.velocity, robot.limits.acceleration)
     path = jointtime.JointPath.from_waypoints(w)
-    whole = retime(path, limits)  # 600 cells: every QP over the whole grid
+    whole = retime(path, limits)  # 800 cells: every QP over the whole grid
     assert whole.info.details["timings"]["window_solves"] == 0
     monkeypatch.setattr(scp, "WINDOW_MIN_CELLS", 0)
     traj = retime(path, limits)
@@ -168,3 +168,37 @@ def test_a_local_refinement_is_solved_in_its_window(monkeypatch):
     assert max(motion_ratios(traj, limits.velocity, limits.acceleration)) <= 1 + TOL["limit"]
     assert traj.duration <= whole.duration * (1 + 1e-6)
     assert traj.duration <= 1.05 * retime(path, limits, "toppra", grid_points=2000).duration
+
+
+def test_the_first_guess_is_below_the_speed_caps_inside_the_cells_next_to_each_node():
+    # a random walk bends between grid nodes (two cells per waypoint gap): the guess's speed at
+    # a node must stay below the speed caps (joint velocity limits, and the speed at which the
+    # curvature alone, k = 0, reaches an acceleration limit) at the QP's sample points in both
+    # cells next to it (scp._below_cell_caps), not only at the node.  Oracle: q' and q'' by
+    # central differences of the path's positions; the guess's speed at the node from its l
+    import jointtime
+    from jointtime.scp import Options, _Problem, _UnitPath
+
+    robot = jointtime.load_robot("panda")
+    rng = np.random.default_rng(3)
+    w = robot.random_waypoints(1, rng) + np.cumsum(rng.normal(scale=0.01, size=(60, 7)), axis=0)
+    unit = _UnitPath(jointtime.JointPath.from_waypoints(w))
+    limits = jointtime.Limits(robot.limits.velocity, robot.limits.acceleration)
+    prob = _Problem(unit, limits.constraints, "continuous", Options(), (0.0, 0.0, 0.0, 0.0))
+    x = prob.initial_x()
+    l_node = prob.param.profile(x).la  # l at each cell's start node
+    u, seg = prob.pts.u, prob.pts.seg
+    d = 1e-5
+    mid = np.clip(u, d, 1.0 - d)  # (the differences stay inside the path)
+    q_lo, q_mid, q_hi = unit(mid - d), unit(mid), unit(mid + d)
+    dq, ddq = (q_hi - q_lo) / (2 * d), (q_hi - 2 * q_mid + q_lo) / d**2
+    with np.errstate(divide="ignore"):
+        cap = np.minimum(np.min(robot.limits.velocity / np.abs(dq), axis=1),
+                         np.min(np.sqrt(robot.limits.acceleration / np.abs(ddq)), axis=1))
+    exp = prob.param.kind == 0  # EXP cells (the rest ramps' la is their inner end's)
+    worst = 0.0
+    for c in np.flatnonzero(exp[1:-1]) + 1:
+        node_speed = np.exp(l_node[c])  # at node c, shared by cells c - 1 and c
+        near = (seg == c - 1) | (seg == c)
+        worst = max(worst, node_speed / cap[near].min())
+    assert worst <= 1 + 1e-4, worst
