@@ -9,7 +9,9 @@ libfranka's, ``retime`` with 60 (default), 120 and 240 segments: the duration ov
 double S's, which no valid motion can beat.  It measures how well the exponential cells
 hold a constant-jerk phase.
 
-    python comparisons/double_s.py [--quick] [--levels 1,0.1,0.01] [--segments 60,120,240] [--out DIR]
+    python comparisons/double_s.py [--quick] [--levels 1,0.1,0.01] [--segments 60,120,240] [--copp] [--out DIR]
+
+``--copp`` adds COPP's TOPP3-SOCP at 1000 stations on each line, set up as in ``jerk.py``.
 """
 
 from __future__ import annotations
@@ -49,6 +51,8 @@ def main(argv=None) -> int:
                        help="jerk levels, x libfranka's (comma-separated)")
         p.add_argument("--segments", default=",".join(map(str, SEGMENTS)),
                        help="grid segments to run (comma-separated)")
+        p.add_argument("--copp", action="store_true",
+                       help="also COPP's TOPP3-SOCP at 1000 stations (jerk.py's set-up; the compare extra)")
 
     args = parse_args(__doc__.splitlines()[0], argv, extra)
     levels = tuple(float(x) for x in args.levels.split(","))
@@ -73,27 +77,37 @@ def main(argv=None) -> int:
                 rows.append(dict(line=i, length=path.length, level=level, segments=seg,
                                  ratio=traj.duration / best, iterations=traj.info.iterations))
                 print(i, f"{path.length:.4f}", level, seg, f"{rows[-1]['ratio']:.4f}", flush=True)
+            if args.copp:
+                from jerk import copp_topp3
+
+                res, _ = copp_topp3(path, lim, 1000)
+                ok = isinstance(res, dict)
+                rows.append(dict(line=i, length=path.length, level=level, segments="COPP-1000",
+                                 ratio=res["duration"] / best if ok else None, error=None if ok else res))
+                print(i, f"{path.length:.4f}", level, "COPP-1000", rows[-1]["ratio"] or res, flush=True)
     lines_md = ["# Jerk-limited motions along a line against the double S", "",
                 provenance("double_s.py", args.argv), "",
                 f"{len(pairs)} lines, duration / double S (median, range over the lines):", "",
-                "| jerk (x libfranka) | " + " | ".join(f"{s} segments" for s in segments) + " |",
-                "| :--- | " + " | ".join("---:" for _ in segments) + " |"]
+                "| jerk (x libfranka) | " + " | ".join(f"{s} segments" for s in segments)
+                + (" | COPP TOPP3-SOCP, 1000 stations" if args.copp else "") + " |",
+                "| :--- | " + " | ".join("---:" for _ in segments) + (" | ---:" if args.copp else "") + " |"]
     for level in levels:
         cells = []
-        for seg in segments:
+        for seg in segments + (("COPP-1000",) if args.copp else ()):
             got = [x for x in rows if x["level"] == level and x["segments"] == seg]
             r = np.array([x["ratio"] for x in got if x["ratio"] is not None])
             failed = len(got) - len(r)
             cells.append((f"{np.median(r):.4f} ({r.min():.4f}-{r.max():.4f})" if len(r) else "-")
                          + (f", {failed} failed" if failed else ""))
         lines_md.append(f"| {level:g} | " + " | ".join(cells) + " |")
-    worst = min(x["ratio"] for x in rows if x["ratio"] is not None)
+    worst = min(x["ratio"] for x in rows if x["ratio"] is not None and x["segments"] != "COPP-1000")
     lines_md += ["", f"Smallest ratio over all runs: {worst:.6f} (below 1 would be a motion faster than "
                  "the optimum, i.e. a broken limit)."]
     fails = [x for x in rows if x["ratio"] is None]
     if fails:
         lines_md += ["", "Failures:", ""] + [f"- line {x['line']} (length {x['length']:.4g}), jerk {x['level']:g}, "
-                                             f"{x['segments']} segments: {x['error'][:300]}" for x in fails]
+                                             f"{x['segments']}{' segments' if isinstance(x['segments'], int) else ''}: "
+                                             f"{x['error'][:300]}" for x in fails]
     write_text(args.out / "double_s.md", "\n".join(lines_md) + "\n")
     write_json(args.out / "double_s.json", rows)
     print("\n".join(lines_md))
