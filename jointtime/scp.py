@@ -742,11 +742,19 @@ class _Problem:
         around, but the closer it is, the fewer QP solves and SCP iterations:
         a 2000-waypoint random walk took 13 QP solves in 6 iterations instead of
         20 in 7 from the caps with constant-acceleration end ramps (the first
-        iterate 8 % slower than the optimum).  Without jerk limits a node's caps are
-        also the smallest at the sample points of its two cells
-        (:func:`_below_cell_caps`): on Panda random walks of 50 to 2500 waypoints (two
-        seeds each, alternating in one process) 65 SCP iterations instead of 91, 0.72x
+        iterate 8 % slower than the optimum).  A node's caps are also the smallest at
+        the sample points of its two cells (:func:`_below_cell_caps`).  Measured
+        alternating in one process against the nodes' caps alone: on Panda random walks
+        of 50 to 2500 waypoints (two seeds each) 65 SCP iterations instead of 91, 0.72x
         the wall time (median), durations -3.7e-4 .. +1.0e-4; 60 small paths unchanged.
+        With a tenth of libfranka's jerk the 500- and 1000-waypoint walks had "converged"
+        in 6 iterations to motions 1.25x and 1.74x slower than they now reach (39.65 s
+        against 31.71 s, 110.6 s against 63.7 s; 18 and 20 iterations): from the first
+        QP so far off, the SCP's steps in ``k`` stayed within their trust region and the
+        objective changed by less than ``tol`` per iteration long before the optimum.
+        The price: at a hundredth of libfranka's jerk 20 of jerk.py's small paths take
+        110 SCP iterations instead of 86 (durations within -1.1e-4 .. +1.6e-4; at a
+        tenth and at libfranka's jerk unchanged).
         """
         p = self.param
         u = p.u
@@ -754,13 +762,7 @@ class _Problem:
         l0 = np.minimum(_order1_cap(self.limits, cfs), self.l_reach)
         l_curv, alpha = _order2_caps(self.limits, self.path, u)
         sd0, sdd0, sdf, sddf = self.boundary
-        cap = np.minimum(l0, l_curv)
-        if not self.jerk:
-            # with jerk limits the guess is averaged in time (below) and must stay smooth:
-            # held below these caps, a step function at the nodes, it had kinks where it met
-            # them, and at 0.01x libfranka's jerk took 110 instead of 86 SCP iterations on
-            # 20 Panda paths (107 with only the bang-bang pass below them; 0.1x and 1x: equal)
-            cap = _below_cell_caps(cap, self.pts.seg, self._point_caps())
+        cap = _below_cell_caps(np.minimum(l0, l_curv), self.pts.seg, self._point_caps())
         sq = _bang_bang(self.limits, self.path, u, cap, sd0, sdf)
         if self.jerk:
             sq = self._jerk_filtered(u, sq, cap, alpha, cfs)

@@ -321,3 +321,21 @@ def test_the_first_guess_of_a_motion_bound_by_jerk_alone_is_its_double_s(L, J):
     bang_bang = np.minimum.reduce([2.0 * steep * u, np.full_like(u, 1e9), 2.0 * steep * (L - u)])
     guess = np.sqrt(scp._jerk_bound_double_s(u, bang_bang, J))
     assert np.max(np.abs(guess - np.interp(u, pos, speed))) <= 1e-4 * speed.max()
+
+
+def test_a_long_walk_under_a_tenth_of_the_jerk_limit_is_not_left_far_from_its_optimum():
+    # a 500-waypoint random walk at a tenth of libfranka's jerk "converged" at 39.65 s, 1.25x
+    # the 31.71 s it reaches now: from a first guess that broke the speed caps between its
+    # nodes the first QP came out far too slow, and the steps in k stayed inside their trust
+    # region (scp._below_cell_caps).  Oracle: TOPP-RA without jerk limits, a lower bound on
+    # any jerk-limited motion up to its grid's error; jerk by finite differences
+    rng = np.random.default_rng(0)
+    w = PANDA.random_waypoints(1, rng) + np.cumsum(rng.normal(scale=0.01, size=(500, 7)), axis=0)
+    path = JointPath.from_waypoints(w)
+    free = Limits(PANDA.limits.velocity, PANDA.limits.acceleration)
+    lim = Limits(PANDA.limits.velocity, PANDA.limits.acceleration, jerk=0.1 * FRANKA_JERK)
+    traj = retime(path, lim)
+    bound = retime(path, free, "toppra", grid_points=2000).duration
+    assert traj.duration <= 1.08 * bound, traj.duration / bound
+    assert jerk_ratio_by_finite_differences(traj, lim.jerk, samples=200_001) <= 1 + JERK_TOL
+    assert max(motion_ratios(traj, PANDA.limits.velocity, PANDA.limits.acceleration)) <= 1 + TOL["limit"]
