@@ -188,7 +188,7 @@ def _below_cell_caps(cap: np.ndarray, seg: np.ndarray, point_cap: np.ndarray) ->
     A first guess's speed between two nodes interpolates theirs, and the QP's rows sit
     at the points inside the cells: a guess below the caps at its nodes alone broke
     them there 2.8-4.7x on random walks (a corner between two nodes), and the first QP,
-    linearised so far from its rows, came out 3-7 % slower than the optimum.
+    linearised so far from its rows, came out up to 7 % slower than the optimum.
     """
     cell = np.full(len(cap) - 1, np.inf)
     np.minimum.at(cell, seg, point_cap)
