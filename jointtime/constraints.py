@@ -888,6 +888,7 @@ def _pieces(law, knots: np.ndarray):
 
 
 CACHE_ALL_SAMPLES = 20_000  # first-level samples up to which dense_check's cache keeps every limit
+ZOOM_NEAR = 1e-2  # a limit whose first-level samples in a piece reach 1 - this gets its own zoom
 
 
 def dense_check(path, law, limits: Sequence[Limit], points: int, cache: dict | None = None,
@@ -899,8 +900,9 @@ def dense_check(path, law, limits: Sequence[Limit], points: int, cache: dict | N
     each piece gets ``points`` evenly spaced samples, both ends included,
     evaluated one-sided in the piece's own cell (so a jump of the time law at a
     node is seen from both sides), and then ``points // 2`` more within one
-    sample spacing of the piece's worst sample, which locates a peak between
-    samples to a fraction of the spacing.  The limits are conditions on ``(u,
+    sample spacing of the piece's worst sample (and of each other limit's worst
+    sample where that limit comes within :data:`ZOOM_NEAR` of its bound), which
+    locates a peak between samples to a fraction of the spacing.  The limits are conditions on ``(u,
     udot(u), uddot(u))`` alone, so no time inversion is needed.
 
     ``cache`` (a dict kept by the caller) holds the limits' coefficients at the
@@ -921,6 +923,7 @@ def dense_check(path, law, limits: Sequence[Limit], points: int, cache: dict | N
     piece_tau = np.zeros(n)
     best = {lim.name: (-np.inf, 0, 0.0, 0.0, 0.0) for lim in limits}  # ratio, joint, u, value, bound
     per = max(1, chunk // points)
+    samples = n * points
     # on a small grid every limit's coefficients are kept: recomputing them is then most
     # of a check's cost and keeping them costs little (2,600 samples at 100 nodes)
     small = n * points <= CACHE_ALL_SAMPLES
@@ -961,16 +964,36 @@ def dense_check(path, law, limits: Sequence[Limit], points: int, cache: dict | N
         else:  # computed by scan (at the same samples)
             coeffs = [None] * n_lim
         r1, u1 = scan(pieces, np.broadcast_to(f, (len(pieces), points)), coeffs)
-        j1 = r1.max(axis=0).argmax(axis=1)
-        centre = f[j1]
+        top1 = r1.max(axis=2)  # (n_lim, pieces)
+        # a zoom around the piece's worst sample, and one around the worst of each other
+        # limit within ZOOM_NEAR of its bound there: one zoom per piece had left a velocity
+        # peak of 1 + 8e-6 unseen between the samples of a piece where the jerk bound
+        # (jerk.py's path 45 at a hundredth of libfranka's jerk)
+        owner = top1.argmax(axis=0)
+        other_lim, other = np.nonzero((top1 >= 1.0 - ZOOM_NEAR) & (np.arange(n_lim)[:, None] != owner[None, :]))
+        row = np.r_[np.arange(len(pieces)), other]  # each zoom's piece (position in `pieces`)
+        lim_of = np.r_[owner, other_lim]
+        centre = f[r1[lim_of, row].argmax(axis=1)]
         frac2 = np.clip(centre[:, None] + zoom[None, :] / (points - 1), 0.0, 1.0)
-        r2, u2 = scan(pieces, frac2, [None] * n_lim)
-        piece_worst[:, pieces] = np.maximum(r1.max(axis=2), r2.max(axis=2))
-        j2 = r2.max(axis=0).argmax(axis=1)
+        r2, u2 = scan(pieces[row], frac2, [None] * n_lim)
+        samples += len(row) * mz
+        top2 = np.full_like(top1, -np.inf)
+        np.maximum.at(top2, (slice(None), row), r2.max(axis=2))
+        piece_worst[:, pieces] = np.maximum(top1, top2)
+        # the worst instant of each piece over both levels (a zoom that ties its piece's
+        # worst of the first level wins, as the finer location)
+        z_val = r2.max(axis=(0, 2))
+        z_at = u2[np.arange(len(row)), r2.max(axis=0).argmax(axis=1)]
+        z_best = np.full(len(pieces), -np.inf)
+        np.maximum.at(z_best, row, z_val)
+        hit = np.flatnonzero(z_val >= z_best[row])
+        first_piece, first = np.unique(row[hit], return_index=True)  # (every piece has one)
+        z_tau = np.empty(len(pieces))
+        z_tau[first_piece] = z_at[hit[first]]
         rows_ = np.arange(len(pieces))
-        better = r2.max(axis=0)[rows_, j2] >= r1.max(axis=0)[rows_, j1]
-        piece_tau[pieces] = np.where(better, u2[rows_, j2], u1[rows_, j1])
+        j1 = r1.max(axis=0).argmax(axis=1)
+        piece_tau[pieces] = np.where(z_best >= r1.max(axis=0)[rows_, j1], z_tau, u1[rows_, j1])
     kind = max(best, key=lambda k: best[k][0])
     r, j, u_w, v, bnd = best[kind]
     return LimitCheck({k: b[0] for k, b in best.items()}, kind, j, u_w, v, bnd, bool(np.isfinite(r)),
-                      n * (points + mz), cell, piece_worst, piece_tau)
+                      samples, cell, piece_worst, piece_tau)

@@ -339,3 +339,18 @@ def test_a_long_walk_under_a_tenth_of_the_jerk_limit_is_not_left_far_from_its_op
     assert traj.duration <= 1.08 * bound, traj.duration / bound
     assert jerk_ratio_by_finite_differences(traj, lim.jerk, samples=200_001) <= 1 + JERK_TOL
     assert max(motion_ratios(traj, PANDA.limits.velocity, PANDA.limits.acceleration)) <= 1 + TOL["limit"]
+
+
+def test_a_velocity_peak_in_a_piece_where_the_jerk_binds_is_seen():
+    # the dense check zoomed only around each piece's worst sample over all limits; on this
+    # path at a hundredth of libfranka's jerk that was the jerk's, and a velocity peak of
+    # 1 + 8.3e-6 between two first-level samples of the same piece went unseen (no refinement,
+    # no slow-down).  Each limit within constraints.ZOOM_NEAR of its bound now gets its own zoom.
+    # Oracle: the velocity sampled in time (time-law inversion, not the u-domain check)
+    rng = np.random.default_rng([43, 45])
+    path = JointPath.from_waypoints(PANDA.random_waypoints(int(rng.integers(2, 9)), rng))
+    lim = Limits(PANDA.limits.velocity, PANDA.limits.acceleration, jerk=0.01 * FRANKA_JERK,
+                 position=PANDA.limits.position)
+    traj = retime(path, lim)
+    t = np.linspace(0.0, traj.duration, 200_001)
+    assert (np.abs(traj(t, 1)) / lim.velocity).max() <= 1 + 1e-6
