@@ -9,7 +9,8 @@ libfranka's, ``retime`` with 60 (default), 120 and 240 segments: the duration ov
 double S's, which no valid motion can beat.  It measures how well the exponential cells
 hold a constant-jerk phase.
 
-    python comparisons/double_s.py [--quick] [--levels 1,0.1,0.01] [--segments 60,120,240] [--copp] [--out DIR]
+    python comparisons/double_s.py [--quick] [--levels 1,0.1,0.01] [--segments 60,120,240]
+                                   [--copp] [--out DIR]
 
 ``--copp`` adds COPP's TOPP3-SOCP at 1000 stations on each line, set up as in ``jerk.py``.
 """
@@ -105,9 +106,10 @@ def main(argv=None) -> int:
                  "the optimum, i.e. a broken limit)."]
     fails = [x for x in rows if x["ratio"] is None]
     if fails:
+        what = {x["segments"]: f"{x['segments']} segments" if isinstance(x["segments"], int)
+                else x["segments"] for x in fails}
         lines_md += ["", "Failures:", ""] + [f"- line {x['line']} (length {x['length']:.4g}), jerk {x['level']:g}, "
-                                             f"{x['segments']}{' segments' if isinstance(x['segments'], int) else ''}: "
-                                             f"{x['error'][:300]}" for x in fails]
+                                             f"{what[x['segments']]}: {x['error'][:300]}" for x in fails]
     write_text(args.out / "double_s.md", "\n".join(lines_md) + "\n")
     write_json(args.out / "double_s.json", rows)
     print("\n".join(lines_md))

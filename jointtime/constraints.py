@@ -902,8 +902,8 @@ def dense_check(path, law, limits: Sequence[Limit], points: int, cache: dict | N
     node is seen from both sides), and then ``points // 2`` more within one
     sample spacing of the piece's worst sample (and of each other limit's worst
     sample where that limit comes within :data:`ZOOM_NEAR` of its bound), which
-    locates a peak between samples to a fraction of the spacing.  The limits are conditions on ``(u,
-    udot(u), uddot(u))`` alone, so no time inversion is needed.
+    locates a peak between samples to a fraction of the spacing.  The limits are
+    conditions on ``(u, udot(u), uddot(u))`` alone, so no time inversion is needed.
 
     ``cache`` (a dict kept by the caller) holds the limits' coefficients at the
     first-level samples, which depend on the time law's nodes only: the SCP
@@ -967,10 +967,11 @@ def dense_check(path, law, limits: Sequence[Limit], points: int, cache: dict | N
         top1 = r1.max(axis=2)  # (n_lim, pieces)
         # a zoom around the piece's worst sample, and one around the worst of each other
         # limit within ZOOM_NEAR of its bound there: one zoom per piece had left a velocity
-        # peak of 1 + 8e-6 unseen between the samples of a piece where the jerk bound
+        # peak of 1 + 8e-6 unseen between the samples of a piece whose worst was the jerk's
         # (jerk.py's path 45 at a hundredth of libfranka's jerk)
         owner = top1.argmax(axis=0)
-        other_lim, other = np.nonzero((top1 >= 1.0 - ZOOM_NEAR) & (np.arange(n_lim)[:, None] != owner[None, :]))
+        near = (top1 >= 1.0 - ZOOM_NEAR) & (np.arange(n_lim)[:, None] != owner[None, :])
+        other_lim, other = np.nonzero(near)
         row = np.r_[np.arange(len(pieces)), other]  # each zoom's piece (position in `pieces`)
         lim_of = np.r_[owner, other_lim]
         centre = f[r1[lim_of, row].argmax(axis=1)]
