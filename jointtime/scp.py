@@ -300,6 +300,17 @@ def _jerk_bound_peak_speed(length: float, j: float) -> float:
     return (0.5 * length * np.sqrt(j)) ** (2.0 / 3.0)
 
 
+def _double_s_peak_speed(length: float, a: float, j: float) -> float:
+    """Peak speed of the rest-to-rest double S over ``length`` that reaches the acceleration
+    ``a`` and does not cruise: ``length = v (v / a + a / j)``.
+
+    A bang-bang law without a cruise switches from ``+a`` to ``-a`` at its peak, which
+    :func:`_moving_average` over ``a / j`` turns into a path jerk of ``2 j``; below this
+    speed it cruises for ``a / j`` there, and its average is that double S.
+    """
+    return 0.5 * (np.sqrt(a**4 / j**2 + 4.0 * length * a) - a**2 / j)
+
+
 def _jerk_bound_double_s(u: np.ndarray, sq: np.ndarray, j: float) -> np.ndarray:
     """``udot^2`` at the nodes ``u`` of the rest-to-rest double S bound by the jerk ``j`` alone,
     below ``sq`` (the bang-bang law) before averaging.
@@ -818,6 +829,14 @@ class _Problem:
         rest ramp's law ends with ``k = 2 / (3 r)`` (a short motion's ramp is 1/12 of the
         path), and broke the jerk limit 7-12x in the cell after the ramp.  Its guess is
         that double S instead.
+
+        A longer rest-to-rest motion is no faster than the double S that reaches ``alpha``
+        without cruising (:func:`_double_s_peak_speed`): a short motion at libfranka's jerk
+        had been a triangle whose switch the average gave twice the jerk limit (2.1x at
+        the sample points), and took 8-16 SCP iterations from it.  Measured alternating in
+        one process on jerk.py's 60 paths: its short motions at 1x libfranka's jerk 0.21x
+        the wall time (95 -> 44 iterations), at 0.1x 71 -> 33 iterations (two of them
+        0.05 % and 0.09 % longer), the random paths and 0.01x unchanged (same iterations).
         """
         j = _path_jerk(self.limits, cfs)
         ratio = alpha / j
@@ -830,6 +849,8 @@ class _Problem:
         if not self.moving and np.sqrt(v_r * j_med) < tau * j_med:
             smooth = _jerk_bound_double_s(u, sq, j_med)
         else:
+            if not self.moving:  # no faster than the double S that reaches alpha without cruising
+                sq = np.minimum(sq, _double_s_peak_speed(u[-1] - u[0], tau * j_med, j_med) ** 2)
             smooth = _moving_average(u, sq, tau)
         if not np.isfinite(smooth).all():
             return sq

@@ -271,6 +271,21 @@ def test_the_first_guess_filter_turns_the_trapezoid_into_the_double_s(L, V, A, J
     assert np.max(np.abs(guess - np.interp(u, pos, speed))) <= 1e-5 * V
 
 
+@pytest.mark.parametrize("L, A, J", [(1.0, 2.0, 20.0), (0.05, 1.0, 100.0), (1.0, 1.0, 4.0)])
+def test_the_first_guess_of_a_motion_without_cruise_is_its_double_s(L, A, J):
+    # a bang-bang triangle switches from +A to -A at its peak, which the average over A / J
+    # turns into a path jerk of 2 J; below the peak speed of the double S that reaches A
+    # without cruising (scp._double_s_peak_speed) it cruises for A / J there, and its average
+    # is that double S, built here from its phases (a cruise of 1e-12 of the motion)
+    from jointtime import scp
+    V = scp._double_s_peak_speed(L, A, J)
+    u = np.linspace(0.0, L, 2001)
+    triangle = np.minimum(2.0 * A * u, 2.0 * A * (L - u))
+    guess = np.sqrt(scp._moving_average(u, np.minimum(triangle, V * V), A / J))
+    pos, speed = _double_s_by_phases(L, V * (1.0 - 1e-12), A, J)
+    assert np.max(np.abs(guess - np.interp(u, pos, speed))) <= 1e-5 * V
+
+
 def test_the_first_guess_filter_keeps_a_motion_that_goes_on_at_its_end_speeds():
     # a moving end's law goes on at its speed before and after (scp._moving_average): a
     # constant speed averaged stays that speed up to both ends (held positions there, as
