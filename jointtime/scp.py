@@ -844,14 +844,15 @@ class _Problem:
         if not known.any():
             return sq
         tau, j_med = float(np.median(ratio[known])), float(np.median(j[known]))
-        v_r = _jerk_bound_peak_speed(u[-1] - u[0], j_med)
-        # too short for the acceleration limit (tau j: the alpha tau came from)
-        if not self.moving and np.sqrt(v_r * j_med) < tau * j_med:
-            smooth = _jerk_bound_double_s(u, sq, j_med)
-        else:
-            if not self.moving:  # no faster than the double S that reaches alpha without cruising
-                sq = np.minimum(sq, _double_s_peak_speed(u[-1] - u[0], tau * j_med, j_med) ** 2)
+        length = u[-1] - u[0]
+        v_r = _jerk_bound_peak_speed(length, j_med)
+        if self.moving:
             smooth = _moving_average(u, sq, tau)
+        elif np.sqrt(v_r * j_med) < tau * j_med:  # too short for alpha (tau j: the alpha tau came from)
+            smooth = _jerk_bound_double_s(u, sq, j_med)
+        else:  # no faster than the double S that reaches alpha without cruising
+            v_a = _double_s_peak_speed(length, tau * j_med, j_med)
+            smooth = _moving_average(u, np.minimum(sq, v_a**2), tau)
         if not np.isfinite(smooth).all():
             return sq
         return np.minimum(smooth, np.exp(2.0 * np.minimum(cap, 350.0)))
