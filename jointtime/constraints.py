@@ -732,10 +732,11 @@ def _rows_order3(pts: Points, cf: Coefficients, lin) -> Rows:
       ``F`` at the iterate's speed: wider, the excess alone breaks the row at
       any point of the region (see :data:`SECANT_ROOM`).  The secant is used
       where the row is within 4x of its bound at the iterate (``value / bound >=
-      0.25``); elsewhere the tangent, which leaves ``k`` free where the limit is far.  A step that makes such a row
-      bind is caught by the feasibility check at the points, and the SCP then
-      backtracks towards the last feasible iterate (``scp._accept``), so that
-      accepted iterates stay feasible at the sample points.
+      0.25``); elsewhere the tangent, which leaves ``k`` free where the limit is
+      far.  A step that makes such a row bind is caught by the feasibility check
+      at the points, and the SCP then backtracks towards the last feasible
+      iterate (``scp._accept``), so that accepted iterates stay feasible at the
+      sample points.
 
     Both replacements are upper bounds of ``s F``, so with the slack eliminated
     (the optimal ``S`` is the linear bound ``s F_lin``) every point that meets

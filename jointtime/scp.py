@@ -162,12 +162,14 @@ def _to_path_units(p: ExponentialProfile, unit: _UnitPath, shift: float = 0.0) -
                               L * p.h)
 
 
-def _order2_caps(limits, path, u):
-    """``(log curvature speed, path acceleration from rest)`` at ``u``, the smallest over order-2 limits."""
-    l_curv, alpha = np.full(len(u), np.inf), np.full(len(u), np.inf)
-    for lim in limits:
+def _order2_caps(limits, coeffs):
+    """``(log curvature speed, path acceleration from rest)`` at the points of ``coeffs``
+    (every limit's coefficients there), the smallest over order-2 limits."""
+    n = len(coeffs[0])
+    l_curv, alpha = np.full(n, np.inf), np.full(n, np.inf)
+    for lim, cf in zip(limits, coeffs):
         if lim.order == 2:
-            lc, al = cons.speed_caps(lim.coefficients(path, u))
+            lc, al = cons.speed_caps(cf)
             l_curv, alpha = np.minimum(l_curv, lc), np.minimum(alpha, al)
     return l_curv, alpha
 
@@ -198,7 +200,7 @@ def _below_cell_caps(cap: np.ndarray, seg: np.ndarray, point_cap: np.ndarray) ->
     return out
 
 
-def _bang_bang(limits, path, u, l_cap, sd0: float, sdf: float) -> np.ndarray:
+def _bang_bang(limits, coeffs, u, l_cap, sd0: float, sdf: float) -> np.ndarray:
     """``udot^2`` at the nodes ``u``: TOPP-RA's forward and backward passes on the order-2 limits.
 
     With ``x = udot^2`` the path acceleration is ``x' / 2``, and an order-2 limit
@@ -207,9 +209,10 @@ def _bang_bang(limits, path, u, l_cap, sd0: float, sdf: float) -> np.ndarray:
     the largest acceleration the previous node allows, capped by ``exp(2 l_cap)``;
     backward from the end the largest deceleration; the result is the smaller.
     One pass is a loop over the nodes (a recurrence), a few array operations each.
+    ``coeffs``: every limit's coefficients at ``u``.
     """
     xcap = np.exp(2.0 * np.minimum(l_cap, 350.0))
-    cfs = [lim.coefficients(path, u) for lim in limits if lim.order == 2]
+    cfs = [cf for lim, cf in zip(limits, coeffs) if lim.order == 2]
     if not cfs:
         return xcap
     a, b = np.hstack([cf.a for cf in cfs]), np.hstack([cf.b for cf in cfs])
@@ -456,8 +459,8 @@ class _Problem:
         self.path, self.limits, self.opts, self.boundary = path, limits, opts, boundary
         self.jerk = any(lim.order == 3 for lim in limits)  # order-3 (jerk-like) limits present
         ends = np.array([0.0, 1.0])
-        _, alpha_ends = _order2_caps(limits, path, ends)
         cfs_ends = [lim.coefficients(path, ends) for lim in limits]
+        _, alpha_ends = _order2_caps(limits, cfs_ends)
         speed_ends = np.exp(_order1_cap(limits, cfs_ends))  # the order-1 speed caps
         ramps, self.path_jerk = self._ramp_lengths(cfs_ends, alpha_ends, speed_ends)
         # a moving end leaves like a resting one: within the ramp's length, no faster than
@@ -577,12 +580,13 @@ class _Problem:
         order-1 limits leave ``udot`` unbounded): ``udot^2 <= udot_0^2 + udot_f^2 + 2 alpha L``
         with ``alpha`` the largest path acceleration the order-2 limits allow anywhere on the grid."""
         u = self.param.u
-        _, alpha = _order2_caps(self.limits, self.path, u)
+        cfs = [lim.coefficients(self.path, u) for lim in self.limits]
+        _, alpha = _order2_caps(self.limits, cfs)
         alpha = alpha[np.isfinite(alpha)]
         sd0, _, sdf, _ = self.boundary
         if alpha.size:
             return 0.5 * float(np.log(sd0**2 + sdf**2 + 2.0 * alpha.max())) + 1.0
-        l1 = _order1_cap(self.limits, [lim.coefficients(self.path, u) for lim in self.limits])
+        l1 = _order1_cap(self.limits, cfs)
         finite = l1[np.isfinite(l1)]
         return float(finite.max()) + 1.0 if finite.size else 20.0
 
@@ -771,10 +775,11 @@ class _Problem:
         u = p.u
         cfs = [lim.coefficients(self.path, u) for lim in self.limits]
         l0 = np.minimum(_order1_cap(self.limits, cfs), self.l_reach)
-        l_curv, alpha = _order2_caps(self.limits, self.path, u)
+        l_curv, alpha = _order2_caps(self.limits, cfs)
         sd0, sdd0, sdf, sddf = self.boundary
-        cap = _below_cell_caps(np.minimum(l0, l_curv), self.pts.seg, self._point_caps())
-        sq = _bang_bang(self.limits, self.path, u, cap, sd0, sdf)
+        point_caps = np.minimum(self.pts.l_cap, _order2_caps(self.limits, self.pts.coeffs)[0])
+        cap = _below_cell_caps(np.minimum(l0, l_curv), self.pts.seg, point_caps)
+        sq = _bang_bang(self.limits, cfs, u, cap, sd0, sdf)
         if self.jerk:
             sq = self._jerk_filtered(u, sq, cap, alpha, cfs)
         # with jerk limits, no faster than a jerk-limited start (and stop) from the boundary
@@ -798,14 +803,6 @@ class _Problem:
                 l0[-2] = l0[-1] - p.h[-1] * k0[-1]
             return p.to_x(l0)
         return p.to_x(l0, k0)
-
-    def _point_caps(self) -> np.ndarray:
-        """The speed caps of :meth:`initial_x` (order-1 limits, curvature speed) at the sample points."""
-        pts, cap = self.pts, self.pts.l_cap
-        for lim, cf in zip(self.limits, pts.coeffs):
-            if lim.order == 2:
-                cap = np.minimum(cap, cons.speed_caps(cf)[0])
-        return cap
 
     def _jerk_filtered(self, u, sq, cap, alpha, cfs) -> np.ndarray:
         """The bang-bang ``udot^2`` through :func:`_moving_average`
@@ -845,10 +842,11 @@ class _Problem:
             return sq
         tau, j_med = float(np.median(ratio[known])), float(np.median(j[known]))
         length = u[-1] - u[0]
-        v_r = _jerk_bound_peak_speed(length, j_med)
+        # too short for alpha: the jerk-bound double S peaks below it (tau j: the alpha tau came from)
+        jerk_bound = np.sqrt(_jerk_bound_peak_speed(length, j_med) * j_med) < tau * j_med
         if self.moving:
             smooth = _moving_average(u, sq, tau)
-        elif np.sqrt(v_r * j_med) < tau * j_med:  # too short for alpha (tau j: the alpha tau came from)
+        elif jerk_bound:
             smooth = _jerk_bound_double_s(u, sq, j_med)
         else:  # no faster than the double S that reaches alpha without cruising
             v_a = _double_s_peak_speed(length, tau * j_med, j_med)
