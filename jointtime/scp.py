@@ -83,7 +83,11 @@ class Options:
     max_iterations : int
         SCP iterations (QP solves) allowed in total, refinement included.
     check_points : int
-        Dense check samples per cell for the a posteriori limit check.
+        Dense check samples per cell for the a posteriori limit check.  The
+        default is the density of retime's final gate (``DENSE_POINTS``): every
+        check of a run then reuses the limits' coefficients at one set of samples
+        (24, with the converged iterate checked at 32 apart, took 1.015x the wall
+        time on 60 small Panda paths; durations within 3e-5).
     max_refinements, refine_above : int, float
         Cells whose dense check exceeds a limit by more than ``refine_above``
         (relative) get a new sample point at their worst instant and their
@@ -108,7 +112,7 @@ class Options:
     initial_slack: object = None
     tol: float = 1e-4
     max_iterations: int = 40
-    check_points: int = 24
+    check_points: int = DENSE_POINTS
     max_refinements: int = 8
     active_threshold: float = 0.5
     refine_above: float = 1e-4
@@ -200,7 +204,7 @@ def _below_cell_caps(cap: np.ndarray, seg: np.ndarray, point_cap: np.ndarray) ->
     return out
 
 
-def _bang_bang(limits, coeffs, u, l_cap, sd0: float, sdf: float) -> np.ndarray:
+def _bang_bang(limits, coeffs, u, l_cap, sd0: float, sdf: float, beta: float = 0.5) -> np.ndarray:
     """``udot^2`` at the nodes ``u``: TOPP-RA's forward and backward passes on the order-2 limits.
 
     With ``x = udot^2`` the path acceleration is ``x' / 2``, and an order-2 limit
@@ -210,6 +214,16 @@ def _bang_bang(limits, coeffs, u, l_cap, sd0: float, sdf: float) -> np.ndarray:
     backward from the end the largest deceleration; the result is the smaller.
     One pass is a loop over the nodes (a recurrence), a few array operations each.
     ``coeffs``: every limit's coefficients at ``u``.
+
+    A resting end's first cell is the rest ramp ``udot = c tau^beta``, whose path
+    acceleration ``beta c^2 tau^(2 beta - 1)`` grows along it for ``beta > 1/2``:
+    held to ``alpha`` over the ramp, it reaches ``udot^2 = alpha h / beta`` at its inner
+    node (``beta = 2/3``: three quarters of the bang-bang's ``2 alpha h``), and the
+    acceleration phase after it runs ``h / 4`` behind the bang-bang's.  The passes
+    leave a resting end that way.  From ``2 alpha h`` the guess had been up to 15 %
+    too fast in the dozen cells after the ramp (the same on every path: the start from
+    rest is scale-free), the first QP, linearised there, 1-2 % too slow, and a second
+    refinement round followed on most paths.
     """
     xcap = np.exp(2.0 * np.minimum(l_cap, 350.0))
     cfs = [cf for lim, cf in zip(limits, coeffs) if lim.order == 2]
@@ -227,17 +241,20 @@ def _bang_bang(limits, coeffs, u, l_cap, sd0: float, sdf: float) -> np.ndarray:
     h, cap = np.diff(u).tolist(), xcap.tolist()
     top, bottom, slope = top.tolist(), bottom.tolist(), slope.tolist()
     N = len(h)
+    # the first step from a resting end: the rest ramp's law (2 in a bang-bang step)
+    g0 = 1.0 / beta if sd0 == 0 else 2.0
+    gf = 1.0 / beta if sdf == 0 else 2.0
     fwd = [min(sd0**2, cap[0])]
     for i in range(N):
         f = fwd[i]
         acc = min([t - s * f for t, s in zip(top[i], slope[i])])
-        fwd.append(min(cap[i + 1], max(f + 2.0 * h[i] * acc, 0.0)))
+        fwd.append(min(cap[i + 1], max(f + (g0 if i == 0 else 2.0) * h[i] * acc, 0.0)))
     x = [0.0] * (N + 1)
     x[N] = min(sdf**2, fwd[N])
     for i in range(N - 1, -1, -1):
         xn = x[i + 1]
         dec = -max([t - s * xn for t, s in zip(bottom[i + 1], slope[i + 1])])
-        x[i] = min(fwd[i], max(xn + 2.0 * h[i] * dec, 0.0))
+        x[i] = min(fwd[i], max(xn + (gf if i == N - 1 else 2.0) * h[i] * dec, 0.0))
     return np.array(x)
 
 
@@ -779,7 +796,7 @@ class _Problem:
         sd0, sdd0, sdf, sddf = self.boundary
         point_caps = np.minimum(self.pts.l_cap, _order2_caps(self.limits, self.pts.coeffs)[0])
         cap = _below_cell_caps(np.minimum(l0, l_curv), self.pts.seg, point_caps)
-        sq = _bang_bang(self.limits, cfs, u, cap, sd0, sdf)
+        sq = _bang_bang(self.limits, cfs, u, cap, sd0, sdf, p.beta)
         if self.jerk:
             sq = self._jerk_filtered(u, sq, cap, alpha, cfs)
         # with jerk limits, no faster than a jerk-limited start (and stop) from the boundary

@@ -146,10 +146,11 @@ def test_a_window_qp_is_the_qp_with_the_other_unknowns_held():
 
 
 def test_a_local_refinement_is_solved_in_its_window(monkeypatch):
-    # the 400-waypoint walk's last refinement touches a few of its 800 cells (windows are
-    # used from 1000 cells; here from any size): its QP moves the unknowns of those cells
-    # and 4 on each side only.  Same limits by finite differences, and the motion is as
-    # fast as with whole QPs (1e-6) and within 1.05x TOPP-RA at 2000 points
+    # the 500-waypoint walk (1014 cells: windows are on by default) ends with refinements
+    # that touch a few cells: their QPs move the unknowns of those cells and 4 on each side
+    # only.  Against whole QPs (windows off): same limits by finite differences, and the
+    # motion as fast within 1e-5 (a window holds the other cells: 7.6e-6 longer here) and
+    # within 1.05x TOPP-RA at 2000 points
     from conftest import TOL, motion_ratios
 
     import jointtime
@@ -157,16 +158,17 @@ def test_a_local_refinement_is_solved_in_its_window(monkeypatch):
 
     robot = jointtime.load_robot("panda")
     rng = np.random.default_rng(0)
-    w = robot.random_waypoints(1, rng) + np.cumsum(rng.normal(scale=0.01, size=(400, 7)), axis=0)
+    w = robot.random_waypoints(1, rng) + np.cumsum(rng.normal(scale=0.01, size=(500, 7)), axis=0)
     limits = jointtime.Limits(robot.limits.velocity, robot.limits.acceleration)
     path = jointtime.JointPath.from_waypoints(w)
-    whole = retime(path, limits)  # 800 cells: every QP over the whole grid
-    assert whole.info.details["timings"]["window_solves"] == 0
-    monkeypatch.setattr(scp, "WINDOW_MIN_CELLS", 0)
     traj = retime(path, limits)
+    assert traj.info.details["grid_points"] - 1 >= scp.WINDOW_MIN_CELLS
     assert traj.info.details["timings"]["window_solves"] >= 1
+    monkeypatch.setattr(scp, "WINDOW_MIN_CELLS", 10**9)
+    whole = retime(path, limits)
+    assert whole.info.details["timings"]["window_solves"] == 0
     assert max(motion_ratios(traj, limits.velocity, limits.acceleration)) <= 1 + TOL["limit"]
-    assert traj.duration <= whole.duration * (1 + 1e-6)
+    assert traj.duration <= whole.duration * (1 + 1e-5)
     assert traj.duration <= 1.05 * retime(path, limits, "toppra", grid_points=2000).duration
 
 
@@ -202,3 +204,29 @@ def test_the_first_guess_is_below_the_speed_caps_inside_the_cells_next_to_each_n
         near = (seg == c - 1) | (seg == c)
         worst = max(worst, node_speed / cap[near].min())
     assert worst <= 1 + 1e-4, worst
+
+
+@pytest.mark.parametrize("method, lag", [("continuous", 0.25), ("discontinuous", 0.0)])
+def test_the_first_guess_leaves_a_resting_end_by_its_rest_ramp_law(method, lag):
+    # the rest ramp udot = c tau^beta held to the path acceleration alpha reaches
+    # udot^2 = alpha h / beta at its inner node; beyond it, at alpha, udot^2 = 2 alpha
+    # (dist - lag h): a quarter of the ramp behind the bang-bang for beta = 2/3, none for
+    # beta = 1/2.  On a line alpha is constant; the oracle takes it from the waypoints
+    # (unit-path speed of joint j: its share of the chord), not from the path's evaluation
+    import jointtime
+    from jointtime.scp import Options, _Problem, _UnitPath
+
+    robot = jointtime.load_robot("panda")
+    w = robot.random_waypoints(2, np.random.default_rng(5))
+    unit = _UnitPath(jointtime.JointPath.from_waypoints(w))
+    limits = jointtime.Limits(robot.limits.velocity, robot.limits.acceleration)
+    prob = _Problem(unit, limits.constraints, method, Options(), (0.0, 0.0, 0.0, 0.0))
+    x = prob.initial_x()
+    la, u = prob.param.profile(x).la, prob.param.u  # la: l at each cell's start (a ramp: its inner) node
+    alpha = np.min(robot.limits.acceleration / np.abs(w[1] - w[0]))
+    h = u[1] - u[0]  # the rest ramp at the start; the one at the end is as long
+    assert np.isclose(u[-1] - u[-2], h, rtol=1e-9)
+    start = np.exp(2 * la[1:11]) / (2 * alpha * (u[1:11] - lag * h))  # nodes 1 .. 10
+    end = np.exp(2 * la[-10:]) / (2 * alpha * (1.0 - u[-11:-1] - lag * h))  # nodes N-10 .. N-1
+    np.testing.assert_allclose(start, 1.0, rtol=1e-9)
+    np.testing.assert_allclose(end, 1.0, rtol=1e-9)
