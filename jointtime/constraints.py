@@ -107,6 +107,13 @@ class Coefficients:
         return _is_row(self.lo) and _is_row(self.hi) and bool(np.array_equal(self.lo[:1], -self.hi[:1]))
 
     @cached_property
+    def speed_ratio(self) -> np.ndarray:
+        """Order 1 with ``c = 0`` and ``lo = -hi``: ``max_j |a_j| / hi_j`` per point, so that the
+        worst ratio at speed ``udot`` is ``udot`` times it (no (P, m) pass per profile: the
+        dense check keeps these coefficients at its first-level samples)."""
+        return row_max(np.abs(self.a) * self._scales[0])
+
+    @cached_property
     def _scales(self):
         """``(1/hi, 1/lo, 1/up, -1/down, c is zero)``: ratios as products (one pass cheaper than
         divisions, and an infinite bound gives an exact 0)."""
@@ -940,16 +947,26 @@ def dense_check(path, law, limits: Sequence[Limit], points: int, cache: dict | N
         for i, (lim, cf) in enumerate(zip(limits, coeffs)):
             if cf is None:
                 cf = lim.coefficients(path, u)
-            v_all = values(lim.order, cf, sd, sdd, sddd)
-            true = _ratios_of(v_all, cf, shifted=False)
-            # no value at rest (c = 0): the shifted bounds are the true ones
-            shifted = true if cf.c_zero else _ratios_of(v_all, cf, shifted=True)
-            p, j = np.unravel_index(int(np.argmax(true)), true.shape)
-            if true[p, j] > best[lim.name][0]:
-                v = float(v_all[p, j])
-                best[lim.name] = (float(true[p, j]), int(j), float(u[p]), v,
-                                  float(cf.hi[p, j] if v >= 0 else cf.lo[p, j]))
-            out[i] = row_max(shifted).reshape(len(pieces), -1)
+            if lim.order == 1 and cf.c_zero and cf.symmetric:
+                # joint velocity: the worst ratio is udot max_j |q'_j| / v_j, with the max
+                # kept on the (cached) coefficients: no (P, m) pass per profile
+                with np.errstate(invalid="ignore", over="ignore"):
+                    worst = cf.speed_ratio * sd
+                    if not np.isfinite(worst.sum()):
+                        worst[~np.isfinite(worst)] = np.inf
+                p = int(np.argmax(worst))
+                j = int(np.argmax(np.abs(cf.a[p]) * cf._scales[0][p]))
+                r, v = float(worst[p]), float(cf.a[p, j] * sd[p])
+            else:
+                v_all = values(lim.order, cf, sd, sdd, sddd)
+                true = _ratios_of(v_all, cf, shifted=False)
+                # no value at rest (c = 0): the shifted bounds are the true ones
+                worst = row_max(true if cf.c_zero else _ratios_of(v_all, cf, shifted=True))
+                p, j = np.unravel_index(int(np.argmax(true)), true.shape)
+                r, v = float(true[p, j]), float(v_all[p, j])
+            if r > best[lim.name][0]:
+                best[lim.name] = (r, int(j), float(u[p]), v, float(cf.hi[p, j] if v >= 0 else cf.lo[p, j]))
+            out[i] = worst.reshape(len(pieces), -1)
         return out, tau.reshape(len(pieces), -1)
 
     for lo in range(0, n, per):

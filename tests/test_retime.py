@@ -36,6 +36,19 @@ def test_limits_hold_at_a_dense_sampling(cases):
     assert worst <= 1 + TOL["limit"]
 
 
+def test_the_reported_limit_ratios_are_what_an_independent_sampling_finds(cases):
+    # info.details["check"] (the final gate's dense check, per limit) against the time
+    # sampling of motion_ratios: never below it (a check that misses a peak, or a wrong
+    # joint's ratio, would be), and above it by at most what falls between its instants
+    for rb, _, tr, _ in cases[:12]:
+        check = tr.info.details["check"]
+        rv, ra = motion_ratios(tr, rb.limits.velocity, rb.limits.acceleration)
+        for name, sampled in (("velocity", rv), ("acceleration", ra)):
+            assert sampled * (1 - 1e-7) <= check[name] <= sampled + 1e-4, (name, check[name], sampled)
+    worst = tr.dense_check()
+    assert np.isclose(abs(worst.value) / abs(worst.bound), worst.worst, rtol=1e-12)
+
+
 def test_acceleration_is_continuous_and_zero_at_rest(cases):
     for robot, _, traj, _ in cases:
         jump = acceleration_change(traj, dt=1e-4, samples=TOL["samples"]) / robot.limits.acceleration
