@@ -913,15 +913,19 @@ def dense_check(path, law, limits: Sequence[Limit], points: int, cache: dict | N
     locates a peak between samples to a fraction of the spacing.  The limits are
     conditions on ``(u, udot(u), uddot(u))`` alone, so no time inversion is needed.
 
-    ``cache`` (a dict kept by the caller) holds the limits' coefficients at the
-    first-level samples, which depend on the time law's nodes only: the SCP
-    checks many profiles on one grid (beyond :data:`CACHE_ALL_SAMPLES` samples, limits
-    whose ``cache_coefficients`` is False, the joint limits, are recomputed
-    instead).  Memory stays flat in chunks of ``chunk`` samples.
+    ``cache`` (a dict kept by the caller for one path and one list of limits) holds the
+    limits' coefficients at the first-level samples, which depend on the time law's
+    nodes only: the SCP checks many profiles on one grid, and retime's final gate the
+    last of them (beyond :data:`CACHE_ALL_SAMPLES` samples, limits whose
+    ``cache_coefficients`` is False, the joint limits, are recomputed instead).  A law
+    with other nodes empties it.  Memory stays flat in chunks of ``chunk`` samples.
     """
     path = path if isinstance(path, SamePoints) else SamePoints(path)
     cell, t0, w = _pieces(law, np.asarray(path.knots_u, dtype=float))
     nodes = np.asarray(law.u, dtype=float)
+    if cache is not None and not (len(cache) and np.array_equal(cache.get("nodes"), nodes)):
+        cache.clear()
+        cache["nodes"] = nodes.copy()
     n = len(cell)
     f = np.linspace(0.0, 1.0, points)
     mz = max(points // 2, 2)

@@ -12,7 +12,7 @@ from .errors import InfeasibleError, InvalidInputError, SolverError
 from .limits import Limits
 from .path import JointPath, as_path
 from . import constraints as cons
-from .trajectory import Trajectory, TrajectoryInfo, as_constraints
+from .trajectory import DENSE_POINTS, Trajectory, TrajectoryInfo, as_constraints
 
 METHODS = ("continuous", "discontinuous", "toppra")
 _OPTION_NAMES = {f.name for f in dataclasses.fields(scp.Options)}
@@ -148,17 +148,19 @@ def _check_boundary_direction(path: JointPath, limits, bc) -> None:
                 )
 
 
-def _verify(traj: Trajectory, bc, check_limits: bool) -> dict:
+def _verify(traj: Trajectory, bc, check_limits: bool, samples: dict | None = None) -> dict:
     """The last gate: finite, boundary states met, limits held on a dense sampling.
 
     Returns the check's figures (stored in ``info.details["check"]``); raises
-    :class:`SolverError` for a trajectory that must not be returned.
+    :class:`SolverError` for a trajectory that must not be returned.  ``samples``: the
+    SCP's dense-check cache, the limits' coefficients at the samples of this law's nodes
+    (its checks ran on the same path and density), used instead of computed again.
     """
     method = traj.info.method
     T = traj.duration
     if not (np.isfinite(T) and T > 0):
         raise SolverError(f"{method}: the solver returned a motion of duration {T!r}")
-    check = traj.dense_check()
+    check = cons.dense_check(traj.path, traj.law, traj.constraints, DENSE_POINTS, samples)
     if not check.finite:
         raise SolverError(f"{method}: the solver returned non-finite joint velocities or accelerations")
     if check_limits and check.worst > 1 + LIMIT_TOL:
@@ -318,13 +320,13 @@ def retime(
         raise InvalidInputError(f"grading must be in (1, 4], got {opts.grading}")
     scp.check_boundary(path, constraints, bc)
     _check_boundary_direction(path, constraints, bc)
-    profile, sinfo = scp.solve(path, constraints, method, opts, (bc[0], bc[1], bc[2], bc[3]))
+    profile, sinfo, samples = scp.solve(path, constraints, method, opts, (bc[0], bc[1], bc[2], bc[3]))
     details = dataclasses.asdict(sinfo)
     info = TrajectoryInfo(
         method, sinfo.status, sinfo.iterations, sinfo.history, time.perf_counter() - t0,
         sinfo.durations, details,
     )
     traj = Trajectory(path, profile, limits, info)
-    details["check"] = _verify(traj, bc, check_limits=True)
+    details["check"] = _verify(traj, bc, check_limits=True, samples=samples)
     traj.info = dataclasses.replace(info, solve_time=time.perf_counter() - t0)  # checks included
     return traj

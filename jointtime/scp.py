@@ -472,6 +472,7 @@ class _Problem:
 
     def __init__(self, path: _UnitPath, limits, method: str, opts: Options, boundary):
         sd0, sdd0, sdf, sddf = boundary
+        self.unit = path
         path = cons.SamePoints(path)  # the limits share path evaluations at the same samples
         self.path, self.limits, self.opts, self.boundary = path, limits, opts, boundary
         self.jerk = any(lim.order == 3 for lim in limits)  # order-3 (jerk-like) limits present
@@ -522,7 +523,7 @@ class _Problem:
         self.A, self.b = self.param.equalities()
         self.Lq, self.lcq, self.wq = self.param.time_quadrature()
         self.l_reach = self._reachable_speed()
-        self._dense_cache: dict = {}
+        self.dense_samples: dict = {}  # cons.dense_check's cache, shared with retime's gate
         # every cell's bounds relative to the limits (refinement lowers them).  With a moving
         # end no uniform slow-down can take back an excess between the sample points, so
         # the bounds start ``headroom`` (refine_above) inside the limits, as much as the
@@ -875,13 +876,15 @@ class _Problem:
     def dense_check(self, profile: ExponentialProfile, points: int | None = None):
         """Per cell: worst shifted ratio (n_limits, N), overall worst (N,), ``tau`` of the worst (N,).
 
-        ``points`` per piece (default ``opts.check_points``)."""
+        ``points`` per piece (default ``opts.check_points``).  The check runs on the given
+        path and the profile in its units, as retime's final gate does (``tau`` comes back
+        in the SCP's): the coefficients kept at the first-level samples
+        (:attr:`dense_samples`) then serve the gate too."""
         points = self.opts.check_points if points is None else points
-        # the coefficients of limits that ask for it (cache_coefficients: torque, whose RNEA
-        # is costly) are kept at the first-level samples every iterate is checked with; the
-        # denser sampling of a converged iterate is rarer and is not kept
-        cache = self._dense_cache if points == self.opts.check_points else None
-        chk = cons.dense_check(self.path, profile, self.limits, points, cache)
+        # the limits' coefficients at the first-level samples every iterate is checked with
+        # are kept; a sampling of another density (a check_points below the gate's) is not
+        cache = self.dense_samples if points == self.opts.check_points else None
+        chk = cons.dense_check(self.unit.base, _to_path_units(profile, self.unit), self.limits, points, cache)
         first = np.r_[0, np.flatnonzero(np.diff(chk.piece_cell)) + 1]
         per = np.maximum.reduceat(chk.piece_worst, first, axis=1)
         piece_all = chk.piece_worst.max(axis=0)
@@ -889,7 +892,7 @@ class _Problem:
         cells = chk.piece_cell[first]
         hit = np.flatnonzero(piece_all >= worst[np.searchsorted(cells, chk.piece_cell)])
         _, pick = np.unique(chk.piece_cell[hit], return_index=True)
-        tau = chk.piece_tau[hit[pick]]
+        tau = chk.piece_tau[hit[pick]] / self.unit.L
         return per, worst, tau
 
 
@@ -1301,7 +1304,8 @@ def _refine(st: _State, prob: _Problem, refine_above: float, points: int) -> boo
 
 
 def solve(path, limits, method: str, opts: Options, boundary) -> tuple:
-    """Run the SCP; returns ``(profile, ScpInfo)``.
+    """Run the SCP; returns ``(profile, ScpInfo, dense_samples)``, the last the dense
+    checks' cache (:func:`jointtime.constraints.dense_check`) for retime's final gate.
 
     ``limits`` is a sequence of limit objects (:mod:`jointtime.constraints`);
     ``boundary = (udot_0, uddot_0, udot_f, uddot_f)`` in the path's parameter, already
@@ -1428,4 +1432,4 @@ def solve(path, limits, method: str, opts: Options, boundary) -> tuple:
                  "elastic_iterations": st.elastic_iterations},
         phases=tuple(st.phases),
     )
-    return profile, info
+    return profile, info, prob.dense_samples

@@ -86,6 +86,15 @@ def test_limit_ratio_reports_torque(torque_cases):
     assert r["torque"] == pytest.approx(want, rel=1e-9)
 
 
+def test_the_gate_reports_what_a_check_of_its_own_finds(torque_cases):
+    # retime's gate reuses the SCP's coefficients at the samples of the law's nodes (RNEA
+    # for torque); the public dense check recomputes every one: the same figures, bit for bit
+    for robot, path, tau, lim, traj, _ in torque_cases[:3]:
+        fresh = traj.dense_check()
+        assert traj.info.details["check"] == {**fresh.ratios, "samples": fresh.samples}
+        assert fresh.ratios["torque"] <= 1 + TOL["limit"]
+
+
 def test_gravity_beyond_the_limit_is_infeasible():
     # the Panda's shoulder holds about 30 N m against gravity in most poses; 5 N m cannot
     path = random_path(PANDA, seed=9, n_min=3)
