@@ -593,12 +593,17 @@ class _Problem:
         reach = np.where(np.isfinite(reach), reach, 0.0)
         return np.clip(reach, self.opts.ramp_fraction, RAMP_CAP), j
 
+    @functools.cached_property
+    def node_coeffs(self) -> list:
+        """Every limit's coefficients at the grid nodes (the reachable speed and the first
+        guess both read them; torque's are an RNEA pass over the nodes)."""
+        return [lim.coefficients(self.path, self.param.u) for lim in self.limits]
+
     def _reachable_speed(self) -> float:
         """``log`` of a path speed the motion cannot exceed, times e (a finite cap where the
         order-1 limits leave ``udot`` unbounded): ``udot^2 <= udot_0^2 + udot_f^2 + 2 alpha L``
         with ``alpha`` the largest path acceleration the order-2 limits allow anywhere on the grid."""
-        u = self.param.u
-        cfs = [lim.coefficients(self.path, u) for lim in self.limits]
+        cfs = self.node_coeffs
         _, alpha = _order2_caps(self.limits, cfs)
         alpha = alpha[np.isfinite(alpha)]
         sd0, _, sdf, _ = self.boundary
@@ -791,7 +796,7 @@ class _Problem:
         """
         p = self.param
         u = p.u
-        cfs = [lim.coefficients(self.path, u) for lim in self.limits]
+        cfs = self.node_coeffs
         l0 = np.minimum(_order1_cap(self.limits, cfs), self.l_reach)
         l_curv, alpha = _order2_caps(self.limits, cfs)
         sd0, sdd0, sdf, sddf = self.boundary
