@@ -158,7 +158,9 @@ class Trajectory:
         seen from both sides), plus a zoom around each piece's worst sample.
         The limits are conditions on ``(u, udot(u), uddot(u))`` alone, so no
         time inversion is needed and the check is cheap.  :func:`jointtime.retime`
-        runs it on every trajectory it returns.  See
+        runs the same check on every trajectory it returns (with the limits'
+        coefficients at the first-level samples its SCP already computed: the same
+        figures, see ``tests/test_torque.py``).  See
         :func:`jointtime.constraints.dense_check`.
         """
         return cons.dense_check(self.path, self.law, self.constraints, points)
