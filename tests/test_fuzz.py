@@ -521,7 +521,7 @@ def test_stress_10000_cases():
 @pytest.mark.stress
 def test_10000_waypoints_on_the_panda():
     """A planner's dense output (random walk, 0.01 rad steps): valid, within 60 s and 1.2 GB
-    (README: 6.8 s and 0.45 GB alone on a 2-core machine; the margin is for a loaded
+    (README: 6.0 s and 0.46 GB alone on a 2-core machine; the margin is for a loaded
     one, and for ``ru_maxrss``, which here includes the test session's own memory)."""
     import resource
 
