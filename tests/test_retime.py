@@ -45,8 +45,8 @@ def test_the_reported_limit_ratios_are_what_an_independent_sampling_finds(cases)
         rv, ra = motion_ratios(tr, rb.limits.velocity, rb.limits.acceleration)
         for name, sampled in (("velocity", rv), ("acceleration", ra)):
             assert sampled * (1 - 1e-7) <= check[name] <= sampled + 1e-4, (name, check[name], sampled)
-    worst = tr.dense_check()
-    assert np.isclose(abs(worst.value) / abs(worst.bound), worst.worst, rtol=1e-12)
+        worst = tr.dense_check()  # and the worst sample's value and bound give its ratio
+        assert np.isclose(abs(worst.value) / abs(worst.bound), worst.worst, rtol=1e-12)
 
 
 def test_acceleration_is_continuous_and_zero_at_rest(cases):
