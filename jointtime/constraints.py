@@ -396,6 +396,17 @@ def speed_caps(cf: Coefficients) -> tuple[np.ndarray, np.ndarray]:
     return l_curv, alpha
 
 
+def jerk_speed_cap(cf: Coefficients) -> np.ndarray:
+    """For an order-3 limit: ``log udot`` at which it binds with ``k = k' = 0``.
+
+    Without path acceleration and its change the value is ``udot^3 e + c`` (for joint
+    jerk ``e = q^(3)``, the path's own change of curvature), so ``udot^3 <= bound / |e|``.
+    """
+    with np.errstate(divide="ignore", invalid="ignore"):
+        side = np.where(cf.e > 0, cf.up, cf.down)
+        return np.log(row_min(np.where(np.abs(cf.e) > _TINY, side / np.abs(cf.e), np.inf))) / 3.0
+
+
 def check_statically_feasible(limit: Limit, cf: Coefficients, u: np.ndarray, scale: float = 1.0,
                               u0: float = 0.0) -> None:
     """Raise :class:`InfeasibleError` where the value at rest (``c``, e.g. gravity) is not strictly

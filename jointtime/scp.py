@@ -178,6 +178,16 @@ def _order2_caps(limits, coeffs):
     return l_curv, alpha
 
 
+def _curvature_cap(limits, coeffs) -> np.ndarray:
+    """``log`` of the largest path speed at which the path's curvature alone (``k = 0``, and
+    ``k' = 0`` for order 3) keeps every order-2 and order-3 limit, at the points of ``coeffs``."""
+    out = _order2_caps(limits, coeffs)[0]
+    for lim, cf in zip(limits, coeffs):
+        if lim.order == 3:
+            out = np.minimum(out, cons.jerk_speed_cap(cf))
+    return out
+
+
 def _order1_cap(limits, coeffs) -> np.ndarray:
     """``log`` of the largest path speed the order-1 limits allow at each point (+inf if none)."""
     out = np.inf
@@ -773,7 +783,14 @@ class _Problem:
         (with jerk limits averaged in time, :meth:`_jerk_filtered`).
 
         The caps are the order-1 limits and the speed at which the path's
-        curvature alone uses an order-2 limit (``k = 0``); :func:`_bang_bang`
+        curvature alone uses an order-2 limit (``k = 0``) or an order-3 one (``k = k'
+        = 0``: joint jerk ``q^(3) udot^3``, :func:`jointtime.constraints.jerk_speed_cap`).
+        Without the last, at a hundredth of libfranka's jerk, the guess had broken the
+        jerk limit a median 4.9x (12x at worst) at the sample points of a 250-waypoint
+        walk, its first QP came out 8.5x slower than the optimum and eq. (28) had to
+        run first; with it, Panda walks of 50 to 1000 waypoints take 8-20 SCP iterations
+        instead of 17-25 and 0.26-0.38x the wall time, durations -3.7e-4 .. +4.2e-4
+        (small paths, with less change of curvature, are unchanged).  :func:`_bang_bang`
         accelerates from the start and decelerates into the end (and into every
         dip of the caps) as hard as the order-2 limits allow at the nodes; ``k``
         is the log-derivative.  It is only the point the first QP linearises
@@ -798,9 +815,10 @@ class _Problem:
         u = p.u
         cfs = self.node_coeffs
         l0 = np.minimum(_order1_cap(self.limits, cfs), self.l_reach)
-        l_curv, alpha = _order2_caps(self.limits, cfs)
+        _, alpha = _order2_caps(self.limits, cfs)
+        l_curv = _curvature_cap(self.limits, cfs)
         sd0, sdd0, sdf, sddf = self.boundary
-        point_caps = np.minimum(self.pts.l_cap, _order2_caps(self.limits, self.pts.coeffs)[0])
+        point_caps = np.minimum(self.pts.l_cap, _curvature_cap(self.limits, self.pts.coeffs))
         cap = _below_cell_caps(np.minimum(l0, l_curv), self.pts.seg, point_caps)
         sq = _bang_bang(self.limits, cfs, u, cap, sd0, sdf, p.beta)
         if self.jerk:

@@ -369,3 +369,29 @@ def test_a_velocity_peak_in_a_piece_where_the_jerk_binds_is_seen():
     traj = retime(path, lim)
     t = np.linspace(0.0, traj.duration, 200_001)
     assert (np.abs(traj(t, 1)) / lim.velocity).max() <= 1 + 1e-6
+
+
+def test_the_first_guess_is_below_the_speed_at_which_the_path_alone_uses_the_jerk_limit():
+    # with k = k' = 0 the joint jerk is q''' udot^3: a guess faster than
+    # (j / |q'''|)^(1/3) breaks the jerk limit whatever the SCP does with k.  On a random
+    # walk at a hundredth of libfranka's jerk the guess's node speeds must stay below that
+    # cap at the sample points of both cells next to each node.  Oracle: q''' by central
+    # differences of the path's positions, the node speed from the guess's l
+    from jointtime.scp import Options, _Problem, _UnitPath
+
+    robot = jointtime.load_robot("panda")
+    rng = np.random.default_rng(3)
+    w = robot.random_waypoints(1, rng) + np.cumsum(rng.normal(scale=0.01, size=(60, 7)), axis=0)
+    unit = _UnitPath(JointPath.from_waypoints(w))
+    limits = Limits(robot.limits.velocity, robot.limits.acceleration, jerk=0.01 * FRANKA_JERK)
+    prob = _Problem(unit, limits.constraints, "continuous", Options(segments=120), (0.0, 0.0, 0.0, 0.0))
+    l_node = prob.param.profile(prob.initial_x()).la
+    u, seg = prob.pts.u, prob.pts.seg
+    d = 1e-4
+    mid = np.clip(u, 2 * d, 1.0 - 2 * d)
+    q3 = (unit(mid + 2 * d) - 2 * unit(mid + d) + 2 * unit(mid - d) - unit(mid - 2 * d)) / (2 * d**3)
+    with np.errstate(divide="ignore"):
+        cap = np.min((0.01 * FRANKA_JERK / np.abs(q3)) ** (1.0 / 3.0), axis=1)
+    exp = prob.param.kind == 0
+    worst = max(np.exp(l_node[c]) / cap[(seg == c - 1) | (seg == c)].min() for c in np.flatnonzero(exp[1:-1]) + 1)
+    assert worst <= 1 + 1e-3, worst
