@@ -92,8 +92,10 @@ class Options:
         Cells whose dense check exceeds a limit by more than ``refine_above``
         (relative) get a new sample point at their worst instant and their
         bounds tightened by the excess; the SCP continues, at most
-        ``max_refinements`` times.  What remains (at most
-        ``refine_above`` after the last round) is removed by scaling the whole
+        ``max_refinements`` times at iterates that have not converged and as many
+        again at converged ones (the last rounds are the converged iterate's, whatever
+        the moving ones used).  What remains (at most ``refine_above`` after the last
+        round, unless those rounds too run out) is removed by scaling the whole
         profile down, which costs at most that fraction of duration.
     settle_tol : float
         The dense check and refinement wait for an iterate whose objective
@@ -1409,7 +1411,12 @@ def solve(path, limits, method: str, opts: Options, boundary) -> tuple:
         # a converged iterate is checked as densely as retime's final gate will
         # check it, so that the gate finds nothing the refinement could still fix
         points = gate_points if converged else opts.check_points
-        if st.feasible and settled and st.refinements < opts.max_refinements and _refine(st, prob, refine_above, points):
+        # rounds at iterates still moving stop at max_refinements; a converged iterate may
+        # use as many again.  With one budget, a jerk-limited walk spent it on the peaks of
+        # iterates that crawled on, and its converged iterate, 1.9 % over the acceleration
+        # limit, was slowed down uniformly by 0.94 % (refine_above promises 1e-4)
+        budget = opts.max_refinements * (2 if converged else 1)
+        if st.feasible and settled and st.refinements < budget and _refine(st, prob, refine_above, points):
             continue  # 4. refined: the iterate is no longer feasible at the new points
         if not converged:  # 5. decide
             continue

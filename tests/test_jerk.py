@@ -395,3 +395,23 @@ def test_the_first_guess_is_below_the_speed_at_which_the_path_alone_uses_the_jer
     exp = prob.param.kind == 0
     worst = max(np.exp(l_node[c]) / cap[(seg == c - 1) | (seg == c)].min() for c in np.flatnonzero(exp[1:-1]) + 1)
     assert worst <= 1 + 1e-3, worst
+
+
+def test_a_converged_iterate_is_refined_even_after_the_rounds_of_the_moving_ones():
+    # at a tenth of libfranka's jerk this 50-waypoint walk's iterates crawl for 20
+    # iterations and each settled one took a refinement round: with one budget of 8 its
+    # converged iterate was left 1.9 % over the acceleration limit, and the uniform
+    # slow-down cost 0.94 %.  The converged iterate has rounds of its own: the motion is as
+    # fast as with a budget five times larger (1e-4), the slow-down within refine_above,
+    # and the limits hold by finite differences
+    rng = np.random.default_rng(0)
+    w = PANDA.random_waypoints(1, rng) + np.cumsum(rng.normal(scale=0.01, size=(50, 7)), axis=0)
+    path = JointPath.from_waypoints(w)
+    jmax = 0.1 * FRANKA_JERK
+    lim = Limits(PANDA.limits.velocity, PANDA.limits.acceleration, jerk=jmax)
+    traj = retime(path, lim)
+    roomy = retime(path, lim, max_refinements=40)
+    assert traj.duration <= roomy.duration * (1 + 1e-4), (traj.duration, roomy.duration)
+    assert traj.info.details["scaled_by"] >= (1 + 1e-4) ** -0.5
+    assert jerk_ratio_by_finite_differences(traj, jmax) <= 1 + JERK_TOL
+    assert max(motion_ratios(traj, PANDA.limits.velocity, PANDA.limits.acceleration)) <= 1 + TOL["limit"]
