@@ -73,7 +73,7 @@ def demo(out: Path, robot_name: str = "panda") -> dict:
 COMPARISONS = ("paper_figures", "head_to_head", "benchmark", "scaling", "grid_study")
 #: run by ``jointtime compare --all`` as well: the later issues' studies; ``jerk`` needs the
 #: ``compare`` extra (copp-py), ``planners`` the ``roboplan`` one, ``batch_throughput`` ``dask``
-EXTRA_COMPARISONS = ("moving_ends", "torque", "jerk", "double_s", "planners", "batch_throughput")
+EXTRA_COMPARISONS = ("moving_ends", "torque", "jerk", "jerk_walks", "double_s", "planners", "batch_throughput")
 
 
 def comparisons_dir() -> Path:
