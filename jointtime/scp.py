@@ -180,10 +180,10 @@ def _order2_caps(limits, coeffs):
     return l_curv, alpha
 
 
-def _curvature_cap(limits, coeffs) -> np.ndarray:
-    """``log`` of the largest path speed at which the path's curvature alone (``k = 0``, and
-    ``k' = 0`` for order 3) keeps every order-2 and order-3 limit, at the points of ``coeffs``."""
-    out = _order2_caps(limits, coeffs)[0]
+def _order3_cap(limits, coeffs) -> np.ndarray:
+    """``log`` of the largest path speed at which the path's change of curvature alone
+    (``k = k' = 0``) keeps every order-3 limit, at the points of ``coeffs`` (+inf if none)."""
+    out = np.full(len(coeffs[0]), np.inf)
     for lim, cf in zip(limits, coeffs):
         if lim.order == 3:
             out = np.minimum(out, cons.jerk_speed_cap(cf))
@@ -818,10 +818,11 @@ class _Problem:
         u = p.u
         cfs = self.node_coeffs
         l0 = np.minimum(_order1_cap(self.limits, cfs), self.l_reach)
-        _, alpha = _order2_caps(self.limits, cfs)
-        l_curv = _curvature_cap(self.limits, cfs)
+        l_curv, alpha = _order2_caps(self.limits, cfs)
+        l_curv = np.minimum(l_curv, _order3_cap(self.limits, cfs))
         sd0, sdd0, sdf, sddf = self.boundary
-        point_caps = np.minimum(self.pts.l_cap, _curvature_cap(self.limits, self.pts.coeffs))
+        point_caps = np.minimum(self.pts.l_cap, np.minimum(_order2_caps(self.limits, self.pts.coeffs)[0],
+                                                           _order3_cap(self.limits, self.pts.coeffs)))
         cap = _below_cell_caps(np.minimum(l0, l_curv), self.pts.seg, point_caps)
         sq = _bang_bang(self.limits, cfs, u, cap, sd0, sdf, p.beta)
         if self.jerk:
