@@ -65,6 +65,11 @@ def parse_args(description: str, argv=None, extra=None) -> argparse.Namespace:
     return args
 
 
+def comma_list(kind):
+    """An argparse ``type``: ``"1,0.1"`` as a tuple of ``kind`` (for ``--levels``, ``--segments``)."""
+    return lambda text: tuple(kind(x) for x in text.split(","))
+
+
 def command_line(script: str, argv) -> str:
     """The command that reproduces an output, as written into the markdown files."""
     return " ".join(["python", f"comparisons/{script}", *map(shlex.quote, argv)])

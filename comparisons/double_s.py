@@ -21,7 +21,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
-from common import parse_args, provenance, write_json, write_text
+from common import comma_list, parse_args, provenance, write_json, write_text
 
 import jointtime
 from jointtime import JointPath, JointtimeError, Limits, retime
@@ -48,16 +48,15 @@ def lines(n_long: int, n_short: int):
 
 def main(argv=None) -> int:
     def extra(p):
-        p.add_argument("--levels", default=",".join(f"{x:g}" for x in LEVELS),
+        p.add_argument("--levels", type=comma_list(float), default=LEVELS,
                        help="jerk levels, x libfranka's (comma-separated)")
-        p.add_argument("--segments", default=",".join(map(str, SEGMENTS)),
+        p.add_argument("--segments", type=comma_list(int), default=SEGMENTS,
                        help="grid segments to run (comma-separated)")
         p.add_argument("--copp", action="store_true",
                        help="also COPP's TOPP3-SOCP at 1000 stations (jerk.py's set-up; the compare extra)")
 
     args = parse_args(__doc__.splitlines()[0], argv, extra)
-    levels = tuple(float(x) for x in args.levels.split(","))
-    segments = tuple(int(x) for x in args.segments.split(","))
+    levels, segments = args.levels, args.segments
     rb, pairs = lines(*((2, 1) if args.quick else (6, 4)))
     rows = []
     for i, (q0, q1) in enumerate(pairs):

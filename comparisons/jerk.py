@@ -43,7 +43,7 @@ from __future__ import annotations
 import time
 
 import numpy as np
-from common import md_table, parse_args, provenance, robot, timed, write_json, write_text
+from common import comma_list, md_table, parse_args, provenance, robot, timed, write_json, write_text
 
 import jointtime
 from jointtime import JointPath, Limits, retime
@@ -341,14 +341,14 @@ def main(argv=None) -> int:
         p.add_argument("--paths", type=int, default=50, help="random waypoint paths")
         p.add_argument("--short", type=int, default=10, help="short motions (1e-4..1e-2 rad per joint)")
         p.add_argument("--no-copp1000", action="store_true", help="skip COPP at 1000 stations")
-        p.add_argument("--levels", default=",".join(f"{x:g}" for x in LEVELS),
+        p.add_argument("--levels", type=comma_list(float), default=LEVELS,
                        help="jerk levels, x libfranka's (comma-separated)")
         p.add_argument("--segments", type=int, default=None,
                        help="jointtime's segments with jerk limits (default: retime's)")
 
     args = parse_args(__doc__.splitlines()[0], argv, extra)
     n_random, n_short = (3, 1) if args.quick else (args.paths, args.short)
-    levels = tuple(float(x) for x in args.levels.split(","))
+    levels = args.levels
     options = {} if args.segments is None else {"segments": args.segments}
     rb = robot("panda")
     jerk0 = panda_jerk(rb)

@@ -30,7 +30,8 @@ LEVELS = (1.0, 0.1, 0.01)
 def run(sizes, seeds, levels):
     rb = robot("panda")
     j0 = panda_jerk(rb)
-    timed(jointtime.retime, *walk(20, 0)[::2])  # untimed warm-up
+    warm, _, warm_path = walk(20, 0)
+    timed(jointtime.retime, warm_path, warm)  # untimed warm-up
     rows = []
     for n in sizes:
         for seed in seeds:
@@ -47,10 +48,11 @@ def run(sizes, seeds, levels):
                     row["error"] = f"{type(traj).__name__}: {traj}"
                 else:
                     d = traj.info.details
+                    t, v, a, j = ours_kinematics(traj)
                     row.update(duration=traj.duration, over_toppra=traj.duration / ref,
                                iterations=traj.info.iterations, qp_solves=d["timings"]["qp_solves"],
                                refinements=d["refinements"], scaled_by=d["scaled_by"],
-                               ratios=ratios(lim, *ours_kinematics(traj)[1:], ours_kinematics(traj)[0]))
+                               ratios=ratios(lim, v, a, j, t))
                 rows.append(row)
                 print(f"walk {n:5d} seed {seed} jerk x{level:g}: {row.get('iterations')} its, "
                       f"{best:6.2f} s, T/TOPP-RA {row.get('over_toppra', float('nan')):.4f}", flush=True)

@@ -934,7 +934,7 @@ def dense_check(path, law, limits: Sequence[Limit], points: int, cache: dict | N
     path = path if isinstance(path, SamePoints) else SamePoints(path)
     cell, t0, w = _pieces(law, np.asarray(path.knots_u, dtype=float))
     nodes = np.asarray(law.u, dtype=float)
-    if cache is not None and not (len(cache) and np.array_equal(cache.get("nodes"), nodes)):
+    if cache is not None and not np.array_equal(cache.get("nodes"), nodes):
         cache.clear()
         cache["nodes"] = nodes.copy()
     n = len(cell)

@@ -792,7 +792,7 @@ class _Problem:
         walk, its first QP came out 8.5x slower than the optimum and eq. (28) had to
         run first; with it, Panda walks of 50, 250 and 1000 waypoints (two seeds,
         ``comparisons/jerk_walks.py``) take 8-20 SCP iterations instead of 17-26 and
-        0.16-0.58x the wall time (0.22x in all), durations -3.7e-4 .. +9.3e-4 (small
+        0.15-0.55x the wall time (0.21x in all), durations -3.7e-4 .. +9.3e-4 (small
         paths, with less change of curvature, are unchanged).  :func:`_bang_bang`
         accelerates from the start and decelerates into the end (and into every
         dip of the caps) as hard as the order-2 limits allow at the nodes; ``k``
