@@ -35,9 +35,11 @@ uniform slow-down remove a residual excess below ``refine_above``.
 
 from __future__ import annotations
 
+import collections
 import ctypes
 import dataclasses
 import functools
+import threading
 import time
 from dataclasses import dataclass, field
 
@@ -479,6 +481,94 @@ def _stack_rows(a: sp.csr_matrix, b: sp.csr_matrix) -> sp.csr_matrix:
                           np.r_[a.indptr, b.indptr[1:] + n]), shape=(a.shape[0] + b.shape[0], a.shape[1]))
 
 
+def _sample_maps(param: Parametrization, seg: np.ndarray, tau: np.ndarray, jerk: bool) -> tuple:
+    """``(L, lc, K, kc, D, dc)``: the affine maps from ``x`` to ``l``, ``k`` and ``k'`` at the points."""
+    L, lc, K, kc = param.maps(seg, tau)
+    if jerk:
+        D, dc = param.slope_map(seg, tau)
+    else:  # k' = dk/du enters the order-3 rows only
+        D, dc = sp.csr_matrix((len(seg), param.nx)), np.zeros(len(seg))
+    return L, lc, K, kc, D, dc
+
+
+def _initial_samples(p: Parametrization, n: int, jerk: bool):
+    """Sample points ``(seg, tau)``, cell by cell: the start node and ``n`` (``interior_points``)
+    evenly spaced inside each exponential cell (the end node too where the next cell is
+    not one, without continuity, or with jerk limits), distances 1 .. 0.01 of a ramp
+    from its resting end."""
+    cells = np.arange(p.N)
+    exp = p.kind == EXP
+    nxt_exp = np.r_[exp[1:], False]
+    # a node's sample serves both cells where the limited quantity is continuous
+    # there; it is not where k jumps ("discontinuous") or k' jumps (jerk, order 3:
+    # the jerk has a one-sided value at each end of every cell)
+    one_sided = not p.continuous or jerk
+    ends = exp & (True if one_sided else ~nxt_exp)
+    d = np.array([1.0, 0.75, 0.5, 0.25, 0.1, 0.01])  # ramps: 0 itself is trivially feasible
+    groups = [(cells[exp], np.arange(n + 1) / (n + 1)),
+              (cells[ends], np.ones(1)),
+              (cells[p.kind == RAMP_START], d),
+              (cells[p.kind == RAMP_END], 1.0 - d)]
+    seg = np.concatenate([np.repeat(c, len(f)) for c, f in groups])
+    frac = np.concatenate([np.tile(f, len(c)) for c, f in groups])
+    order = np.argsort(seg, kind="stable")  # cell by cell, each group's order kept
+    seg, frac = seg[order], frac[order]
+    return seg, frac * p.h[seg]
+
+
+@dataclass(frozen=True)
+class _GridData:
+    """What one problem needs that depends on its grid alone (not on the path or the limits):
+    the parametrization, its equalities, the time quadrature and its Gram pattern, the
+    initial sample points and their maps.  Shared, read-only, by problems on one grid."""
+
+    param: Parametrization
+    A: sp.csr_matrix
+    b: np.ndarray
+    Lq: sp.csr_matrix
+    lcq: np.ndarray
+    wq: np.ndarray
+    gram: "_WeightedGram"
+    seg: np.ndarray
+    tau: np.ndarray
+    maps: tuple
+
+
+GRID_CACHE_SIZE = 8  # grids kept (a planner retimes many paths on one grid: rest to rest, no jerk)
+GRID_CACHE_CELLS = 2_000  # larger grids are not kept (their set-up is a small part of a solve)
+_grid_cache: collections.OrderedDict = collections.OrderedDict()
+_grid_lock = threading.Lock()
+
+
+def _grid_data(grid: np.ndarray, method: str, boundary, interior_points: int, jerk: bool) -> _GridData:
+    """:class:`_GridData` for one grid, from a small cache of recent grids.
+
+    Rest to rest without jerk limits the grid is the same for every path (the unit
+    path's ``[0, 1]``, graded by the options alone), and building these took about a
+    tenth of a call on small paths.
+    """
+    key = (grid.tobytes(), method, tuple(float(b) for b in boundary), int(interior_points), bool(jerk))
+    with _grid_lock:
+        hit = _grid_cache.get(key)
+        if hit is not None:
+            _grid_cache.move_to_end(key)
+            return hit
+    param = Parametrization(grid, method, boundary)
+    A, b = param.equalities()
+    Lq, lcq, wq = param.time_quadrature()
+    seg, tau = _initial_samples(param, interior_points, jerk)
+    maps = _sample_maps(param, seg, tau, jerk)
+    data = _GridData(param, A, b, Lq, lcq, wq, _WeightedGram(Lq, 1e-9), seg, tau, maps)
+    for arr in (b, lcq, wq, seg, tau, *maps[1::2]):
+        arr.flags.writeable = False
+    if param.N <= GRID_CACHE_CELLS:
+        with _grid_lock:
+            _grid_cache[key] = data
+            while len(_grid_cache) > GRID_CACHE_SIZE:
+                _grid_cache.popitem(last=False)
+    return data
+
+
 class _Problem:
     """One method on one grid: sample points, equalities, objective pieces."""
 
@@ -531,9 +621,9 @@ class _Problem:
         grid = make_grid(0.0, 1.0, opts.segments, (end_cell(0, sd0, sdd0, alpha_ends[0], ramps[0]),
                                                    end_cell(1, sdf, sddf, alpha_ends[1], ramps[1])),
                          opts.grading, ramp=opts.ramp_fraction, after_ramp=after)
-        self.param = Parametrization(grid, method, boundary)
-        self.A, self.b = self.param.equalities()
-        self.Lq, self.lcq, self.wq = self.param.time_quadrature()
+        g = _grid_data(grid, method, boundary, opts.interior_points, self.jerk)
+        self.param, self.A, self.b = g.param, g.A, g.b
+        self.Lq, self.lcq, self.wq, self._gram = g.Lq, g.lcq, g.wq, g.gram
         self.l_reach = self._reachable_speed()
         self.dense_samples: dict = {}  # cons.dense_check's cache, shared with retime's gate
         # every cell's bounds relative to the limits (refinement lowers them).  With a moving
@@ -543,10 +633,8 @@ class _Problem:
         self.moving = sd0 > 0 or sdf > 0
         self.headroom = opts.refine_above if self.moving else 0.0
         self.cell_margin = np.full(self.param.N, 1.0 - self.headroom)
-        seg, tau = self._initial_samples()
-        self.pts = self._points(seg, tau, self.cell_margin[seg])
+        self.pts = self._points(g.seg, g.tau, self.cell_margin[g.seg], maps=g.maps)
         self._paper = None
-        self._gram = None
 
     def _frozen_length(self, end: int, sd: float, sdd: float, h: float) -> float:
         """How far from a moving end the frozen boundary state keeps the limits with margin.
@@ -625,41 +713,12 @@ class _Problem:
         finite = l1[np.isfinite(l1)]
         return float(finite.max()) + 1.0 if finite.size else 20.0
 
-    def _initial_samples(self):
-        """Sample points ``(seg, tau)``, cell by cell: the start node and ``interior_points``
-        evenly spaced inside each exponential cell (the end node too where the next cell is
-        not one, without continuity, or with jerk limits), distances 1 .. 0.01 of a ramp
-        from its resting end."""
-        p, n = self.param, self.opts.interior_points
-        cells = np.arange(p.N)
-        exp = p.kind == EXP
-        nxt_exp = np.r_[exp[1:], False]
-        # a node's sample serves both cells where the limited quantity is continuous
-        # there; it is not where k jumps ("discontinuous") or k' jumps (jerk, order 3:
-        # the jerk has a one-sided value at each end of every cell)
-        one_sided = not p.continuous or self.jerk
-        ends = exp & (True if one_sided else ~nxt_exp)
-        d = np.array([1.0, 0.75, 0.5, 0.25, 0.1, 0.01])  # ramps: 0 itself is trivially feasible
-        groups = [(cells[exp], np.arange(n + 1) / (n + 1)),
-                  (cells[ends], np.ones(1)),
-                  (cells[p.kind == RAMP_START], d),
-                  (cells[p.kind == RAMP_END], 1.0 - d)]
-        seg = np.concatenate([np.repeat(c, len(f)) for c, f in groups])
-        frac = np.concatenate([np.tile(f, len(c)) for c, f in groups])
-        order = np.argsort(seg, kind="stable")  # cell by cell, each group's order kept
-        seg, frac = seg[order], frac[order]
-        return seg, frac * p.h[seg]
-
-    def _points(self, seg, tau, margin, old: Points | None = None) -> Points:
-        """Sample points ``(seg, tau)``; the first ``len(old)`` are ``old``'s (maps and coefficients reused)."""
+    def _points(self, seg, tau, margin, old: Points | None = None, maps: tuple | None = None) -> Points:
+        """Sample points ``(seg, tau)``; the first ``len(old)`` are ``old``'s (maps and coefficients
+        reused); ``maps``: :func:`_sample_maps` of all of them, if known."""
         u = self.param.u[seg] + tau
         n_old = 0 if old is None else len(old)
-        new_seg, new_tau = seg[n_old:], tau[n_old:]
-        L, lc, K, kc = self.param.maps(new_seg, new_tau)
-        if self.jerk:
-            D, dc = self.param.slope_map(new_seg, new_tau)
-        else:  # k' = dk/du enters the order-3 rows only
-            D, dc = sp.csr_matrix((len(new_seg), self.param.nx)), np.zeros(len(new_seg))
+        L, lc, K, kc, D, dc = _sample_maps(self.param, seg[n_old:], tau[n_old:], self.jerk) if maps is None else maps
         if old is not None:
             L, K, D = (_stack_rows(a, b) for a, b in ((old.L, L), (old.K, K), (old.D, D)))
             lc, kc, dc = np.r_[old.lc, lc], np.r_[old.kc, kc], np.r_[old.dc, dc]
@@ -774,11 +833,9 @@ class _Problem:
         T = e.sum()
         if not (np.isfinite(T) and T > 0):  # an iterate at standstill somewhere: no Newton model
             return self.objective_model(x, "paper")  # of the time; eq. (28) is finite everywhere
-        if self._gram is None:
-            self._gram = _WeightedGram(self.Lq, 1e-9)
-        H = self._gram(e / T)  # upper triangle of Lq' diag(e / T) Lq + 1e-9 I
+        H, U = self._gram(e / T)  # upper triangles of Lq' diag(e / T) Lq + 1e-9 I, and without the 1e-9
         grad = -(self._gram.MT @ e) / T
-        return H, grad - self._gram.product(x)
+        return H, grad - _symmetric_product(U, x)
 
     def initial_x(self):
         """A first profile: TOPP-RA's bang-bang on the grid nodes, below the speed caps
@@ -961,23 +1018,21 @@ class _WeightedGram:
         uniq, slot = cons.sorted_unique(keys, return_inverse=True)
         self._slot = slot.astype(np.int32)
         self._row, self._v = row, v
-        self._w = np.r_[np.zeros(len(v)), np.full(nx, reg)]  # pair weights, then the diagonal's reg
+        self._reg = np.full(nx, reg)  # the diagonal's weights, after the pairs'
         self._n = len(uniq)
-        self._reg_data = np.bincount(self._slot, weights=self._w, minlength=self._n)
+        self._reg_data = np.bincount(self._slot, weights=np.r_[np.zeros(len(v)), self._reg], minlength=self._n)
         self._indices = (uniq % nx).astype(np.int32)
         self._indptr = np.r_[0, np.cumsum(np.bincount(uniq // nx, minlength=nx))].astype(np.int32)
         self._shape = (nx, nx)
 
-    def __call__(self, weights: np.ndarray) -> sp.csc_matrix:
-        self._w[:len(self._v)] = weights[self._row] * self._v
-        data = np.bincount(self._slot, weights=self._w, minlength=self._n)
-        self._last = sp.csc_matrix((data - self._reg_data, self._indices, self._indptr), shape=self._shape)
-        return sp.csc_matrix((data, self._indices.copy(), self._indptr.copy()), shape=self._shape)
-
-    def product(self, x: np.ndarray) -> np.ndarray:
-        """``M' diag(w) M x`` for the last call's ``w``, without ``reg``: unknowns that no
-        row touches (fixed ones) may hold anything, and do not enter."""
-        return _symmetric_product(self._last, x)
+    def __call__(self, weights: np.ndarray) -> tuple[sp.csc_matrix, sp.csc_matrix]:
+        """Upper triangles of ``M' diag(weights) M + reg I`` and of ``M' diag(weights) M``: the
+        second's product with ``x`` leaves out the unknowns that no row touches (fixed ones,
+        which may hold anything).  Nothing is kept: problems on one grid share this object."""
+        w = np.concatenate((weights[self._row] * self._v, self._reg))
+        data = np.bincount(self._slot, weights=w, minlength=self._n)
+        U = sp.csc_matrix((data - self._reg_data, self._indices, self._indptr), shape=self._shape)
+        return sp.csc_matrix((data, self._indices.copy(), self._indptr.copy()), shape=self._shape), U
 
 
 def _symmetric_product(U, x: np.ndarray) -> np.ndarray:

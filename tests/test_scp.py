@@ -230,3 +230,34 @@ def test_the_first_guess_leaves_a_resting_end_by_its_rest_ramp_law(method, lag):
     end = np.exp(2 * la[-10:]) / (2 * alpha * (1.0 - u[-11:-1] - lag * h))  # nodes N-10 .. N-1
     np.testing.assert_allclose(start, 1.0, rtol=1e-9)
     np.testing.assert_allclose(end, 1.0, rtol=1e-9)
+
+
+def test_paths_on_one_grid_share_its_set_up_and_nothing_else(robots):
+    # rest to rest, every path gets the same grid, whose set-up (parametrization,
+    # equalities, quadrature and its Gram pattern, first sample points) is built once.
+    # Solving a path after others, or in threads beside others, must give what a
+    # first solve from nothing gives, bit for bit: nothing a problem changes may live
+    # in the shared part
+    from concurrent.futures import ThreadPoolExecutor
+
+    from jointtime import scp
+
+    robot = robots["panda"]
+    paths = [random_path(robot, seed=s, n_min=3) for s in range(6)]
+
+    def solve(p):
+        t = retime(p, robot.limits)
+        return t.duration, t.info.iterations, t(np.linspace(0.0, t.duration, 301), 2)
+
+    cold = []
+    for p in paths:
+        scp._grid_cache.clear()
+        cold.append(solve(p))
+    assert len(scp._grid_cache) == 1  # (one grid for all of them)
+    warm = [solve(p) for p in paths[::-1]][::-1]
+    with ThreadPoolExecutor(3) as pool:
+        threaded = list(pool.map(solve, paths * 2))
+    for ref, *others in zip(cold, warm, threaded[:6], threaded[6:]):
+        for other in others:
+            assert other[:2] == ref[:2]
+            np.testing.assert_array_equal(other[2], ref[2])
