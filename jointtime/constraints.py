@@ -906,6 +906,35 @@ def _pieces(law, knots: np.ndarray):
     return cell, t0, w
 
 
+#: where a zoom samples, in sample spacings from the peak :func:`_vertex` locates: the vertex
+#: and an eighth and a quarter of a spacing either side (a peak far from a parabola at the
+#: scale of one spacing is placed only roughly).  The zoom used to take 16 samples across
+#: the two spacings around the worst sample, an eighth of a spacing apart: on the 60
+#: benchmark paths the worst ratio of each limit came out the same to -1.7e-9 .. +2e-7
+#: (the vertex is nearer the peak), and 4 of 12,402 piece maxima lower by more than 1e-6
+#: (up to 2e-5, all at ratios below 0.85); a retime() took 0.96x the time.
+ZOOM_OFFSETS = np.array([-0.25, -0.125, 0.0, 0.125, 0.25])
+
+
+def _vertex(r: np.ndarray) -> np.ndarray:
+    """Where each row of samples ``r`` (evenly spaced, at least 3) peaks, in sample indices: the
+    vertex of the parabola through the worst sample and its two neighbours (the first or last
+    three at an end), within that worst sample's two spacings; the worst sample itself where
+    the three are not concave (flat, or not finite)."""
+    c = r.argmax(axis=1)
+    if r.shape[1] < 3:
+        return c.astype(float)
+    mid = np.clip(c, 1, r.shape[1] - 2)
+    i = np.arange(len(r))
+    y0, y1, y2 = r[i, mid - 1], r[i, mid], r[i, mid + 1]
+    den = y0 - 2.0 * y1 + y2
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        d = 0.5 * (y0 - y2) / den
+    ok = (den < 0) & np.isfinite(d)
+    at = np.where(ok, mid + np.where(ok, d, 0.0), c)
+    return np.clip(at, np.maximum(c - 1, 0), np.minimum(c + 1, r.shape[1] - 1))
+
+
 CACHE_ALL_SAMPLES = 20_000  # first-level samples up to which dense_check's cache keeps every limit
 ZOOM_NEAR = 1e-2  # a limit whose first-level samples in a piece reach 1 - this gets its own zoom
 
@@ -918,10 +947,11 @@ def dense_check(path, law, limits: Sequence[Limit], points: int, cache: dict | N
     waypoint (``path.knots_u``, where the path's curvature changes character);
     each piece gets ``points`` evenly spaced samples, both ends included,
     evaluated one-sided in the piece's own cell (so a jump of the time law at a
-    node is seen from both sides), and then ``points // 2`` more within one
-    sample spacing of the piece's worst sample (and of each other limit's worst
-    sample where that limit comes within :data:`ZOOM_NEAR` of its bound), which
-    locates a peak between samples to a fraction of the spacing.  The limits are
+    node is seen from both sides), and then a zoom: :data:`ZOOM_OFFSETS` samples
+    around the vertex of the parabola through the piece's worst sample and its
+    neighbours (:func:`_vertex`; and around each other limit's where that limit
+    comes within :data:`ZOOM_NEAR` of its bound), which locates a peak between
+    samples to a small fraction of the spacing.  The limits are
     conditions on ``(u, udot(u), uddot(u))`` alone, so no time inversion is needed.
 
     ``cache`` (a dict kept by the caller for one path and one list of limits) holds the
@@ -939,8 +969,7 @@ def dense_check(path, law, limits: Sequence[Limit], points: int, cache: dict | N
         cache["nodes"] = nodes.copy()
     n = len(cell)
     f = np.linspace(0.0, 1.0, points)
-    mz = max(points // 2, 2)
-    zoom = (np.arange(mz) + 0.5) / mz * 2.0 - 1.0  # in (-1, 1) sample spacings
+    mz = len(ZOOM_OFFSETS)
     n_lim = len(limits)
     piece_worst = np.zeros((n_lim, n))
     piece_tau = np.zeros(n)
@@ -1007,8 +1036,7 @@ def dense_check(path, law, limits: Sequence[Limit], points: int, cache: dict | N
         other_lim, other = np.nonzero(near)
         row = np.r_[np.arange(len(pieces)), other]  # each zoom's piece (position in `pieces`)
         lim_of = np.r_[owner, other_lim]
-        centre = f[r1[lim_of, row].argmax(axis=1)]
-        frac2 = np.clip(centre[:, None] + zoom[None, :] / (points - 1), 0.0, 1.0)
+        frac2 = np.clip((_vertex(r1[lim_of, row])[:, None] + ZOOM_OFFSETS[None, :]) / (points - 1), 0.0, 1.0)
         r2, u2 = scan(pieces[row], frac2, [None] * n_lim)
         samples += len(row) * mz
         top2 = np.full_like(top1, -np.inf)

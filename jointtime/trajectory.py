@@ -155,7 +155,7 @@ class Trajectory:
         The path parameter range is cut at every waypoint and every node of the
         time law; each piece gets ``points`` evenly spaced samples, both ends
         included, evaluated one-sided (so a jump of the time law at a node is
-        seen from both sides), plus a zoom around each piece's worst sample.
+        seen from both sides), plus a zoom around each piece's peak between samples.
         The limits are conditions on ``(u, udot(u), uddot(u))`` alone, so no
         time inversion is needed and the check is cheap.  :func:`jointtime.retime`
         runs the same check on every trajectory it returns (with the limits'

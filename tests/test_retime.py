@@ -159,3 +159,21 @@ def test_nearly_resting_ends_leave_like_resting_ones(robots, name, seed):
     _, sd, sdd, _ = moving.path_state(np.array([0.0, moving.duration]))
     np.testing.assert_allclose(sd, [1e-6 * speed[0], 1e-6 * speed[1]], rtol=1e-9)
     assert max(motion_ratios(moving, robot.limits.velocity, robot.limits.acceleration)) <= 1 + TOL["limit"]
+
+
+def test_the_dense_checks_zoom_centres_on_the_peak_between_its_samples():
+    # the zoom samples around the vertex of the parabola through the worst sample and
+    # its neighbours: exact for a parabola wherever its peak lies (inside, next to an end,
+    # one-sided at an end), the worst sample itself where the samples are not concave
+    from jointtime.constraints import _vertex
+
+    x = np.arange(32.0)
+    peaks = np.array([0.0, 0.3, 7.49, 15.5, 30.8, 31.0])
+    rows = 1.0 - 0.01 * (x[None, :] - peaks[:, None]) ** 2
+    np.testing.assert_allclose(_vertex(rows), peaks, atol=1e-9)
+    tie = np.r_[np.zeros(5), 1.0, 1.0, np.zeros(25)][None, :]  # two worst samples: between them
+    line = x[None, :] * 0.1
+    np.testing.assert_array_equal(_vertex(np.r_[tie, line]), [5.5, 31.0])
+    with np.errstate(invalid="ignore"):
+        bad = np.where(x == 3, np.inf, 0.5)[None, :]
+    assert _vertex(bad)[0] == 3.0
