@@ -955,18 +955,23 @@ def dense_check(path, law, limits: Sequence[Limit], points: int, cache: dict | N
     conditions on ``(u, udot(u), uddot(u))`` alone, so no time inversion is needed.
 
     ``cache`` (a dict kept by the caller for one path and one list of limits) holds the
-    limits' coefficients at the first-level samples, which depend on the time law's
-    nodes only: the SCP checks many profiles on one grid, and retime's final gate the
+    pieces and the limits' coefficients at the first-level samples, which depend on the
+    time law's nodes only: the SCP checks many profiles on one grid, and retime's final gate the
     last of them (beyond :data:`CACHE_ALL_SAMPLES` samples, limits whose
     ``cache_coefficients`` is False, the joint limits, are recomputed instead).  A law
     with other nodes empties it.  Memory stays flat in chunks of ``chunk`` samples.
     """
     path = path if isinstance(path, SamePoints) else SamePoints(path)
-    cell, t0, w = _pieces(law, np.asarray(path.knots_u, dtype=float))
     nodes = np.asarray(law.u, dtype=float)
     if cache is not None and not np.array_equal(cache.get("nodes"), nodes):
         cache.clear()
         cache["nodes"] = nodes.copy()
+    if cache is not None and "pieces" in cache:
+        cell, t0, w = cache["pieces"]
+    else:
+        cell, t0, w = _pieces(law, np.asarray(path.knots_u, dtype=float))
+        if cache is not None:
+            cache["pieces"] = cell, t0, w
     n = len(cell)
     f = np.linspace(0.0, 1.0, points)
     mz = len(ZOOM_OFFSETS)
@@ -1039,22 +1044,26 @@ def dense_check(path, law, limits: Sequence[Limit], points: int, cache: dict | N
         frac2 = np.clip((_vertex(r1[lim_of, row])[:, None] + ZOOM_OFFSETS[None, :]) / (points - 1), 0.0, 1.0)
         r2, u2 = scan(pieces[row], frac2, [None] * n_lim)
         samples += len(row) * mz
-        top2 = np.full_like(top1, -np.inf)
-        np.maximum.at(top2, (slice(None), row), r2.max(axis=2))
-        piece_worst[:, pieces] = np.maximum(top1, top2)
-        # the worst instant of each piece over both levels (a zoom that ties its piece's
-        # worst of the first level wins, as the finer location)
-        z_val = r2.max(axis=(0, 2))
+        # each piece's worst over its zooms: the first len(pieces) zooms are the pieces' own
+        # (in order), then each other limit's, at most one per piece per limit; the worst
+        # instant of a piece is its first zoom's that reaches the piece's zoom maximum
+        m = len(pieces)
+        z_lim = r2.max(axis=2)  # (n_lim, zooms)
+        z_val = z_lim.max(axis=0)
         z_at = u2[np.arange(len(row)), r2.max(axis=0).argmax(axis=1)]
-        z_best = np.full(len(pieces), -np.inf)
-        np.maximum.at(z_best, row, z_val)
-        hit = np.flatnonzero(z_val >= z_best[row])
-        first_piece, first = np.unique(row[hit], return_index=True)  # (every piece has one)
-        z_tau = np.empty(len(pieces))
-        z_tau[first_piece] = z_at[hit[first]]
-        rows_ = np.arange(len(pieces))
-        j1 = r1.max(axis=0).argmax(axis=1)
-        piece_tau[pieces] = np.where(z_best >= r1.max(axis=0)[rows_, j1], z_tau, u1[rows_, j1])
+        top2, z_best, z_tau = z_lim[:, :m].copy(), z_val[:m].copy(), z_at[:m].copy()
+        for g in np.unique(other_lim):
+            k = m + np.flatnonzero(other_lim == g)
+            pc = row[k]
+            top2[:, pc] = np.maximum(top2[:, pc], z_lim[:, k])
+            better = z_val[k] > z_best[pc]
+            z_best[pc[better]], z_tau[pc[better]] = z_val[k][better], z_at[k][better]
+        piece_worst[:, pieces] = np.maximum(top1, top2)
+        # (a zoom that ties its piece's worst of the first level wins, as the finer location)
+        first_level = r1.max(axis=0)
+        j1 = first_level.argmax(axis=1)
+        at1 = np.arange(m)
+        piece_tau[pieces] = np.where(z_best >= first_level[at1, j1], z_tau, u1[at1, j1])
     kind = max(best, key=lambda k: best[k][0])
     r, j, u_w, v, bnd = best[kind]
     return LimitCheck({k: b[0] for k, b in best.items()}, kind, j, u_w, v, bnd, bool(np.isfinite(r)),
