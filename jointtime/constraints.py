@@ -43,7 +43,6 @@ lives here:
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 from dataclasses import dataclass
 from functools import cached_property
@@ -476,6 +475,17 @@ class Points:
             object.__setattr__(self, "_norms", tuple(np.abs(v).sum(axis=1) for v in vals))
         return self.__dict__["_norms"]
 
+    def extended(self, pts: "Points", L, K, D) -> "Points":
+        """``pts``, these points followed by new ones whose maps are ``L, K, D``, with this
+        one's :attr:`pattern` (if built) carried over and the new points' appended to it."""
+        if "_pattern" in self.__dict__:
+            old, new = self.pattern, _union_pattern(L, K, D)
+            w = max(old[0].shape[1], new[0].shape[1])
+            pad = [((0, 0), (0, w - p[0].shape[1])) for p in (old, new)]
+            merged = tuple(np.concatenate([np.pad(a, pad[0]), np.pad(b, pad[1])]) for a, b in zip(old[:-1], new[:-1]))
+            object.__setattr__(pts, "_pattern", merged + (np.concatenate((old[-1], new[-1])),))
+        return pts
+
     @property
     def pattern(self):
         """``(cols, Lv, Kv, Dv, nnz)``: each point's columns in ``L``, ``K`` or ``D``
@@ -590,7 +600,8 @@ class Rows:
                     out[f] = np.concatenate([np.full(n, fill, dtype) if x is None else x
                                              for x, n in zip(arrays, sizes)], dtype=dtype, casting="same_kind")
             del arrays
-            parts[:] = [dataclasses.replace(r, **{f: None}) for r in parts]
+            for r in parts:  # (handed over: nobody else sees them)
+                object.__setattr__(r, f, None)
         parts.clear()
         return Rows(**out)
 

@@ -476,9 +476,9 @@ def _leave_like_rest_rows(pts: Points, lin, reach: np.ndarray, jerk: np.ndarray)
 def _stack_rows(a: sp.csr_matrix, b: sp.csr_matrix) -> sp.csr_matrix:
     """``vstack([a, b])`` of two CSR matrices from their arrays (scipy's vstack costs more than
     a refinement's own maps on a 100-node grid)."""
-    n = a.indptr[-1]
-    return sp.csr_matrix((np.r_[a.data[:n], b.data[:b.indptr[-1]]], np.r_[a.indices[:n], b.indices[:b.indptr[-1]]],
-                          np.r_[a.indptr, b.indptr[1:] + n]), shape=(a.shape[0] + b.shape[0], a.shape[1]))
+    n, m = a.indptr[-1], b.indptr[-1]
+    return sp.csr_matrix((np.concatenate((a.data[:n], b.data[:m])), np.concatenate((a.indices[:n], b.indices[:m])),
+                          np.concatenate((a.indptr, b.indptr[1:] + n))), shape=(a.shape[0] + b.shape[0], a.shape[1]))
 
 
 def _sample_maps(param: Parametrization, seg: np.ndarray, tau: np.ndarray, jerk: bool) -> tuple:
@@ -718,18 +718,19 @@ class _Problem:
         reused); ``maps``: :func:`_sample_maps` of all of them, if known."""
         u = self.param.u[seg] + tau
         n_old = 0 if old is None else len(old)
-        L, lc, K, kc, D, dc = _sample_maps(self.param, seg[n_old:], tau[n_old:], self.jerk) if maps is None else maps
-        if old is not None:
-            L, K, D = (_stack_rows(a, b) for a, b in ((old.L, L), (old.K, K), (old.D, D)))
-            lc, kc, dc = np.r_[old.lc, lc], np.r_[old.kc, kc], np.r_[old.dc, dc]
-        coeffs = []
+        L, lc, K, kc, D, dc = new_maps = (_sample_maps(self.param, seg[n_old:], tau[n_old:], self.jerk)
+                                          if maps is None else maps)
         u_new = u[n_old:]  # one array object for all limits (shared path evaluations)
-        for i, lim in enumerate(self.limits):
-            new = lim.coefficients(self.path, u_new)
-            cons.check_statically_feasible(lim, new, u_new, self.path.L, self.path.u0)
-            coeffs.append(new if old is None else cons.Coefficients.concat([old.coeffs[i], new]))
-        l_cap = np.minimum(_order1_cap(self.limits, coeffs), self.l_reach)
-        return Points(seg, tau, u, L, lc, K, kc, D, dc, tuple(coeffs), l_cap, margin)
+        coeffs = [lim.coefficients(self.path, u_new) for lim in self.limits]
+        for lim, cf in zip(self.limits, coeffs):
+            cons.check_statically_feasible(lim, cf, u_new, self.path.L, self.path.u0)
+        l_cap = np.minimum(_order1_cap(self.limits, coeffs), self.l_reach)  # (point by point)
+        if old is None:
+            return Points(seg, tau, u, L, lc, K, kc, D, dc, tuple(coeffs), l_cap, margin)
+        L, K, D = (_stack_rows(a, b) for a, b in ((old.L, L), (old.K, K), (old.D, D)))
+        lc, kc, dc, l_cap = (np.concatenate(p) for p in ((old.lc, lc), (old.kc, kc), (old.dc, dc), (old.l_cap, l_cap)))
+        coeffs = [cons.Coefficients.concat([a, b]) for a, b in zip(old.coeffs, coeffs)]
+        return old.extended(Points(seg, tau, u, L, lc, K, kc, D, dc, tuple(coeffs), l_cap, margin), *new_maps[::2])
 
     def refine(self, cells, tau, worst):
         """Add a sample point at ``tau`` in each of ``cells`` and tighten the cells' bounds.
