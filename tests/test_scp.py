@@ -261,3 +261,27 @@ def test_paths_on_one_grid_share_its_set_up_and_nothing_else(robots):
         for other in others:
             assert other[:2] == ref[:2]
             np.testing.assert_array_equal(other[2], ref[2])
+
+
+def test_a_refinement_appends_its_points_to_the_pattern_the_rows_are_built_on(robots):
+    # the refined points' pattern (columns and map values per point, which Rows.matrix
+    # and Rows.redundant read) is carried over and extended; it must be what a rebuild
+    # from the stacked maps gives, or the QP's rows would sit on the wrong unknowns
+    from jointtime import constraints as cons
+    from jointtime.scp import Options, _Problem, _UnitPath
+
+    robot = robots["panda"]
+    prob = _Problem(_UnitPath(random_path(robot, seed=2, n_min=4)), robot.limits.constraints,
+                    "continuous", Options(), (0.0, 0.0, 0.0, 0.0))
+    rng = np.random.default_rng(1)
+    for _ in range(3):
+        prob.pts.pattern  # built, as the SCP's first rows build it
+        cells = np.sort(rng.choice(prob.param.N, 12, replace=False))
+        prob.refine(cells, rng.uniform(0.05, 0.95, 12) * prob.param.h[cells], np.full(12, 1.01))
+        assert "_pattern" in prob.pts.__dict__
+        carried, rebuilt = prob.pts.pattern, cons._union_pattern(prob.pts.L, prob.pts.K, prob.pts.D)
+        np.testing.assert_array_equal(carried[-1], rebuilt[-1])  # entries per point
+        w = rebuilt[0].shape[1]
+        for a, b in zip(carried[:-1], rebuilt[:-1]):
+            valid = np.arange(a.shape[1])[None, :] < carried[-1][:, None]
+            np.testing.assert_array_equal(np.where(valid, a, 0)[:, :w], b)
