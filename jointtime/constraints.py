@@ -480,10 +480,13 @@ class Points:
         one's :attr:`pattern` (if built) carried over and the new points' appended to it."""
         if "_pattern" in self.__dict__:
             old, new = self.pattern, _union_pattern(L, K, D)
-            w = max(old[0].shape[1], new[0].shape[1])
-            pad = [((0, 0), (0, w - p[0].shape[1])) for p in (old, new)]
-            merged = tuple(np.concatenate([np.pad(a, pad[0]), np.pad(b, pad[1])]) for a, b in zip(old[:-1], new[:-1]))
-            object.__setattr__(pts, "_pattern", merged + (np.concatenate((old[-1], new[-1])),))
+            n, w = len(old[-1]), max(old[0].shape[1], new[0].shape[1])
+            merged = []
+            for a, b in zip(old[:-1], new[:-1]):  # (padded with zeros, as _union_pattern pads)
+                out = np.zeros((n + len(b), w), a.dtype)
+                out[:n, :a.shape[1]], out[n:, :b.shape[1]] = a, b
+                merged.append(out)
+            object.__setattr__(pts, "_pattern", (*merged, np.concatenate((old[-1], new[-1]))))
         return pts
 
     @property
