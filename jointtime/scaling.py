@@ -137,14 +137,22 @@ class ExponentialProfile:
     def __post_init__(self) -> None:
         h = np.diff(self.u) if self.h is None else np.asarray(self.h, dtype=float)
         object.__setattr__(self, "h", h)
+
+    # the time of each segment, computed when first asked for: the SCP's dense checks
+    # build a profile per iterate and need no times
+    @functools.cached_property
+    def seg_t(self) -> np.ndarray:
+        h = self.h
         seg_t = np.empty_like(h)
         e = self.kind == EXP
         with np.errstate(over="ignore"):  # a profile at standstill has an infinite duration (checked later)
             seg_t[e] = h[e] * (_GL_W * np.exp(-self._l_exp(e, h[e][:, None] * _GL_X))).sum(axis=1)
             seg_t[~e] = h[~e] * np.exp(-self.la[~e]) / (1.0 - self.beta)
-        object.__setattr__(self, "h", h)
-        object.__setattr__(self, "seg_t", seg_t)
-        object.__setattr__(self, "t_nodes", np.r_[0.0, np.cumsum(seg_t)])
+        return seg_t
+
+    @functools.cached_property
+    def t_nodes(self) -> np.ndarray:
+        return np.concatenate(([0.0], np.cumsum(self.seg_t)))
 
     @property
     def duration(self) -> float:
