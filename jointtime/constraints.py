@@ -930,23 +930,29 @@ def _pieces(law, knots: np.ndarray):
 ZOOM_OFFSETS = np.array([-0.25, -0.125, 0.0, 0.125, 0.25])
 
 
-def _vertex(r: np.ndarray) -> np.ndarray:
+def _vertex(r: np.ndarray, value: bool = False):
     """Where each row of samples ``r`` (evenly spaced, at least 3) peaks, in sample indices: the
     vertex of the parabola through the worst sample and its two neighbours (the first or last
     three at an end), within that worst sample's two spacings; the worst sample itself where
-    the three are not concave (flat, or not finite)."""
+    the three are not concave (flat, or not finite).  ``value``: also that parabola's value
+    there (the worst sample's, at least), an estimate of the peak."""
     c = r.argmax(axis=1)
-    if r.shape[1] < 3:
-        return c.astype(float)
-    mid = np.clip(c, 1, r.shape[1] - 2)
     i = np.arange(len(r))
+    if r.shape[1] < 3:
+        return (c.astype(float), r[i, c]) if value else c.astype(float)
+    mid = np.clip(c, 1, r.shape[1] - 2)
     y0, y1, y2 = r[i, mid - 1], r[i, mid], r[i, mid + 1]
     den = y0 - 2.0 * y1 + y2
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
         d = 0.5 * (y0 - y2) / den
     ok = (den < 0) & np.isfinite(d)
-    at = np.where(ok, mid + np.where(ok, d, 0.0), c)
-    return np.clip(at, np.maximum(c - 1, 0), np.minimum(c + 1, r.shape[1] - 1))
+    at = np.clip(np.where(ok, mid + np.where(ok, d, 0.0), c), np.maximum(c - 1, 0), np.minimum(c + 1, r.shape[1] - 1))
+    if not value:
+        return at
+    t = at - mid
+    with np.errstate(invalid="ignore", over="ignore"):
+        peak = np.where(ok, y1 + 0.5 * (y2 - y0) * t + 0.5 * den * t * t, r[i, c])
+    return at, np.maximum(peak, r[i, c])
 
 
 CACHE_ALL_SAMPLES = 20_000  # first-level samples up to which dense_check's cache keeps every limit
@@ -954,7 +960,7 @@ ZOOM_NEAR = 1e-2  # a limit whose first-level samples in a piece reach 1 - this 
 
 
 def dense_check(path, law, limits: Sequence[Limit], points: int, cache: dict | None = None,
-                chunk: int = 20_000) -> LimitCheck:
+                chunk: int = 20_000, zoom: bool = True) -> LimitCheck:
     """Worst limit ratios over a sampling that resolves both the path and the time law.
 
     The path parameter range is cut at every node of the time law and every
@@ -967,6 +973,13 @@ def dense_check(path, law, limits: Sequence[Limit], points: int, cache: dict | N
     comes within :data:`ZOOM_NEAR` of its bound), which locates a peak between
     samples to a small fraction of the spacing.  The limits are
     conditions on ``(u, udot(u), uddot(u))`` alone, so no time inversion is needed.
+
+    ``zoom=False`` evaluates nothing between the first-level samples: each zoom's
+    peak is the parabola's value at its vertex, an estimate (its error is of third
+    order in the spacing), in ``piece_worst`` and ``piece_tau`` only, while the ratios
+    reported per limit stay the worst values measured.  The SCP's iterates that
+    have not converged are checked so, to place their refinements; the converged
+    one and retime's final gate are zoomed.
 
     ``cache`` (a dict kept by the caller for one path and one list of limits) holds the
     pieces and the limits' coefficients at the first-level samples, which depend on the
@@ -1055,9 +1068,15 @@ def dense_check(path, law, limits: Sequence[Limit], points: int, cache: dict | N
         other_lim, other = np.nonzero(near)
         row = np.r_[np.arange(len(pieces)), other]  # each zoom's piece (position in `pieces`)
         lim_of = np.r_[owner, other_lim]
-        frac2 = np.clip((_vertex(r1[lim_of, row])[:, None] + ZOOM_OFFSETS[None, :]) / (points - 1), 0.0, 1.0)
-        r2, u2 = scan(pieces[row], frac2, [None] * n_lim)
-        samples += len(row) * mz
+        if zoom:
+            frac2 = np.clip((_vertex(r1[lim_of, row])[:, None] + ZOOM_OFFSETS[None, :]) / (points - 1), 0.0, 1.0)
+            r2, u2 = scan(pieces[row], frac2, [None] * n_lim)
+            samples += len(row) * mz
+        else:  # each zoom's limit at its vertex, estimated by the parabola (see the docstring)
+            at, peak = _vertex(r1[lim_of, row], value=True)
+            r2 = np.full((n_lim, len(row), 1), -np.inf)
+            r2[lim_of, np.arange(len(row)), 0] = peak
+            u2 = (t0[pieces[row]] + w[pieces[row]] * (at / (points - 1)))[:, None]  # (offsets in the cells, as scan's)
         # each piece's worst over its zooms: the first len(pieces) zooms are the pieces' own
         # (in order), then each other limit's, at most one per piece per limit; the worst
         # instant of a piece is its first zoom's that reaches the piece's zoom maximum

@@ -958,10 +958,11 @@ class _Problem:
             return sq
         return np.minimum(smooth, np.exp(2.0 * np.minimum(cap, 350.0)))
 
-    def dense_check(self, profile: ExponentialProfile, points: int | None = None):
+    def dense_check(self, profile: ExponentialProfile, points: int | None = None, zoom: bool = True):
         """Per cell: worst shifted ratio (n_limits, N), overall worst (N,), ``tau`` of the worst (N,).
 
-        ``points`` per piece (default ``opts.check_points``).  The check runs on the given
+        ``points`` per piece (default ``opts.check_points``); ``zoom``: see
+        :func:`jointtime.constraints.dense_check`.  The check runs on the given
         path and the profile in its units, as retime's final gate does (``tau`` comes back
         in the SCP's): the coefficients kept at the first-level samples
         (:attr:`dense_samples`) then serve the gate too."""
@@ -969,7 +970,8 @@ class _Problem:
         # the limits' coefficients at the first-level samples every iterate is checked with
         # are kept; a sampling of another density (a check_points below the gate's) is not
         cache = self.dense_samples if points == self.opts.check_points else None
-        chk = cons.dense_check(self.unit.base, _to_path_units(profile, self.unit), self.limits, points, cache)
+        chk = cons.dense_check(self.unit.base, _to_path_units(profile, self.unit), self.limits, points, cache,
+                               zoom=zoom)
         first = np.r_[0, np.flatnonzero(np.diff(chk.piece_cell)) + 1]
         per = np.maximum.reduceat(chk.piece_worst, first, axis=1)
         piece_all = chk.piece_worst.max(axis=0)
@@ -1347,11 +1349,11 @@ def _poor_start(st: _State, prob: _Problem, t_guess: float) -> bool:
     return st.phase == "time" and prob.time(st.x) > np.e * t_guess
 
 
-def _checked(st: _State, prob: _Problem, points: int):
+def _checked(st: _State, prob: _Problem, points: int, zoom: bool = True):
     """:meth:`_Problem.dense_check` of the current iterate with ``points`` per piece, run once per iterate."""
-    if st.checked is None or st.checked[1] != points or not np.array_equal(st.checked[0], st.x):
+    if st.checked is None or st.checked[1] != (points, zoom) or not np.array_equal(st.checked[0], st.x):
         t0 = time.perf_counter()
-        st.checked = (st.x.copy(), points, prob.dense_check(prob.param.profile(st.x), points))
+        st.checked = (st.x.copy(), (points, zoom), prob.dense_check(prob.param.profile(st.x), points, zoom))
         st.t_check += time.perf_counter() - t0
     return st.checked[2]
 
@@ -1370,9 +1372,9 @@ def _warm_up(st: _State) -> bool:
     return True
 
 
-def _refine(st: _State, prob: _Problem, refine_above: float, points: int) -> bool:
+def _refine(st: _State, prob: _Problem, refine_above: float, points: int, zoom: bool) -> bool:
     """Step 4: dense check of a feasible iterate; refine the cells that exceed a limit."""
-    _, worst, where = _checked(st, prob, points)
+    _, worst, where = _checked(st, prob, points, zoom)
     if not (worst > 1 + refine_above).any():
         return False
     # once a round is needed (an SCP iteration), it takes every cell with any
@@ -1467,14 +1469,16 @@ def solve(path, limits, method: str, opts: Options, boundary) -> tuple:
         settled = converged or st.prev is None or change <= opts.settle_tol * scale
         st.prev = obj
         # a converged iterate is checked as densely as retime's final gate will
-        # check it, so that the gate finds nothing the refinement could still fix
+        # check it, so that the gate finds nothing the refinement could still fix; one
+        # still moving only places its refinements, on the first-level samples with the
+        # peaks between them estimated (no zoom: ~0.3 ms of a 1 ms check on small paths)
         points = gate_points if converged else opts.check_points
         # rounds at iterates still moving stop at max_refinements; a converged iterate may
         # use as many again.  With one budget, a jerk-limited walk spent it on the peaks of
         # iterates that crawled on, and its converged iterate, 1.9 % over the acceleration
         # limit, was slowed down uniformly by 0.94 % (refine_above promises 1e-4)
         budget = opts.max_refinements * (2 if converged else 1)
-        if st.feasible and settled and st.refinements < budget and _refine(st, prob, refine_above, points):
+        if st.feasible and settled and st.refinements < budget and _refine(st, prob, refine_above, points, converged):
             continue  # 4. refined: the iterate is no longer feasible at the new points
         if not converged:  # 5. decide
             continue

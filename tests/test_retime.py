@@ -177,3 +177,21 @@ def test_the_dense_checks_zoom_centres_on_the_peak_between_its_samples():
     with np.errstate(invalid="ignore"):
         bad = np.where(x == 3, np.inf, 0.5)[None, :]
     assert _vertex(bad)[0] == 3.0
+
+
+def test_an_unzoomed_check_estimates_the_peaks_that_the_zoom_measures(cases):
+    # the SCP's moving iterates are checked without the zoom: each piece's peak is the
+    # parabola's value at its vertex.  It must stay close to what the zoom evaluates there
+    # (measured 3e-6 at pieces within 1 % of a limit, 2e-5 elsewhere), and the ratios it
+    # reports are the first-level samples' own, never above what the zoom finds
+    from jointtime import constraints as cons
+
+    for rb, _, tr, _ in cases[:8]:
+        est = cons.dense_check(tr.path, tr.law, tr.constraints, 32, zoom=False)
+        full = cons.dense_check(tr.path, tr.law, tr.constraints, 32)
+        near = full.piece_worst >= 0.99
+        assert near.any()
+        np.testing.assert_allclose(est.piece_worst[near], full.piece_worst[near], rtol=0, atol=2e-5)
+        np.testing.assert_allclose(est.piece_worst, full.piece_worst, rtol=0, atol=1e-4)
+        for name, r in est.ratios.items():
+            assert r <= full.ratios[name]
