@@ -507,7 +507,7 @@ def sorted_unique(a: np.ndarray, return_inverse: bool = False):
     """
     order = np.argsort(a, kind="stable")
     s = a[order]
-    first = np.r_[True, s[1:] != s[:-1]] if len(s) else np.zeros(0, bool)
+    first = np.concatenate(([True], s[1:] != s[:-1])) if len(s) else np.zeros(0, bool)
     uniq = s[first]
     if not return_inverse:
         return uniq
@@ -536,7 +536,7 @@ def _union_pattern(*mats: sp.csr_matrix):
     rows = keys // nx
     nnz = np.bincount(rows, minlength=P)
     w = max(int(nnz.max(initial=0)), 1)
-    start = np.r_[0, np.cumsum(nnz)[:-1]]
+    start = np.concatenate(([0], np.cumsum(nnz)[:-1]))
     slot = np.arange(len(keys)) - start[rows]  # position of each entry within its row
     cols = np.zeros((P, w), dtype=np.int64)
     cols[rows, slot] = keys % nx
@@ -651,7 +651,7 @@ class Rows:
         if self.gamma is not None:
             data += self.gamma[select][:, None] * Dv[p]
         valid = np.arange(cols.shape[1])[None, :] < nnz[p][:, None]
-        indptr = np.r_[0, np.cumsum(nnz[p])]
+        indptr = np.concatenate(([0], np.cumsum(nnz[p])))
         return sp.csr_matrix((data[valid], cols[p][valid], indptr), shape=(len(p), nx))
 
 
@@ -1066,8 +1066,8 @@ def dense_check(path, law, limits: Sequence[Limit], points: int, cache: dict | N
         owner = top1.argmax(axis=0)
         near = (top1 >= 1.0 - ZOOM_NEAR) & (np.arange(n_lim)[:, None] != owner[None, :])
         other_lim, other = np.nonzero(near)
-        row = np.r_[np.arange(len(pieces)), other]  # each zoom's piece (position in `pieces`)
-        lim_of = np.r_[owner, other_lim]
+        row = np.concatenate((np.arange(len(pieces)), other))  # each zoom's piece (position in `pieces`)
+        lim_of = np.concatenate((owner, other_lim))
         if zoom:
             frac2 = np.clip((_vertex(r1[lim_of, row])[:, None] + ZOOM_OFFSETS[None, :]) / (points - 1), 0.0, 1.0)
             r2, u2 = scan(pieces[row], frac2, [None] * n_lim)

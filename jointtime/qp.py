@@ -70,7 +70,7 @@ class QPSolver:
         1e12 next to rows of order one; PIQP's own equilibration does not undo
         that within its iteration budget.
         """
-        M = sp.csr_matrix(M)
+        M = M if sp.isspmatrix_csr(M) else sp.csr_matrix(M)
         if M.shape[0] == 0:
             return M, rhs
         # row maxima straight from the CSR arrays (scipy's max(axis=1) and a diagonal
@@ -86,7 +86,7 @@ class QPSolver:
         return M, rhs / norm
 
     def solve(self, P, c, A, b, G, h) -> QPResult:
-        P = sp.csc_matrix(P)
+        P = P if sp.isspmatrix_csc(P) else sp.csc_matrix(P)
         if not self._upper(P):
             P = sp.triu(P, format="csc")
         if self._equalities is not None and self._equalities[0] is A and self._equalities[1] is b:
@@ -98,7 +98,7 @@ class QPSolver:
             A.sort_indices()
             self._equalities = (A_in, b_in, A, b)
         G, h = self._normalise_rows(G, np.asarray(h, dtype=float))
-        G = sp.csc_matrix(G)
+        G = G.tocsc()
         for m in (P, G):
             m.sort_indices()
         sig = self._signature(P, A, G)

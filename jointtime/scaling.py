@@ -320,7 +320,7 @@ def _csr_from_triplets(r: np.ndarray, c: np.ndarray, v: np.ndarray, shape) -> sp
     order = np.lexsort((c, r))
     r, c, v = r[order], c[order], v[order]
     if r.size:
-        new = np.r_[True, (r[1:] != r[:-1]) | (c[1:] != c[:-1])]
+        new = np.concatenate(([True], (r[1:] != r[:-1]) | (c[1:] != c[:-1])))
         if not new.all():
             start = np.flatnonzero(new)
             r, c, v = r[start], c[start], np.add.reduceat(v, start)

@@ -752,8 +752,8 @@ class _Problem:
         tau = np.where(kind == RAMP_START, np.maximum(tau, 0.01 * h),
                        np.where(kind == RAMP_END, np.minimum(tau, 0.99 * h), tau))
         self.cell_margin[cells] /= worst * (1.0 + self.headroom)  # new points get their cell's bounds too
-        seg = np.r_[self.pts.seg, cells]
-        self.pts = self._points(seg, np.r_[self.pts.tau, tau], self.cell_margin[seg], self.pts)
+        seg = np.concatenate((self.pts.seg, cells))
+        self.pts = self._points(seg, np.concatenate((self.pts.tau, tau)), self.cell_margin[seg], self.pts)
 
     def window(self, cells: np.ndarray) -> np.ndarray | None:
         """Unknowns of the cells within :data:`WINDOW_CELLS` of ``cells`` (a mask over ``x``),
@@ -834,9 +834,11 @@ class _Problem:
         T = e.sum()
         if not (np.isfinite(T) and T > 0):  # an iterate at standstill somewhere: no Newton model
             return self.objective_model(x, "paper")  # of the time; eq. (28) is finite everywhere
-        H, U = self._gram(e / T)  # upper triangles of Lq' diag(e / T) Lq + 1e-9 I, and without the 1e-9
+        w = e / T
+        H = self._gram(w)  # upper triangle of Lq' diag(w) Lq + 1e-9 I
         grad = -(self._gram.MT @ e) / T
-        return H, grad - _symmetric_product(U, x)
+        # minus H x without the 1e-9 (unknowns no row touches, fixed ones, may hold anything)
+        return H, grad - self._gram.MT @ (w * (self.Lq @ x))
 
     def initial_x(self):
         """A first profile: TOPP-RA's bang-bang on the grid nodes, below the speed caps
@@ -972,7 +974,7 @@ class _Problem:
         cache = self.dense_samples if points == self.opts.check_points else None
         chk = cons.dense_check(self.unit.base, _to_path_units(profile, self.unit), self.limits, points, cache,
                                zoom=zoom)
-        first = np.r_[0, np.flatnonzero(np.diff(chk.piece_cell)) + 1]
+        first = np.concatenate(([0], np.flatnonzero(np.diff(chk.piece_cell)) + 1))
         per = np.maximum.reduceat(chk.piece_worst, first, axis=1)
         piece_all = chk.piece_worst.max(axis=0)
         worst = np.maximum.reduceat(piece_all, first)
@@ -1023,19 +1025,16 @@ class _WeightedGram:
         self._row, self._v = row, v
         self._reg = np.full(nx, reg)  # the diagonal's weights, after the pairs'
         self._n = len(uniq)
-        self._reg_data = np.bincount(self._slot, weights=np.r_[np.zeros(len(v)), self._reg], minlength=self._n)
         self._indices = (uniq % nx).astype(np.int32)
         self._indptr = np.r_[0, np.cumsum(np.bincount(uniq // nx, minlength=nx))].astype(np.int32)
         self._shape = (nx, nx)
 
-    def __call__(self, weights: np.ndarray) -> tuple[sp.csc_matrix, sp.csc_matrix]:
-        """Upper triangles of ``M' diag(weights) M + reg I`` and of ``M' diag(weights) M``: the
-        second's product with ``x`` leaves out the unknowns that no row touches (fixed ones,
-        which may hold anything).  Nothing is kept: problems on one grid share this object."""
+    def __call__(self, weights: np.ndarray) -> sp.csc_matrix:
+        """Upper triangle of ``M' diag(weights) M + reg I``.  Nothing is kept: problems on one
+        grid share this object."""
         w = np.concatenate((weights[self._row] * self._v, self._reg))
         data = np.bincount(self._slot, weights=w, minlength=self._n)
-        U = sp.csc_matrix((data - self._reg_data, self._indices, self._indptr), shape=self._shape)
-        return sp.csc_matrix((data, self._indices.copy(), self._indptr.copy()), shape=self._shape), U
+        return sp.csc_matrix((data, self._indices.copy(), self._indptr.copy()), shape=self._shape)
 
 
 def _symmetric_product(U, x: np.ndarray) -> np.ndarray:
