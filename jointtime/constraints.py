@@ -926,7 +926,9 @@ def _pieces(law, knots: np.ndarray):
 #: the two spacings around the worst sample, an eighth of a spacing apart: on the 60
 #: benchmark paths the worst ratio of each limit came out the same to -1.7e-9 .. +2e-7
 #: (the vertex is nearer the peak), and 4 of 12,402 piece maxima lower by more than 1e-6
-#: (up to 2e-5, all at ratios below 0.85); a retime() took 0.96x the time.
+#: (up to 2e-5, all at ratios below 0.85); a retime() took 0.96x the time (measured with
+#: the vertex and an eighth either side; the two quarter-spacing samples cost no more
+#: than that measurement's noise).
 ZOOM_OFFSETS = np.array([-0.25, -0.125, 0.0, 0.125, 0.25])
 
 
