@@ -453,16 +453,16 @@ class Points:
     def __len__(self) -> int:
         return len(self.u)
 
-    @property
+    @cached_property
     def pinned(self) -> np.ndarray:
         return np.diff(self.K.indptr) == 0
 
-    @property
+    @cached_property
     def pinned_slope(self) -> np.ndarray:
         """``k`` and ``k'`` both known (inside a rest ramp): order-3 rows are exact there."""
         return self.pinned & (np.diff(self.D.indptr) == 0)
 
-    @property
+    @cached_property
     def free(self) -> np.ndarray:
         """Points whose ``l`` or ``k`` depends on the unknowns (rows elsewhere are constants)."""
         return (np.diff(self.L.indptr) > 0) | ~self.pinned
@@ -704,22 +704,21 @@ def _rows_order2(pts: Points, cf: Coefficients, lin, slack=None) -> Rows:
         with np.errstate(over="ignore", invalid="ignore"):
             value = g * speed2[p]
         for i, (sign, bound) in enumerate(((1.0, cf.up), (-1.0, cf.down))):
-            bounds = bound[p, j] * margin
-            with np.errstate(over="ignore", invalid="ignore"):  # (inf * 0: an unbounded component, dropped below)
-                cap = bounds * cap_scale[p]
-            floor = bounds * floor_scale[p]
-            J = np.minimum(sign * g, cap) if slack is None else slack[i][p, j]
-            J = np.where(pinned[p], np.abs(g), np.maximum(J, floor))
-            keep = np.isfinite(bounds) & (J > 0)
-            bounds, J, pk = bounds[keep], J[keep], p[keep]
-            rows = slice(end[i], end[i] + len(J))
-            end[i] += len(J)
-            point[rows] = pk
-            with np.errstate(divide="ignore", invalid="ignore"):
+            bound = bound[0][j] if _is_row(bound) else bound[p, j]  # (the joint limits: one row)
+            with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+                bounds = bound * margin
+                cap = bounds * cap_scale[p]  # (inf * 0: an unbounded component, dropped below)
+                floor = bounds * floor_scale[p]
+                J = np.minimum(sign * g, cap) if slack is None else slack[i][p, j]
+                J = np.where(pinned[p], np.abs(g), np.maximum(J, floor))
+                keep = np.isfinite(bounds) & (J > 0)
+                bounds, J, pk = bounds[keep], J[keep], p[keep]
+                rows = slice(end[i], end[i] + len(J))
+                end[i] += len(J)
+                point[rows] = pk
                 beta[rows] = sign * a[keep] / J
                 h[rows] = 1.0 + np.log(bounds / J) - lc2[pk] - sign * g0[keep] / J
-            with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
-                score[rows] = (value[keep] if sign > 0 else -value[keep]) / bound[pk, j[keep]]
+                score[rows] = (value[keep] if sign > 0 else -value[keep]) / bound[keep]
     n_up, n_down = end[0], end[1] - n
     if n_up < n:
         for x in (point, beta, h, score):
