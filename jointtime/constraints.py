@@ -538,7 +538,7 @@ def _union_pattern(*mats: sp.csr_matrix):
     w = max(int(nnz.max(initial=0)), 1)
     start = np.concatenate(([0], np.cumsum(nnz)[:-1]))
     slot = np.arange(len(keys)) - start[rows]  # position of each entry within its row
-    cols = np.zeros((P, w), dtype=np.int64)
+    cols = np.zeros((P, w), dtype=np.int32)  # (CSR indices as scipy keeps them: no conversion per matrix)
     cols[rows, slot] = keys % nx
     vals = []
     for k, v in parts:
@@ -651,7 +651,7 @@ class Rows:
         if self.gamma is not None:
             data += self.gamma[select][:, None] * Dv[p]
         valid = np.arange(cols.shape[1])[None, :] < nnz[p][:, None]
-        indptr = np.concatenate(([0], np.cumsum(nnz[p])))
+        indptr = np.concatenate(([0], np.cumsum(nnz[p]))).astype(np.int32)
         return sp.csr_matrix((data[valid], cols[p][valid], indptr), shape=(len(p), nx))
 
 
