@@ -123,6 +123,11 @@ class Coefficients:
         return inv_hi, inv_lo, _reciprocal(self.up), -_reciprocal(self.down), False
 
 
+def _read_only(x: np.ndarray) -> np.ndarray:
+    x.flags.writeable = False
+    return x
+
+
 def _is_row(x: np.ndarray) -> bool:
     """``x`` is one row broadcast over the points (joint limits of :func:`_box`, :func:`_zeros`)."""
     return x.ndim == 2 and x.strides[0] == 0
@@ -453,19 +458,20 @@ class Points:
     def __len__(self) -> int:
         return len(self.u)
 
+    # (computed once per set of points, read at every iterate: read-only)
     @cached_property
     def pinned(self) -> np.ndarray:
-        return np.diff(self.K.indptr) == 0
+        return _read_only(np.diff(self.K.indptr) == 0)
 
     @cached_property
     def pinned_slope(self) -> np.ndarray:
         """``k`` and ``k'`` both known (inside a rest ramp): order-3 rows are exact there."""
-        return self.pinned & (np.diff(self.D.indptr) == 0)
+        return _read_only(self.pinned & (np.diff(self.D.indptr) == 0))
 
     @cached_property
     def free(self) -> np.ndarray:
         """Points whose ``l`` or ``k`` depends on the unknowns (rows elsewhere are constants)."""
-        return (np.diff(self.L.indptr) > 0) | ~self.pinned
+        return _read_only((np.diff(self.L.indptr) > 0) | ~self.pinned)
 
     @property
     def norms(self):

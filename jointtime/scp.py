@@ -37,7 +37,6 @@ from __future__ import annotations
 
 import collections
 import ctypes
-import dataclasses
 import functools
 import threading
 import time

@@ -10,7 +10,6 @@ from jointtime import retime
 def test_linearised_rows_are_inner_approximations_at_random_points(robots):
     # eq. (30): any (l, k) satisfying the linearised rows, whatever the iterate they were
     # linearised at, satisfies the true limit udot^2 |q' k + q''| <= a at that point
-    from jointtime import constraints as cons
     from jointtime.scp import Options, _Problem, _UnitPath
 
     robot = robots["panda"]
