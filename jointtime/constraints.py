@@ -953,7 +953,7 @@ def _vertex(r: np.ndarray, value: bool = False):
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
         d = 0.5 * (y0 - y2) / den
     ok = (den < 0) & np.isfinite(d)
-    at = np.clip(np.where(ok, mid + np.where(ok, d, 0.0), c), np.maximum(c - 1, 0), np.minimum(c + 1, r.shape[1] - 1))
+    at = np.clip(np.where(ok, mid + d, c), np.maximum(c - 1, 0), np.minimum(c + 1, r.shape[1] - 1))
     if not value:
         return at
     t = at - mid
