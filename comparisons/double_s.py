@@ -3,7 +3,7 @@
 Along a straight line in joint space every joint's velocity, acceleration and jerk
 limit is a limit on the path speed, acceleration and jerk, so the time-optimal
 rest-to-rest motion is the double S (Biagiotti & Melchiorri, 2008, sec. 3.4;
-``double_s_duration`` in ``tests/test_jerk.py``).  Lines between random Panda
+``oracles/double_s.py``).  Lines between random Panda
 configurations (6 long, 4 scaled to 1e-3..1e-1 of that), jerk at 1, 0.1 and 0.01 of
 libfranka's, ``retime`` with 60 (default), 120 and 240 segments: the duration over the
 double S's, which no valid motion can beat.  It measures how well the exponential cells
@@ -26,8 +26,8 @@ from common import comma_list, parse_args, provenance, write_json, write_text
 import jointtime
 from jointtime import JointPath, JointtimeError, Limits, retime
 
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
-from test_jerk import double_s_duration  # noqa: E402  (the oracle lives with the tests)
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # the repository's oracles/
+from oracles.double_s import double_s_duration  # noqa: E402
 
 LEVELS = (1.0, 0.1, 0.01)
 SEGMENTS = (60, 120, 240)

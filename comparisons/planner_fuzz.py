@@ -1,6 +1,6 @@
-"""Planner-output fuzz at scale: the cases of tests/test_planner_fuzz.py through ``retime_many`` on Dask.
+"""Planner-output fuzz at scale: the cases of oracles/planner_fuzz.py through ``retime_many`` on Dask.
 
-The cases and their independent checker are those of ``tests/test_planner_fuzz.py``
+The cases and their independent checker are those of ``oracles/planner_fuzz.py``
 (see its docstring): near-duplicate waypoints, dense walks with corner blends, tiny
 motions, reversals and random waypoints on four arms, with velocity/acceleration,
 torque, jerk or jerk and torque limits and rest or moving ends.  The paths are built
@@ -13,7 +13,7 @@ and every case that did not end well with its seed.
 
     python comparisons/planner_fuzz.py --cases 30000 --workers 2
     python comparisons/planner_fuzz.py --quick            # 60 cases
-    python -c "import sys; sys.path.insert(0, 'tests'); import test_planner_fuzz as f; \\
+    python -c "import oracles.planner_fuzz as f; \\
         c = f.make_case(SEED); print(c.describe()); print(f.run_case(c))"   # one case
 """
 
@@ -27,16 +27,16 @@ import time
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
-sys.path.insert(0, str(HERE.parent / "tests"))
+sys.path.insert(0, str(HERE.parent))  # the repository's oracles/
 # the cluster's worker processes import the case generator too
 os.environ["PYTHONPATH"] = os.pathsep.join(
-    [str(HERE.parent / "tests"), str(HERE)] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p])
+    [str(HERE.parent), str(HERE)] + [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p])
 
 import common  # noqa: E402
 import numpy as np  # noqa: E402
 
 import jointtime  # noqa: E402
-import test_planner_fuzz as pf  # noqa: E402  (the case generator and the checker live with the tests)
+import oracles.planner_fuzz as pf  # noqa: E402
 from jointtime.batch import executor as batch_executor  # noqa: E402
 
 SEED0 = 1_000_000
