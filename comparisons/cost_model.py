@@ -25,6 +25,12 @@ retime, 2 us each here: about 1 % of a call).
 
 Last, ``import jointtime`` plus the first ``retime`` of a fresh process (wall and CPU).
 
+``--baseline DIR`` compares this jointtime with the one in ``DIR`` (a checkout of another
+commit, e.g. ``git archive COMMIT | tar -x -C DIR``), imported in the same process under the
+name ``jointtime_baseline``: on each path the two alternate ``--repeat`` times (CPU time, the
+median per side), and it prints the median time ratio this / baseline and the durations'
+relative change, overall and per waypoint count, as ``--ab`` does.
+
 ``--ab VARIANT`` instead compares ``retime`` with a variant, the two alternating on
 each path (CPU time): ``VARIANT`` is JSON, with retime options (``{"segments": 40}``),
 PIQP settings under the key ``"piqp"`` (``{"piqp": {"eps_abs": 1e-7}}``,
@@ -39,6 +45,7 @@ with ``L a / v^2`` for straight lines).
     python comparisons/cost_model.py [--paths 60] [--seed 7] [--waypoints 2,3] [--no-import]
     python comparisons/cost_model.py --ab '{"segments": 40}' [--waypoints 2] [--paths 120] [--robots panda,ur5]
         [--per-path]
+    python comparisons/cost_model.py --baseline DIR [--repeat 3] [--waypoints 2] [--paths 60] [--per-path]
 """
 
 from __future__ import annotations
@@ -310,6 +317,50 @@ def ab(variant: dict, n: int, seed: int, waypoints=None, robots=("panda",)) -> n
     return np.array(out, dtype=float)
 
 
+def load_baseline(directory: str):
+    """The ``jointtime`` package of the checkout ``directory``, imported as ``jointtime_baseline``."""
+    import importlib.util
+    from pathlib import Path
+
+    root = Path(directory).resolve() / "jointtime"
+    spec = importlib.util.spec_from_file_location("jointtime_baseline", root / "__init__.py",
+                                                  submodule_search_locations=[str(root)])
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules["jointtime_baseline"] = mod
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def ab_baseline(directory: str, n: int, seed: int, waypoints=None, robots=("panda",), repeat: int = 3):
+    """This ``retime`` against the baseline's (:func:`load_baseline`), alternating per path;
+    rows as :func:`ab`'s (the variant is this jointtime)."""
+    base = load_baseline(directory)
+    paths = benchmark_paths(n, seed, robots)
+    lim0 = paths[0][0].limits.without_jerk()
+    for jt in (base, jointtime):
+        jt.retime(jt.JointPath.from_waypoints(paths[0][1]), jt.Limits(lim0.velocity, lim0.acceleration))
+    out = []
+    for i, (rb, W, path) in enumerate(paths):
+        if waypoints and len(W) not in waypoints:
+            continue
+        limits = rb.limits.without_jerk()
+        sides = {0: (base, base.JointPath.from_waypoints(W),
+                     base.Limits(limits.velocity, limits.acceleration, position=limits.position)),
+                 1: (jointtime, path, limits)}
+        times = {0: [], 1: []}
+        res = {}
+        for r in range(repeat):
+            for which in ((0, 1) if (i + r) % 2 == 0 else (1, 0)):
+                jt, p, lim = sides[which]
+                t0 = CLOCK()
+                tr = jt.retime(p, lim)
+                times[which].append(CLOCK() - t0)
+                res[which] = (tr.duration, tr.info.details["timings"]["qp_solves"])
+        out.append((len(W), np.median(times[1]) / np.median(times[0]), res[1][0] / res[0][0] - 1, res[0][1],
+                    res[1][1], _cruise(path, limits), i))
+    return np.array(out, dtype=float)
+
+
 def _cruise(path, limits) -> float:
     """``L a / v^2`` of a straight line (NaN otherwise): ``v`` and ``a`` the path speed and
     acceleration its binding joints allow; above 1 the bang-bang motion reaches ``v``."""
@@ -330,12 +381,18 @@ def main(argv=None) -> int:
     ap.add_argument("--ab", default=None, help="JSON variant to compare with the defaults (see above)")
     ap.add_argument("--robots", default="panda", help="--ab only: comma-separated robots, in turn (default panda)")
     ap.add_argument("--per-path", action="store_true", help="--ab only: one line per path")
+    ap.add_argument("--baseline", default=None, help="a checkout of another commit to compare with (see above)")
+    ap.add_argument("--repeat", type=int, default=3, help="--baseline only: alternating runs per path and side")
     args = ap.parse_args(argv)
     keep = [int(w) for w in args.waypoints.split(",") if w]
-    if args.ab is not None:
+    if args.ab is not None or args.baseline is not None:
         import json
 
-        a = ab(json.loads(args.ab), args.paths, args.seed, keep, tuple(args.robots.split(",")))
+        if args.baseline is not None:
+            a = ab_baseline(args.baseline, args.paths, args.seed, keep, tuple(args.robots.split(",")), args.repeat)
+            args.ab = f"this / {args.baseline}"
+        else:
+            a = ab(json.loads(args.ab), args.paths, args.seed, keep, tuple(args.robots.split(",")))
         d = a[:, 2]
         print(f"{args.ab}: {len(a)} paths, time variant / default median {np.median(a[:, 1]):.3f} "
               f"(range {a[:, 1].min():.2f}..{a[:, 1].max():.2f}); duration change median {np.median(d):+.2e}, "

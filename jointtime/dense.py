@@ -15,7 +15,7 @@ from typing import Sequence
 
 import numpy as np
 
-from .constraints import Limit, _ratios_of, row_max, values
+from .constraints import JointAcceleration, JointJerk, JointVelocity, Limit, _ratios_of, row_max, values
 
 #: Samples per piece (between consecutive waypoints / time-law nodes) of the final check
 #: (:meth:`jointtime.Trajectory.dense_check`, retime's gate).
@@ -46,10 +46,37 @@ class LimitCheck:
     piece_cell: np.ndarray
     piece_worst: np.ndarray
     piece_tau: np.ndarray
+    worst_of: dict | None = None  # per limit name: (ratio, joint, u, value, bound) of its worst sample
 
     @property
     def worst(self) -> float:
         return max(self.ratios.values())
+
+    def slowed_down(self, limits: Sequence[Limit], s: float) -> "LimitCheck":
+        """This check of a law, for the law slowed down uniformly by ``s`` (``udot -> s udot``).
+
+        A limit whose value has no part at rest (``c = 0``) and is homogeneous of degree
+        ``order`` in ``(udot, uddot, udddot)`` takes ``s^order`` times its value at every
+        sample; the samples themselves (the first level and each zoom's, placed by the vertex of
+        a parabola, which scaling leaves where it is) do not move.  ``limits``: the checked
+        limits, in order; each must be such a limit (see :func:`slows_down_exactly`).
+        """
+        factor = {lim.name: s ** lim.order for lim in limits}
+        worst_of = {k: (r * factor[k], j, u, v * factor[k], b) for k, (r, j, u, v, b) in self.worst_of.items()}
+        kind = max(worst_of, key=lambda k: worst_of[k][0])
+        r, j, u, v, b = worst_of[kind]
+        scale = np.array([factor[lim.name] for lim in limits])[:, None]
+        return LimitCheck({k: w[0] for k, w in worst_of.items()}, kind, j, u, v, b, self.finite, self.samples,
+                          self.piece_cell, self.piece_worst * scale, self.piece_tau, worst_of)
+
+
+def slows_down_exactly(limits: Sequence[Limit]) -> bool:
+    """Every limit is a joint velocity, acceleration or jerk limit, each name once: their values
+    have no part at rest and scale as ``s^order`` under ``udot -> s udot``, so that a check of a
+    law serves for the law slowed down (:meth:`LimitCheck.slowed_down`)."""
+    names = [lim.name for lim in limits]
+    return len(set(names)) == len(names) and all(
+        type(lim) in (JointVelocity, JointAcceleration, JointJerk) for lim in limits)
 
 
 class SamePoints:
@@ -281,4 +308,4 @@ def dense_check(path, law, limits: Sequence[Limit], points: int, cache: dict | N
     kind = max(best, key=lambda k: best[k][0])
     r, j, u_w, v, bnd = best[kind]
     return LimitCheck({k: b[0] for k, b in best.items()}, kind, j, u_w, v, bnd, bool(np.isfinite(r)),
-                      samples, cell, piece_worst, piece_tau)
+                      samples, cell, piece_worst, piece_tau, best)

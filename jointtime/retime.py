@@ -197,7 +197,11 @@ def _verify(traj: Trajectory, bc, check_limits: bool, samples: dict | None = Non
     T = traj.duration
     if not (np.isfinite(T) and T > 0):
         raise SolverError(f"{method}: the solver returned a motion of duration {T!r}")
-    check = cons.dense_check(traj.path, traj.law, traj.constraints, DENSE_POINTS, samples)
+    verified = None if samples is None else samples.get("verified")
+    if verified is not None and verified[0] is traj.law:  # the SCP's last check, of this law
+        check = verified[1]
+    else:
+        check = cons.dense_check(traj.path, traj.law, traj.constraints, DENSE_POINTS, samples)
     if not check.finite:
         raise SolverError(f"{method}: the solver returned non-finite joint velocities or accelerations")
     if check_limits and check.worst > 1 + LIMIT_TOL:

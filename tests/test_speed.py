@@ -3,7 +3,7 @@ limits at a dense sampling, and the fine-grid TOPP-RA optimum as an independent 
 
 import numpy as np
 import pytest
-from conftest import assert_valid, random_path
+from conftest import assert_valid, motion_ratios, random_path
 
 from jointtime import Limits, retime
 from jointtime.retime import CRUISING_LINE_SEGMENTS, LINE_SEGMENTS, default_segments
@@ -65,3 +65,21 @@ def test_lines_on_the_line_grid_keep_the_full_grids_durations(lines):
                        for robot, path, traj in lines])
     assert np.median(np.abs(change)) <= 1e-3, change
     assert np.abs(change).max() <= 2e-3, change
+
+
+def test_the_gates_figures_match_an_independent_sampling(robots):
+    # retime's final gate takes the SCP's last dense check of the law it returns, slowed
+    # down exactly where the SCP slowed the law down: its figures must still be the motion's
+    # worst ratios, which an independent time sampling (with finite differences) finds too
+    robot = robots["panda"]
+    limits = robot.limits.without_jerk()
+    slowed = 0
+    for seed in range(950, 958):
+        traj = retime(random_path(robot, seed), limits)
+        check = traj.info.details["check"]
+        rv, ra = motion_ratios(traj, limits.velocity, limits.acceleration)
+        for reported, sampled in ((check["velocity"], rv), (check["acceleration"], ra)):
+            assert sampled <= reported + 1e-9  # the check sees every peak the sampling does
+            assert reported - sampled <= 1e-4  # ... and reports no excess the motion lacks
+        slowed += traj.info.details["scaled_by"] < 1.0
+    assert slowed >= 3  # the slowed-down figures are tested, not only the unchanged ones

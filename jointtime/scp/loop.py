@@ -37,7 +37,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .. import _allocator
-from ..dense import DENSE_POINTS
+from ..dense import DENSE_POINTS, slows_down_exactly
 from ..qp import SOLVED, QPSolver
 from ..rows import Rows
 from .failure import no_motion
@@ -348,7 +348,12 @@ def finish(st: State, prob: Problem, limits, unit: UnitPath, gate_points: int, c
             scale = min(float(r.max()) ** (-1.0 / lim.order)
                         for lim, r in zip(limits, chk.per_limit) if r.max() > 1.0)
             shift = float(np.log(scale * (1 - 1e-12)))
-    return to_path_units(profile, unit, shift), worst_ratio, shift
+    law = to_path_units(profile, unit, shift)
+    if gate_points == DENSE_POINTS and (shift == 0.0 or slows_down_exactly(limits)):
+        # retime's gate would check this law at the same samples: the check just made,
+        # slowed down exactly (LimitCheck.slowed_down), is its result
+        prob.dense_samples["verified"] = law, chk.check.slowed_down(limits, float(np.exp(shift)))
+    return law, worst_ratio, shift
 
 
 def solve(path, limits, method: str, opts: Options, boundary, band: bool = True) -> Solution:

@@ -15,7 +15,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .. import constraints as cons
-from ..dense import SampleCache, SamePoints, dense_check
+from ..dense import LimitCheck, SampleCache, SamePoints, dense_check
 from ..rows import Points, Rows
 from ..scaling import RAMP_END, RAMP_START, ExponentialProfile
 from . import grid as gridmod
@@ -36,11 +36,13 @@ WINDOW_MIN_CELLS = 1000
 class CellCheck(NamedTuple):
     """:meth:`Problem.dense_check` per grid cell: ``per_limit`` (n_limits, N), the worst
     shifted ratio of each limit; ``worst`` (N,), of all; ``tau`` (N,), where the worst sits
-    (offset into the cell, in the unit path's parameter)."""
+    (offset into the cell, in the unit path's parameter); ``check``: the check itself, in the
+    path's units."""
 
     per_limit: np.ndarray
     worst: np.ndarray
     tau: np.ndarray
+    check: LimitCheck | None = None
 
 
 class Problem:
@@ -261,4 +263,4 @@ class Problem:
         hit = np.flatnonzero(piece_all >= worst[np.searchsorted(cells, chk.piece_cell)])
         _, pick = np.unique(chk.piece_cell[hit], return_index=True)
         tau = chk.piece_tau[hit[pick]] / self.unit.L
-        return CellCheck(per, worst, tau)
+        return CellCheck(per, worst, tau, chk)
