@@ -83,3 +83,18 @@ def test_the_gates_figures_match_an_independent_sampling(robots):
             assert reported - sampled <= 1e-4  # ... and reports no excess the motion lacks
         slowed += traj.info.details["scaled_by"] < 1.0
     assert slowed >= 3  # the slowed-down figures are tested, not only the unchanged ones
+
+
+def test_a_run_converged_after_a_refinement_round_is_at_the_optimum(robots):
+    # these runs stop on the step after their refinement round (objective change above tol:
+    # the round's, not the descent's); iterated on to tol = 1e-7 they move by far less than tol
+    robot = robots["panda"]
+    limits = robot.limits.without_jerk()
+    for seed in (912, 947):
+        path = random_path(robot, seed)
+        traj = retime(path, limits)
+        h = traj.info.history
+        assert traj.info.details["refinements"] >= 1 and abs(h[-1] - h[-2]) > 1e-4 * h[-1]  # the rule stopped it
+        tight = retime(path, limits, tol=1e-7)
+        assert tight.info.iterations > traj.info.iterations
+        assert abs(traj.duration / tight.duration - 1) <= 1e-5

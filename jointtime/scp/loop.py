@@ -77,6 +77,7 @@ class State:
     prev: float | None = None  # objective of the previous iterate (same phase)
     x_prev: np.ndarray | None = None  # the iterate the last rows were linearised at
     refinements: int = 0
+    refinements_seen: int = 0  # refinements when the last iterate was decided on
     elastic_iterations: int = 0
     qp_solves: int = 0
     window_solves: int = 0  # QPs solved in the unknowns of a local refinement only
@@ -306,8 +307,18 @@ class Decision:
     budget: int  # refinement rounds allowed so far
 
 
-def decide(st: State, opts: Options, gate_points: int) -> Decision:
+def decide(st: State, opts: Options, gate_points: int, step: float = np.inf, jerk: bool = False) -> Decision:
     """Step 5: convergence, and whether (and how densely) to check the iterate.
+
+    Converged: feasible, and the objective changed by at most ``tol`` (relative) since the
+    last iterate, or, for the first iterate after a refinement round, the step from the
+    last one (``step``: the largest change of ``l = log udot`` at the sample points) is at
+    most ``sqrt(tol)``.  A round changes the problem (tighter bounds in a few cells), so the
+    change since the last iterate measures the round, not the descent; an SCP step linearised
+    at a point that close to the new iterate leaves a change of second order in the step
+    for the next one (Newton's model of the time and the rows' tangents are exact to first
+    order), below ``tol`` (``docs/decisions.md``, "Converged after a refinement round").  Not
+    with order-3 limits (``jerk``): their rows are secants over a trust region, not tangents.
 
     An iterate still moving by more than ``settle_tol`` is not refined (its peaks move
     on); the first iterate of a phase is always checked, and a converged one too,
@@ -320,7 +331,10 @@ def decide(st: State, opts: Options, gate_points: int) -> Decision:
     tol = opts.tol if st.phase == opts.objective else 10 * opts.tol  # (28) only warms up "time"
     change = np.inf if st.prev is None else abs(obj - st.prev)  # since the last iterate (same phase)
     scale = max(abs(obj), 1e-12)
-    converged = st.feasible and change <= tol * scale and st.rejected != 1  # (twice in a row: no descent from here)
+    after_round = st.refinements > st.refinements_seen
+    st.refinements_seen = st.refinements
+    small = change <= tol * scale or (after_round and st.rejected == 0 and step <= np.sqrt(tol) and not jerk)
+    converged = st.feasible and small and st.rejected != 1  # (twice in a row: no descent from here)
     settled = converged or st.prev is None or change <= opts.settle_tol * scale
     st.prev = obj
     return Decision(converged, settled, gate_points if converged else opts.check_points,
@@ -433,10 +447,12 @@ def solve(path, limits, method: str, opts: Options, boundary, band: bool = True)
             return solve(path, limits, method, opts, boundary, band=False)
         if st.elastic and st.elastic_iterations >= MAX_ELASTIC:
             fail(f"{st.elastic_iterations} elastic SCP iterations still break a linearised limit")
+        x_lin = st.x
         accept(st, prob, x_qp)  # 3. accept
         if it == 0 and poor_start(st, prob, t_guess):
             warm_up(st)
-        d = decide(st, opts, gate_points)  # 5. decide (what to check)
+        step = float(np.abs(prob.pts.L @ (st.x - x_lin)).max(initial=0.0))
+        d = decide(st, opts, gate_points, step, prob.jerk)  # 5. decide (what to check)
         if st.feasible and d.settled and st.refinements < d.budget \
                 and refine(st, prob, refine_above, d.points, d.converged):
             continue  # 4. refined: the iterate is no longer feasible at the new points
