@@ -72,32 +72,46 @@ DEFAULT_CHECK_STEP = 0.05
 ZONE_FRACTION = 0.49
 
 
-def as_points(x, name: str = "u") -> np.ndarray:
-    """Return ``x`` as a finite 1-D float array (a scalar becomes shape (1,))."""
+def _points_range(x, name: str) -> tuple[np.ndarray, float, float]:
+    """:func:`as_points` of ``x`` and its smallest and largest entry (``inf, -inf`` if empty)."""
     try:
-        arr = np.atleast_1d(np.asarray(x, dtype=float))
+        arr = np.asarray(x, dtype=float)
     except (TypeError, ValueError) as e:
         raise InvalidInputError(f"{name} must be a number or an array of numbers, got {x!r}") from e
-    if arr.ndim != 1:
+    if arr.ndim == 0:
+        arr = arr.reshape(1)
+    elif arr.ndim != 1:
         raise InvalidInputError(f"{name} must be a scalar or a 1-D array, got shape {arr.shape}")
-    if not np.isfinite(arr).all():
+    if not arr.size:
+        return arr, np.inf, -np.inf
+    lo, hi = float(arr.min()), float(arr.max())  # (NaN propagates through both)
+    if not (np.isfinite(lo) and np.isfinite(hi)):
         raise InvalidInputError(f"{name} contains NaN or inf")
-    return arr
+    return arr, lo, hi
 
 
-def _path_points(u, order: int, interval: tuple[float, float]) -> np.ndarray:
-    """Check a path evaluation's arguments; ``u`` as a 1-D array clipped to ``interval``.
+def as_points(x, name: str = "u") -> np.ndarray:
+    """Return ``x`` as a finite 1-D float array (a scalar becomes shape (1,))."""
+    return _points_range(x, name)[0]
+
+
+def _path_points(u, order: int, interval: tuple[float, float]) -> tuple[np.ndarray, bool, bool]:
+    """Check a path evaluation's arguments; ``u`` as a 1-D array clipped to ``interval``, and
+    whether any point is at (or clipped to) the start and the end.
 
     ``u`` may stray past the ends by rounding (1e-12 relative at the start, 1e-9 at
     the end, where a time law's last step accumulates); further is an error.
     """
     if order not in (0, 1, 2, 3):
         raise InvalidInputError(f"order must be 0, 1, 2 or 3, got {order!r}")
-    u = as_points(u)
+    u, lo, hi = _points_range(u, "u")
     u0, uf = interval
-    if u.size and (u.min() < u0 - 1e-12 * max(1.0, abs(u0)) or u.max() > uf + 1e-9 * max(1.0, uf)):
+    if u.size and (lo < u0 - 1e-12 * max(1.0, abs(u0)) or hi > uf + 1e-9 * max(1.0, uf)):
         raise InvalidInputError(f"u outside the path interval [{u0}, {uf}]")
-    return np.clip(u, u0, uf)
+    if lo < u0 or hi > uf:
+        u = np.clip(u, u0, uf)
+    at_start, at_end = lo <= u0, hi >= uf
+    return u, at_start, at_end
 
 
 def _piecewise_polynomials(spline: BSpline, end_points: np.ndarray) -> tuple[list, np.ndarray]:
@@ -780,11 +794,13 @@ class JointPath(_PathBase):
 
     def __call__(self, u, order: int = 0) -> np.ndarray:
         """Evaluate ``d^order q / du^order`` at ``u``; returns shape (len(u), dof)."""
-        u = _path_points(u, order, self.interval)
-        u0, uf = self.interval
+        interval = self.interval
+        u, at_start, at_end = _path_points(u, order, interval)
         out = self._derivs[order](u).reshape(u.size, self.dof)
-        out[u <= u0] = self._ends[order, 0]  # the ends exactly (see _piecewise_polynomials)
-        out[u >= uf] = self._ends[order, 1]
+        if at_start:  # the ends exactly (see _piecewise_polynomials)
+            out[u <= interval[0]] = self._ends[order, 0]
+        if at_end:
+            out[u >= interval[1]] = self._ends[order, 1]
         return out
 
 
@@ -892,7 +908,7 @@ class ProtocolPath(_PathBase):
 
     def __call__(self, u, order: int = 0) -> np.ndarray:
         """Evaluate ``d^order q / ds^order`` at ``u``; returns shape (len(u), dof)."""
-        u = _path_points(u, order, self.interval)
+        u = _path_points(u, order, self.interval)[0]
         return self._eval(u, order) if u.size else np.zeros((0, self.dof))
 
 
