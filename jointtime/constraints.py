@@ -144,20 +144,31 @@ def _is_row(x: np.ndarray) -> bool:
     return x.ndim == 2 and x.strides[0] == 0
 
 
+def _rows_of(row: np.ndarray, P: int) -> np.ndarray:
+    """The one row ``row`` (shape (m,) or (1, m)) repeated over ``P`` points: a read-only
+    (P, m) view with stride 0 along the points, as ``np.broadcast_to`` makes, built
+    directly (``np.broadcast_to``'s argument handling costs more than the rest of a joint
+    limit's coefficients on the SCP's few hundred points)."""
+    r = np.ascontiguousarray(row).reshape(-1)
+    out = np.ndarray((P, r.size), r.dtype, buffer=r, strides=(0, r.itemsize))
+    out.flags.writeable = False
+    return out
+
+
 def _concat(arrays: Sequence[np.ndarray]) -> np.ndarray:
     """``np.concatenate`` along the points, which keeps one row broadcast over them a broadcast
     (every part the same row, bit for bit): a refined 10,000-waypoint path has ~93,000 points."""
     full = [x for x in arrays if len(x)]
     if full and all(_is_row(x) and x.dtype == full[0].dtype for x in arrays) \
             and all(x[0].tobytes() == full[0][0].tobytes() for x in full):
-        return np.broadcast_to(full[0][:1], (sum(len(x) for x in arrays), full[0].shape[1]))
+        return _rows_of(full[0][:1], sum(len(x) for x in arrays))
     return np.concatenate(arrays)
 
 
 def _rowwise(op, x: np.ndarray, y: np.ndarray) -> np.ndarray:
     """``op(x, y)``, computed once per component when both are one row broadcast over the points."""
     if _is_row(x) and _is_row(y) and x.shape == y.shape:
-        return np.broadcast_to(op(x[:1], y[:1]), x.shape)
+        return _rows_of(op(x[:1], y[:1]), len(x))
     return op(x, y)
 
 
@@ -165,7 +176,7 @@ def _reciprocal(x: np.ndarray) -> np.ndarray:
     """``1 / x``, computed once per component when ``x`` is one row broadcast over the points."""
     with np.errstate(divide="ignore"):
         if _is_row(x):
-            return np.broadcast_to(1.0 / x[:1], x.shape)
+            return _rows_of(1.0 / x[:1], len(x))
         return 1.0 / x
 
 
@@ -217,7 +228,7 @@ def _zeros(shape) -> np.ndarray:
 @functools.lru_cache(maxsize=64)
 def _box_of(bound: bytes, P: int) -> tuple[np.ndarray, np.ndarray]:
     b = np.frombuffer(bound, dtype=float)
-    return np.broadcast_to(-b, (P, len(b))), np.broadcast_to(b, (P, len(b)))
+    return _rows_of(-b, P), _rows_of(b, P)
 
 
 def _box(bound: np.ndarray, P: int) -> tuple[np.ndarray, np.ndarray]:
