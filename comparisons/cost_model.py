@@ -29,7 +29,9 @@ Last, ``import jointtime`` plus the first ``retime`` of a fresh process (wall an
 commit, e.g. ``git archive COMMIT | tar -x -C DIR``), imported in the same process under the
 name ``jointtime_baseline``: on each path the two alternate ``--repeat`` times (CPU time, the
 median per side), and it prints the median time ratio this / baseline and the durations'
-relative change, overall and per waypoint count, as ``--ab`` does.
+relative change, overall and per waypoint count, as ``--ab`` does; ``--kind jerk`` or
+``--kind torque`` adds jerk limits (a tenth of libfranka's, as ``jerk.py``) or torque limits
+(``torque.py``'s) to the Panda's.
 
 ``--ab VARIANT`` instead compares ``retime`` with a variant, the two alternating on
 each path (CPU time): ``VARIANT`` is JSON, with retime options (``{"segments": 40}``),
@@ -45,7 +47,8 @@ with ``L a / v^2`` for straight lines).
     python comparisons/cost_model.py [--paths 60] [--seed 7] [--waypoints 2,3] [--no-import]
     python comparisons/cost_model.py --ab '{"segments": 40}' [--waypoints 2] [--paths 120] [--robots panda,ur5]
         [--per-path]
-    python comparisons/cost_model.py --baseline DIR [--repeat 3] [--waypoints 2] [--paths 60] [--per-path]
+    python comparisons/cost_model.py --baseline DIR [--repeat 3] [--kind joint|jerk|torque] [--waypoints 2]
+        [--paths 60] [--per-path]
 """
 
 from __future__ import annotations
@@ -331,9 +334,27 @@ def load_baseline(directory: str):
     return mod
 
 
-def ab_baseline(directory: str, n: int, seed: int, waypoints=None, robots=("panda",), repeat: int = 3):
+def _limits_of(jt, rb, path, kind: str, jerk_level: float = 0.1):
+    """``jt.Limits`` of the robot ``rb`` for ``--kind``: ``"joint"`` (velocity, acceleration),
+    ``"jerk"`` (and ``jerk_level`` times libfranka's jerk, as ``jerk.py``), ``"torque"`` (and
+    ``torque.py``'s torque limits, Pinocchio's model)."""
+    lim = rb.limits
+    extra = {}
+    if kind == "jerk":
+        import jerk
+
+        extra = dict(jerk=jerk_level * jerk.panda_jerk(rb))
+    elif kind == "torque":
+        import torque
+
+        extra = dict(torque=torque.torque_limits(rb, path), model=rb.model)
+    return jt.Limits(lim.velocity, lim.acceleration, position=lim.position, **extra)
+
+
+def ab_baseline(directory: str, n: int, seed: int, waypoints=None, robots=("panda",), repeat: int = 3,
+                kind: str = "joint"):
     """This ``retime`` against the baseline's (:func:`load_baseline`), alternating per path;
-    rows as :func:`ab`'s (the variant is this jointtime)."""
+    rows as :func:`ab`'s (the variant is this jointtime).  ``kind``: the limits (:func:`_limits_of`)."""
     base = load_baseline(directory)
     paths = benchmark_paths(n, seed, robots)
     lim0 = paths[0][0].limits.without_jerk()
@@ -343,9 +364,8 @@ def ab_baseline(directory: str, n: int, seed: int, waypoints=None, robots=("pand
     for i, (rb, W, path) in enumerate(paths):
         if waypoints and len(W) not in waypoints:
             continue
-        limits = rb.limits.without_jerk()
-        sides = {0: (base, base.JointPath.from_waypoints(W),
-                     base.Limits(limits.velocity, limits.acceleration, position=limits.position)),
+        limits = _limits_of(jointtime, rb, path, kind)
+        sides = {0: (base, base.JointPath.from_waypoints(W), _limits_of(base, rb, path, kind)),
                  1: (jointtime, path, limits)}
         times = {0: [], 1: []}
         res = {}
@@ -357,7 +377,7 @@ def ab_baseline(directory: str, n: int, seed: int, waypoints=None, robots=("pand
                 times[which].append(CLOCK() - t0)
                 res[which] = (tr.duration, tr.info.details["timings"]["qp_solves"])
         out.append((len(W), np.median(times[1]) / np.median(times[0]), res[1][0] / res[0][0] - 1, res[0][1],
-                    res[1][1], _cruise(path, limits), i))
+                    res[1][1], _cruise(path, limits.without_jerk()), i))
     return np.array(out, dtype=float)
 
 
@@ -383,14 +403,18 @@ def main(argv=None) -> int:
     ap.add_argument("--per-path", action="store_true", help="--ab only: one line per path")
     ap.add_argument("--baseline", default=None, help="a checkout of another commit to compare with (see above)")
     ap.add_argument("--repeat", type=int, default=3, help="--baseline only: alternating runs per path and side")
+    ap.add_argument("--kind", default="joint", choices=("joint", "jerk", "torque"),
+                    help="--baseline only: velocity and acceleration limits, and jerk (0.1x libfranka's) "
+                         "or torque limits")
     args = ap.parse_args(argv)
     keep = [int(w) for w in args.waypoints.split(",") if w]
     if args.ab is not None or args.baseline is not None:
         import json
 
         if args.baseline is not None:
-            a = ab_baseline(args.baseline, args.paths, args.seed, keep, tuple(args.robots.split(",")), args.repeat)
-            args.ab = f"this / {args.baseline}"
+            a = ab_baseline(args.baseline, args.paths, args.seed, keep, tuple(args.robots.split(",")), args.repeat,
+                            args.kind)
+            args.ab = f"this / {args.baseline} ({args.kind} limits)"
         else:
             a = ab(json.loads(args.ab), args.paths, args.seed, keep, tuple(args.robots.split(",")))
         d = a[:, 2]
