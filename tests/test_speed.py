@@ -3,7 +3,7 @@ limits at a dense sampling, and the fine-grid TOPP-RA optimum as an independent 
 
 import numpy as np
 import pytest
-from conftest import assert_valid, random_path
+from conftest import assert_valid, motion_ratios, random_path
 
 from jointtime import Limits, retime
 from jointtime.retime import CRUISING_LINE_SEGMENTS, LINE_SEGMENTS, default_segments
@@ -65,3 +65,36 @@ def test_lines_on_the_line_grid_keep_the_full_grids_durations(lines):
                        for robot, path, traj in lines])
     assert np.median(np.abs(change)) <= 1e-3, change
     assert np.abs(change).max() <= 2e-3, change
+
+
+def test_the_gates_figures_match_an_independent_sampling(robots):
+    # retime's final gate takes the SCP's last dense check of the law it returns, slowed
+    # down exactly where the SCP slowed the law down: its figures must still be the motion's
+    # worst ratios, which an independent time sampling (with finite differences) finds too
+    robot = robots["panda"]
+    limits = robot.limits.without_jerk()
+    slowed = 0
+    for seed in range(950, 958):
+        traj = retime(random_path(robot, seed), limits)
+        check = traj.info.details["check"]
+        rv, ra = motion_ratios(traj, limits.velocity, limits.acceleration)
+        for reported, sampled in ((check["velocity"], rv), (check["acceleration"], ra)):
+            assert sampled <= reported + 1e-9  # the check sees every peak the sampling does
+            assert reported - sampled <= 1e-4  # ... and reports no excess the motion lacks
+        slowed += traj.info.details["scaled_by"] < 1.0
+    assert slowed >= 3  # the slowed-down figures are tested, not only the unchanged ones
+
+
+def test_a_run_converged_after_a_refinement_round_is_at_the_optimum(robots):
+    # these runs stop on the step after their refinement round (objective change above tol:
+    # the round's, not the descent's); iterated on to tol = 1e-7 they move by far less than tol
+    robot = robots["panda"]
+    limits = robot.limits.without_jerk()
+    for seed in (912, 947):
+        path = random_path(robot, seed)
+        traj = retime(path, limits)
+        h = traj.info.history
+        assert traj.info.details["refinements"] >= 1 and abs(h[-1] - h[-2]) > 1e-4 * h[-1]  # the rule stopped it
+        tight = retime(path, limits, tol=1e-7)
+        assert tight.info.iterations > traj.info.iterations
+        assert abs(traj.duration / tight.duration - 1) <= 1e-5
