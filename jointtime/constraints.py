@@ -192,6 +192,17 @@ class Limit(Protocol):
     # samples between iterates (False: cheaper to recompute than to keep, see JointVelocity)
     # cache_coefficients: bool
 
+    # optional: ``subject(j) -> str``, what component ``j`` bounds, for messages
+    # (default ``"joint {j} {name}"``; see :func:`subject`)
+
+
+def subject(limit, j: int) -> str:
+    """What component ``j`` of ``limit`` bounds, as messages name it: ``"joint 3 velocity"``
+    for the joint limits (one component per joint), the limit's own ``subject(j)`` where it
+    has one (a frame limit: ``"frame 'panda_hand' speed"``, whose components are not joints)."""
+    own = getattr(limit, "subject", None)
+    return own(int(j)) if callable(own) else f"joint {int(j)} {limit.name}"
+
 
 def _row_reduce(op, x: np.ndarray) -> np.ndarray:
     """``op.reduce(x, axis=1)`` of a (P, m) array with few components, as ``m - 1`` column
@@ -555,7 +566,7 @@ def check_statically_feasible(limit: Limit, cf: Coefficients, u: np.ndarray, sca
     if bad.any():
         i, j = np.argwhere(bad)[0]
         raise InfeasibleError(
-            f"joint {j}: {limit.name} at rest {cf.c[i, j]:.6g} is outside its limits "
+            f"{subject(limit, j)} at rest {cf.c[i, j]:.6g} is outside its limits "
             f"[{cf.lo[i, j]:.6g}, {cf.hi[i, j]:.6g}] at u = {u0 + scale * u[i]:.6g}: the path "
             f"cannot be followed at any speed")
 

@@ -168,6 +168,10 @@ class _FrameLimitBase:
         self.bound = _positive_bound(f"frame {frame!r}: {self.kind} limit", bound)
         self.name = f"{frame} {self.kind}"
 
+    def subject(self, j: int) -> str:
+        """What the limit bounds, for messages (one quantity of the frame, whatever ``j``)."""
+        return f"frame {self.frame!r} {self.kind}"
+
     @property
     def model(self):
         return self.kinematics.model

@@ -874,7 +874,10 @@ class ProtocolPath(_PathBase):
         try:
             out = np.asarray(self.base(u, order), dtype=float)
         except Exception as e:  # the protocol does not promise every order
-            raise InvalidInputError(f"{name} cannot evaluate derivative order {order}: {e}") from e
+            need = (" (the jerk, and so jerk limits, need the path's third derivative: build the "
+                    "path with jointtime.JointPath, or retime without jerk limits, Limits.without_jerk())"
+                    if order == 3 else "")
+            raise InvalidInputError(f"{name} cannot evaluate derivative order {order}{need}: {e}") from e
         out = out.reshape(u.size, -1)
         if not np.isfinite(out).all():
             raise InvalidInputError(f"{name} returned non-finite values at order {order}")

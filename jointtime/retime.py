@@ -180,7 +180,7 @@ def _check_boundary_direction(path: JointPath, limits, bc) -> None:
                 j = bad[0]
                 bound = cf.hi[0, j] if at_hi[j] else cf.lo[0, j]
                 raise InfeasibleError(
-                    f"{where} state: joint {j} {lim.name} {val[j]:.6g} is at its limit {abs(bound):.6g} "
+                    f"{where} state: {cons.subject(lim, j)} {val[j]:.6g} is at its limit {abs(bound):.6g} "
                     + ("and changing beyond it" if sign > 0 else "and must have been beyond it just before")
                 )
 
@@ -205,8 +205,9 @@ def _verify(traj: Trajectory, bc, check_limits: bool, samples: dict | None = Non
     if not check.finite:
         raise SolverError(f"{method}: the solver returned non-finite joint velocities or accelerations")
     if check_limits and check.worst > 1 + LIMIT_TOL:
+        by_name = {lim.name: lim for lim in traj.constraints}
         raise SolverError(
-            f"{method}: joint {check.joint} {check.kind} {check.value:.6g} exceeds its limit "
+            f"{method}: {cons.subject(by_name[check.kind], check.joint)} {check.value:.6g} exceeds its limit "
             f"{check.bound:.6g} by {check.worst - 1:.2e} (relative) at u = {check.u:.6g} after the "
             f"solver's own checks (status {traj.info.status!r}); try more segments"
         )

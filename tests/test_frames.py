@@ -351,3 +351,22 @@ def test_cartesian_table_libfranka_layout():
         FrameLimit.from_cartesian({"max_rot_jerk": 1.0}, "panda_hand")
     with pytest.raises(InvalidInputError, match="max_trans_vel must be a number"):
         FrameLimit.from_cartesian({"max_trans_vel": "fast"}, "panda_hand")
+
+
+def test_a_moving_start_beyond_the_tool_speed_names_the_frame():
+    # the start speed's tool speed, |J_v q'(0)| udot0, computed here with Pinocchio's own
+    # frame Jacobian: the error must name the frame and that value, not a joint
+    rb = PANDA
+    q0 = np.array([0.0, -0.5, 0.0, -2.0, 0.0, 1.5, 0.7])
+    path = jointtime.JointPath.from_waypoints([q0, q0 + 0.3])
+    lim = Limits(rb.limits.velocity, rb.limits.acceleration, model=rb.model,
+                 frames=[FrameLimit("panda_hand", speed=0.05)])
+    data = rb.model.createData()
+    fid = rb.model.getFrameId("panda_hand")
+    J = pin.computeFrameJacobian(rb.model, data, q0, fid, pin.LOCAL_WORLD_ALIGNED)[:3]
+    speed = float(np.linalg.norm(J @ np.ravel(path(np.array([0.0]), 1))))
+    with pytest.raises(jointtime.InfeasibleError) as err:
+        jointtime.retime(path, lim, start_velocity=1.0)
+    msg = str(err.value)
+    assert "frame 'panda_hand' speed" in msg and "joint" not in msg, msg
+    assert f"{speed:.5g}" in msg, (speed, msg)

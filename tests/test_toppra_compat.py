@@ -84,6 +84,9 @@ def test_jerk_of_a_toppra_path_says_what_is_missing():
     traj = retime(toppra_spline(), LIMITS)
     with pytest.raises(InvalidInputError, match="SplineInterpolator cannot evaluate derivative order 3"):
         traj(0.5 * traj.duration, 3)
+    # the arm's own limits carry jerk limits (the Panda's libfranka jerk): the error says so
+    with pytest.raises(InvalidInputError, match="derivative order 3 .*Limits.without_jerk"):
+        retime(toppra_spline(), jointtime.load_robot("panda").limits)
 
 
 def test_objects_without_the_protocol_are_rejected_by_name():

@@ -119,7 +119,7 @@ def test_gravity_beyond_the_limit_inside_the_path_names_u():
     tau = PANDA.effort.copy()
     tau[1] = 1.5 * g_fold[1]
     lim = Limits(PANDA.limits.velocity, PANDA.limits.acceleration, torque=tau, model=PANDA.model)
-    with pytest.raises(InfeasibleError, match=r"joint 1: torque at rest .* at u = "):
+    with pytest.raises(InfeasibleError, match=r"joint 1 torque at rest .* at u = "):
         retime(path, lim)
 
 

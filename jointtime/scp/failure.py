@@ -30,7 +30,7 @@ def check_boundary(path, limits, boundary) -> None:
             if r[e, j] > 1 + 1e-9:
                 bound = cf.hi[e, j] if val[e, j] >= 0 else cf.lo[e, j]
                 raise InfeasibleError(
-                    f"{where} state: joint {j} {lim.name} {val[e, j]:.6g} exceeds its limit {bound:.6g}")
+                    f"{where} state: {cons.subject(lim, j)} {val[e, j]:.6g} exceeds its limit {bound:.6g}")
 
 
 #: TOPP-RA grid points of the "is there any motion" verdict: fine enough that nearly
