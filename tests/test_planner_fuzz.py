@@ -39,6 +39,17 @@ def test_planner_case(seed):
     assert out.ok, f"{out.kind}: {case.describe()}\n  {out.detail}"
 
 
+def test_a_refinement_in_the_last_iteration_keeps_the_feasible_iterate():
+    # a 22-waypoint blended Panda walk under a hundredth of libfranka's jerk: the SCP crawls
+    # to max_iterations, and its last iteration was a refinement round, which makes the
+    # iterate infeasible at the new points only; the loop then raised "no feasible iterate"
+    # although that iterate held the limits up to the excess its dense check measured
+    case = make_case(1_000_101)
+    assert case.kind == "walk" and case.limit_kind == "jerk"
+    out = run_case(case)
+    assert out.kind == "valid", f"{out.kind}: {out.detail}"
+
+
 def test_cases_cover_the_planner_inputs():
     cases = [make_case(s) for s in range(120)]
     assert {c.kind for c in cases} == set(KINDS)

@@ -73,6 +73,7 @@ class State:
     qp: QPSolver
     phase: str
     feasible: bool = False  # x meets every limit at the sample points
+    refined: bool = False  # x met them at the points before the refinement round just placed
     elastic: bool = False  # the QPs are solved in phase-1 form
     prev: float | None = None  # objective of the previous iterate (same phase)
     x_prev: np.ndarray | None = None  # the iterate the last rows were linearised at
@@ -233,6 +234,7 @@ def accept(st: State, prob: Problem, x_qp: np.ndarray) -> None:
     st.durations.append(prob.time(x_new))
     st.phases.append(st.phase)
     st.feasible = feasible
+    st.refined = False
 
 
 def poor_start(st: State, prob: Problem, t_guess: float) -> bool:
@@ -292,7 +294,7 @@ def refine(st: State, prob: Problem, refine_above: float, points: int, zoom: boo
     bad = np.flatnonzero(worst > 1)
     st.refinements += 1
     prob.refine(bad, where[bad], worst[bad])
-    st.feasible = False
+    st.feasible, st.refined = False, True
     st.window = prob.window(bad)  # the other cells' profile stands: only these need a new QP
     return True
 
@@ -463,8 +465,10 @@ def solve(path, limits, method: str, opts: Options, boundary, band: bool = True)
             continue
         status = "converged"
         break
-    if not st.feasible:
+    if not (st.feasible or st.refined):
         fail(f"no feasible iterate in {len(st.history)} SCP iterations")
+    # an iterate refined in the last iteration is feasible up to the excess its dense check
+    # measured, which finish removes (rest to rest) or refuses (moving ends)
     profile, worst_ratio, shift = finish(st, prob, limits, unit, gate_points, can_scale, fail)
     info = ScpInfo(
         status=status,
