@@ -328,6 +328,10 @@ class FrameAxisAcceleration(_FrameLimitBase):
             raise InvalidInputError(f"frame {frame!r}: axes must be 'world' or 'local', got {axes!r}")
         self.axes = axes
 
+    def subject(self, j: int) -> str:
+        """The axis component ``j`` bounds: ``"frame 'panda_hand' acceleration along world x"``."""
+        return f"frame {self.frame!r} acceleration along {self.axes} {'xyz'[j]}"
+
     def coefficients(self, path, u: np.ndarray) -> Coefficients:
         V, A, R = self.kinematics(path, u)
         a, b = V[:, :3], A[:, :3]

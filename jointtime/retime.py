@@ -198,8 +198,9 @@ def _verify(traj: Trajectory, bc, check_limits: bool, samples: dict | None = Non
     if not (np.isfinite(T) and T > 0):
         raise SolverError(f"{method}: the solver returned a motion of duration {T!r}")
     verified = None if samples is None else samples.get("verified")
-    if verified is not None and verified[0] is traj.law:  # the SCP's last check, of this law
-        check = verified[1]
+    if verified is not None and verified[0] is traj.law \
+            and set(verified[1].ratios) == {lim.name for lim in traj.constraints}:
+        check = verified[1]  # the SCP's last check, of this law and these limits
     else:
         check = cons.dense_check(traj.path, traj.law, traj.constraints, DENSE_POINTS, samples)
     if not check.finite:
@@ -369,6 +370,8 @@ def retime(
     constraints = _check_constraints(path, limits)
     if isinstance(limits, Limits):
         limits.check_positions(path)  # geometry alone: refuse before any solving
+    else:
+        limits = constraints  # (an iterator of limits is read once)
     if method not in METHODS:
         raise InvalidInputError(f"unknown method {method!r}; choose one of {METHODS}")
     bc = [_boundary_value(n, v) for n, v in (

@@ -369,4 +369,29 @@ def test_a_moving_start_beyond_the_tool_speed_names_the_frame():
         jointtime.retime(path, lim, start_velocity=1.0)
     msg = str(err.value)
     assert "frame 'panda_hand' speed" in msg and "joint" not in msg, msg
-    assert f"{speed:.5g}" in msg, (speed, msg)
+    assert float(msg.split("speed ")[1].split()[0]) == pytest.approx(speed, rel=1e-5), (speed, msg)
+
+
+@pytest.mark.parametrize("axis", [0, 2])
+def test_a_start_beyond_an_axis_acceleration_names_the_axis(axis):
+    # the start's tool acceleration by Pinocchio (classical acceleration of the frame's
+    # origin, world axes) at qd = q' udot0, qdd = q' uddot0 + q'' udot0^2 (eq. 2)
+    rb = PANDA
+    q0 = np.array([0.0, -0.5, 0.0, -2.0, 0.0, 1.5, 0.7])
+    path = jointtime.JointPath.from_waypoints([q0, q0 + 0.3])
+    bound = np.full(3, 10.0)
+    bound[axis] = 1e-3
+    lim = Limits(rb.limits.velocity, rb.limits.acceleration, model=rb.model,
+                 frames=[FrameLimit("panda_hand", axis_acceleration=bound)])
+    sd, sdd = 0.2, 0.5
+    d1, d2 = (np.ravel(path(np.array([0.0]), k)) for k in (1, 2))
+    data = rb.model.createData()
+    pin.forwardKinematics(rb.model, data, q0, d1 * sd, d1 * sdd + d2 * sd**2)
+    acc = pin.getFrameClassicalAcceleration(rb.model, data, rb.model.getFrameId("panda_hand"),
+                                            pin.LOCAL_WORLD_ALIGNED).linear
+    with pytest.raises(jointtime.InfeasibleError) as err:
+        jointtime.retime(path, lim, start_velocity=sd, start_acceleration=sdd)
+    msg = str(err.value)
+    assert f"frame 'panda_hand' acceleration along world {'xyz'[axis]}" in msg, msg
+    value = float(msg.split(f"world {'xyz'[axis]} ")[1].split()[0])
+    assert value == pytest.approx(acc[axis], rel=1e-5), (acc, msg)

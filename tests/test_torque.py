@@ -153,3 +153,15 @@ def test_a_sequence_of_limit_objects_is_accepted(torque_cases):
     robot, path, tau, lim, traj, _ = torque_cases[0]
     again = retime(path, list(lim.constraints))
     assert again.duration == traj.duration
+
+
+def test_an_iterator_of_limit_objects_is_read_once(torque_cases):
+    # retime reads the limits for its checks and again for the Trajectory: a one-pass
+    # iterator must give the same trajectory, which keeps its limits (limit_ratio by the
+    # dense samples, and the torque by Pinocchio's RNEA on the samples)
+    robot, path, tau, lim, traj, _ = torque_cases[0]
+    again = retime(path, iter(lim.constraints))
+    assert again.duration == traj.duration
+    assert [c.name for c in again.constraints] == [c.name for c in lim.constraints]
+    assert set(again.limit_ratio()) == {"velocity", "acceleration", "torque"}
+    assert again.dense_check().worst <= 1 + TOL["limit"]

@@ -437,13 +437,13 @@ def solve(path, limits, method: str, opts: Options, boundary, band: bool = True)
         x_qp, tried = solve_qp(st, prob, rows, active, P, c)  # 2. solve the QP
         if x_qp is None and band_failed(st, prob):
             return solve(path, limits, method, opts, boundary, band=False)
-        if x_qp is None and not st.feasible and warm_up(st):
+        if x_qp is None and not (st.feasible or st.refined) and warm_up(st):
             continue  # the time model failed far from the optimum: eq. (28) first
         if x_qp is None:
             what = f"SCP iteration {it + 1}: PIQP returned " + ", then ".join(tried)
-            if not st.feasible:
+            if not (st.feasible or st.refined):
                 fail(what)
-            status = f"stopped early: {what}"  # keep the last feasible iterate
+            status = f"stopped early: {what}"  # keep the last feasible (or just refined) iterate
             break
         if st.elastic and st.elastic_iterations >= MAX_ELASTIC // 2 and band_failed(st, prob):
             return solve(path, limits, method, opts, boundary, band=False)
