@@ -19,7 +19,7 @@ inside the limits, some at rest with an acceleration, some nearly at rest).  Wri
 ``results/replan.md``, ``results/replan.json`` and the figure ``results/replan.png``
 (joint velocity and acceleration through one switch, jointtime against TOPP-RA).
 
-    python comparisons/replan.py [--quick] [--cases 60]
+    python comparisons/replan.py [--quick] [--cases 60] [--only 6,36] [--states 4,12]
 """
 
 from __future__ import annotations
@@ -31,7 +31,10 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import parse_args, provenance, robot, write_json, write_text  # noqa: E402
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
+from common import comma_list, parse_args, provenance, robot, write_json, write_text  # noqa: E402
+from switch_fd import jumps as limit_jumps  # noqa: E402
+from switch_fd import one_sided_limits  # noqa: E402
 
 import jointtime  # noqa: E402
 from jointtime import JointPath, retime  # noqa: E402
@@ -39,10 +42,16 @@ from jointtime.baselines import toppra_profile  # noqa: E402
 from jointtime.replan import replan, replan_path, retime_from, state_path  # noqa: E402
 
 SWITCHES = ("random", "start ramp", "end ramp", "1 %", "99 %")
-#: Steps [s] of the one-sided finite differences at a switch: a controller's period, and
-#: a tenth of it (which resolves an acceleration that changes steeply right after the switch
-#: from one that jumps; its rounding error is about 2e-5 of the acceleration limit).
+#: Steps [s] of the single-step one-sided finite differences at a switch: a controller's
+#: period, and a tenth of it (each mixes a jump with its own truncation error, about the
+#: jerk times the step; the sound measure is :func:`switch_fd.jumps`'s limit as the step
+#: goes to 0, with its error bound).
 FD_STEP, FD_FINE = 1e-4, 1e-5
+#: The bar at a switch (the issue's): position [rad], velocity [rad/s], acceleration [of its limit].
+BAR = {"position": 1e-9, "velocity": 1e-6, "acceleration": 1e-4}
+#: The acceleration jump [of its limit] the oracle's control adds to the old motion at the
+#: switch time, which the oracle must report.
+CONTROL_JUMP = 1e-4
 #: Step [s] of the central differences of the limit check.
 FD_LIMIT_STEP = 1e-4
 
@@ -67,6 +76,24 @@ def one_sided(traj, ts: float, side: int, h: float = FD_STEP) -> np.ndarray:
 def switch_jumps(traj, ts: float, h: float = FD_STEP) -> np.ndarray:
     """``|jump|`` of position, velocity and acceleration of ``traj`` at ``ts``, shape (3, dof)."""
     return np.abs(one_sided(traj, ts, +1, h) - one_sided(traj, ts, -1, h))
+
+
+def with_jump(traj, ts: float, da: np.ndarray):
+    """Positions of ``traj`` plus ``da (t - ts)^2 / 2`` after ``ts``: the same motion with an
+    acceleration jump of ``da`` at ``ts`` (the control of the continuity oracle)."""
+    def f(t):
+        x = np.maximum(np.asarray(t, float) - ts, 0.0)
+        return traj(t) + 0.5 * da * x[:, None] ** 2
+    return f
+
+
+def verdict(jump: dict) -> str:
+    """``"within"`` (jump plus its error bound under the bar for position, velocity and
+    acceleration), ``"over"`` (jump minus its bound over the bar in one of them), else
+    ``"undecided"`` (the oracle's resolution there is coarser than the bar)."""
+    if any(j - e > BAR[k] for k, (j, e) in jump.items()):
+        return "over"
+    return "within" if all(j + e <= BAR[k] for k, (j, e) in jump.items()) else "undecided"
 
 
 def fd_limit_ratios(traj, limits, samples: int = 20001, h: float = FD_LIMIT_STEP) -> dict:
@@ -231,6 +258,14 @@ def run_case(c: dict, repeats: int = 3) -> dict:
                fine_q=float(fine[0].max()), fine_v=float(fine[1].max()),
                fine_a=float((fine[2] / lim.acceleration).max()),
                fd=fd_limit_ratios(traj, lim), own=traj.limit_ratio())
+    # the sound measure: one-sided limits as the step goes to 0 (switch_fd), with error
+    # bounds; its controls on the old motion at the same time, without a switch (must
+    # report ~0) and with an added acceleration jump of CONTROL_JUMP (must report it)
+    span = (0.0, old.duration)
+    row["limit"] = limit_jumps(traj, ts, lim.acceleration, span=(0.0, traj.duration))
+    row["control"] = limit_jumps(old, ts, lim.acceleration, span=span)
+    row["control_jump"] = limit_jumps(with_jump(old, ts, CONTROL_JUMP * lim.acceleration), ts, lim.acceleration,
+                                      span=span)
     # how fast the acceleration changes in the first 10 ms after the switch, against the
     # first 10 ms of the old motion's own start from rest (its rest ramp)
     window = min(1e-2, 0.5 * traj.after.duration, 0.5 * old.duration)
@@ -264,6 +299,10 @@ def run_state(c: dict) -> dict:
         return {**row, "ok": False, "error": f"{type(e).__name__}: {e}"}
     want = np.array([c["q"], c["qd"], c["qdd"]])
     err = np.abs(one_sided(traj, 0.0, +1) - want)
+    lim_v, lim_e = one_sided_limits(traj, 0.0, +1, span=(0.0, traj.duration))
+    d = np.abs(lim_v - want)
+    d[2], lim_e[2] = d[2] / lim.acceleration, lim_e[2] / lim.acceleration
+    limit = {k: (float(d[n].max()), float(lim_e[n].max())) for n, k in enumerate(BAR)}
     fine = np.abs(one_sided(traj, 0.0, +1, FD_FINE) - want)
     sp = traj.info.details["state_path"]
     top = toppra_duration(sp, lim)
@@ -272,7 +311,7 @@ def run_state(c: dict) -> dict:
             "jump_q": float(err[0].max()), "jump_v": float(err[1].max()),
             "jump_a": float((err[2] / lim.acceleration).max()), "fd": fd_limit_ratios(traj, lim),
             "fine_q": float(fine[0].max()), "fine_v": float(fine[1].max()),
-            "fine_a": float((fine[2] / lim.acceleration).max()),
+            "fine_a": float((fine[2] / lim.acceleration).max()), "limit": limit,
             "jerk_switch": peak_jerk(traj, 0.0, min(1e-2, 0.5 * traj.duration)),
             "own": traj.limit_ratio()}
 
@@ -319,14 +358,34 @@ def _summary(rows: list, label: str, key_t: str | None) -> list[str]:
     if not ok:
         return lines
     worst = {k: max(r[k] for r in ok) for k in ("jump_q", "jump_v", "jump_a")}
-    lines.append(f"  - at the switch (finite differences of positions): position {worst['jump_q']:.2e} rad, "
+    lines.append(f"  - at the switch, single-step quartic one-sided differences at {FD_STEP:g} s: position {worst['jump_q']:.2e} rad, "
                  f"velocity {worst['jump_v']:.2e} rad/s, acceleration {worst['jump_a']:.2e} of its limit (worst)")
-    for key, h in (("jump", FD_STEP), ("fine", FD_FINE)):
+    for key, h in (("jump", FD_STEP), ("fine", FD_FINE)):  # single steps (truncation included)
         bad = [r for r in ok if r[f"{key}_q"] > 1e-9 or r[f"{key}_v"] > 1e-6 or r[f"{key}_a"] > 1e-4]
-        lines.append(f"  - finite differences at {h:g} s: {len(ok) - len(bad)} of {len(ok)} within 1e-9 rad, 1e-6 "
+        lines.append(f"  - single-step quartic one-sided differences at {h:g} s: {len(ok) - len(bad)} of {len(ok)} within 1e-9 rad, 1e-6 "
                      "rad/s and 1e-4 of the acceleration limit" + (
                          ": over them " + ", ".join(f"{r['index']} ({r.get('switch', r.get('kind'))})" for r in bad)
                          if bad else ""))
+    ver = {r["index"]: verdict(r["limit"]) for r in ok}
+    names = {r["index"]: f"{r['index']} ({r.get('switch', r.get('kind'))})" for r in ok}
+    wl = {k: max(ok, key=lambda r: r["limit"][k][0])["limit"][k] for k in BAR}
+    lines.append("  - one-sided limits as the step goes to 0 (Ridders-extrapolated one-sided cubics, steps "
+                 "1e-3 s / 2^i, i < 14; error bound: the tableau's changes plus the positions' rounding): "
+                 + ", ".join(f"{k} {j:.2e} (bound {e:.1e})" for k, (j, e) in wl.items()) + " (worst jump)")
+    for v in ("within", "undecided", "over"):
+        idx = [i for i, x in ver.items() if x == v]
+        lines.append(f"    - {v} the bar (1e-9 rad, 1e-6 rad/s, 1e-4 of the acceleration limit"
+                     f"{', jump +- bound' if v != 'undecided' else ': the bound straddles it'}): {len(idx)}"
+                     + (": " + ", ".join(names[i] for i in idx) if idx and v != "within" else ""))
+    if "control" in ok[0]:
+        cj = [r["control"]["acceleration"] for r in ok]
+        kj = [r["control_jump"]["acceleration"] for r in ok]
+        lines.append(f"  - its control on the old motion at the switch time, no switch: acceleration jump at most "
+                     f"{max(j for j, _ in cj):.2e} of the limit (bound at most {max(e for _, e in cj):.1e}); "
+                     f"{sum(j - e > BAR['acceleration'] for j, e in cj)} of {len(cj)} reported over the bar")
+        lines.append(f"  - its control with an added acceleration jump of {CONTROL_JUMP:g} of the limit at the switch "
+                     f"time: reported {min(j for j, _ in kj):.3e}-{max(j for j, _ in kj):.3e}; the added jump within "
+                     f"the bound in {sum(abs(j - CONTROL_JUMP) <= e for j, e in kj)} of {len(kj)}")
     if "floor_v" in ok[0]:
         lines.append(f"  - the same stencils on the old motion without a switch: velocity "
                      f"{max(r['floor_v'] for r in ok):.2e} rad/s, acceleration {max(r['floor_a'] for r in ok):.2e} "
@@ -358,10 +417,17 @@ def _summary(rows: list, label: str, key_t: str | None) -> list[str]:
 
 
 def main(argv=None) -> int:
-    args = parse_args(__doc__.splitlines()[0], argv, lambda p: p.add_argument("--cases", type=int, default=60))
+    def extra(p):
+        p.add_argument("--cases", type=int, default=60)
+        p.add_argument("--only", type=comma_list(int), default=None,
+                       help="replan cases to run, e.g. 6,36 (prints, writes nothing)")
+        p.add_argument("--states", type=comma_list(int), default=None,
+                       help="retime_from states to run, e.g. 4,12 (prints, writes nothing)")
+    args = parse_args(__doc__.splitlines()[0], argv, extra)
     n = 10 if args.quick else args.cases
+    subset = args.only is not None or args.states is not None
     rows, states = [], []
-    for i in range(n):
+    for i in (args.only or ()) if subset else range(n):
         c = case(i)
         r = run_case(c)
         rows.append(r)
@@ -369,17 +435,22 @@ def main(argv=None) -> int:
               "ok" if r["ok"] else r["error"][:200],
               *([f"jumps {r['jump_q']:.1e} {r['jump_v']:.1e} {r['jump_a']:.1e}",
                  f"fd {max(r['fd'].values()):.6f}", f"/toppra {r['ratio_toppra']:.4f}",
+                 f"limit {verdict(r['limit'])} a {r['limit']['acceleration'][0]:.1e}+-{r['limit']['acceleration'][1]:.1e}",
+                 f"control a {r['control']['acceleration'][0]:.1e} jump {r['control_jump']['acceleration'][0]:.2e}",
                  f"jerk {r['jerk_switch']:.3g}/{r['jerk_rest']:.3g}",
                  f"wall {r['wall'] * 1e3:.0f}/{r['wall_rest'] * 1e3:.0f} ms"] if r["ok"] else []), flush=True)
-        if i == 0:
+        if i == 0 and not subset:
             figure(c, args.out / "replan.png")
-    for i in range(n):
+    for i in (args.states or ()) if subset else range(n):
         r = run_state(random_state(i))
         states.append(r)
         print("state", i, r["robot"], r["kind"], "ok" if r["ok"] else r["error"][:200],
               *([r["jet"], f"jumps {r['jump_q']:.1e} {r['jump_v']:.1e} {r['jump_a']:.1e}",
+                 f"limit {verdict(r['limit'])} a {r['limit']['acceleration'][0]:.1e}+-{r['limit']['acceleration'][1]:.1e}",
                  f"fd {max(r['fd'].values()):.6f}", f"/toppra {r['ratio_toppra']:.4f}"] if r["ok"] else []),
               flush=True)
+    if subset:
+        return 0
     lines = ["# Replanning mid-motion", "", provenance("replan.py", args.argv), "",
              *_summary(rows, "replan", "wall"), *_summary(states, "retime_from (random measured states)", None)]
     fails = [r for r in rows + states if not r["ok"]]

@@ -377,6 +377,7 @@ def solve(path, limits, method: str, opts: Options, boundary, band: bool = True)
     unit = UnitPath(path)
     boundary_in = Boundary(*boundary)
     prob = Problem(unit, limits, method, opts, boundary_in.per_length(unit.L))
+    guess_jerk = prob.band_jerk  # (the first guess keeps the band's shape without its rows too)
     if not band:
         prob.band_jerk = np.full(2, np.inf)
     # The time objective's quadratic model only trusts steps of about one e-fold in udot;
@@ -384,7 +385,7 @@ def solve(path, limits, method: str, opts: Options, boundary, band: bool = True)
     # directly, unless the first iterate shows a poor start (see poor_start)
     x0 = prob.initial_x()
     if prob.moving:  # a moving end's band (scp.shape) holds for the first iterate too
-        x0 = guess_in_band(prob.param, x0, prob.boundary, prob.band_reach, prob.band_jerk)
+        x0 = guess_in_band(prob.param, x0, prob.boundary, prob.band_reach, guess_jerk)
     st = State(x=x0, qp=QPSolver(), phase=opts.objective)
     t_guess = prob.time(st.x)
     gate_points = max(opts.check_points, DENSE_POINTS)
