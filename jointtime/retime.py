@@ -248,6 +248,21 @@ def _blend_segments(path) -> int:
     return 0 if rho == np.inf else int(min(np.ceil(path.length / rho), MAX_BLEND_SEGMENTS))
 
 
+def _toppra_duration(path, constraints, bc: tuple) -> float:
+    """TOPP-RA's duration on ``path`` for the boundary speeds, under the order-1 and -2
+    limits (no jerk, free boundary accelerations: at most the duration of any motion that
+    also holds those, up to its grid): the reference of the post-solve rule where the
+    SCP's first iterate is faster than that (an iterate breaking the limits)."""
+    from .baselines import toppra_profile
+    from .scp.failure import verdict_grid
+
+    try:
+        law, _ = toppra_profile(path, [c for c in constraints if c.order <= 2], verdict_grid(path), bc[0], bc[2])
+    except InfeasibleError:
+        return np.inf
+    return float(law.duration)
+
+
 def _solve(path, constraints, method: str, opts, bc: tuple) -> tuple:
     """:func:`scp.solve` with the post-solve rule: ``(profile, ScpInfo, samples)``.
 
@@ -255,7 +270,10 @@ def _solve(path, constraints, method: str, opts, bc: tuple) -> tuple:
     optimum is close to it; a final motion more than ``SLOWDOWN_LIMIT`` times slower
     comes from a grid too coarse for a feature of the path (a sharp corner narrower
     than a cell), where the SCP descends from a far slower iterate by one e-fold per
-    iteration.  It is solved again on a grid ``RETRY_REFINE`` times finer; if that is
+    iteration, unless it is within that factor of TOPP-RA's motion on the same path
+    (:func:`_toppra_duration`): then the first iterate broke the limits (a start state
+    whose path tangent nearly vanishes, :func:`jointtime.replan.start_jet`) and was no
+    reference.  It is solved again on a grid ``RETRY_REFINE`` times finer; if that is
     still too slow, :class:`SolverError` says so.  A result that stopped before
     converging warns with :class:`ConvergenceWarning` (as well as ``info.status``).
     """
@@ -265,6 +283,8 @@ def _solve(path, constraints, method: str, opts, bc: tuple) -> tuple:
         T = profile.duration
         if np.isfinite(T) and T <= SLOWDOWN_LIMIT * first:
             break
+        if np.isfinite(T) and T <= SLOWDOWN_LIMIT * _toppra_duration(path, constraints, bc):
+            break  # the first iterate broke the limits (faster than any motion): no reference
         finer = RETRY_REFINE * int(opts.segments)
         if attempt or finer > MAX_RETRY_SEGMENTS:
             raise SolverError(
