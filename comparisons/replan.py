@@ -33,8 +33,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
 from common import comma_list, parse_args, provenance, robot, write_json, write_text  # noqa: E402
+from switch_fd import BAR, one_sided_limits, verdict  # noqa: E402
 from switch_fd import jumps as limit_jumps  # noqa: E402
-from switch_fd import one_sided_limits  # noqa: E402
 
 import jointtime  # noqa: E402
 from jointtime import JointPath, retime  # noqa: E402
@@ -47,11 +47,12 @@ SWITCHES = ("random", "start ramp", "end ramp", "1 %", "99 %")
 #: jerk times the step; the sound measure is :func:`switch_fd.jumps`'s limit as the step
 #: goes to 0, with its error bound).
 FD_STEP, FD_FINE = 1e-4, 1e-5
-#: The bar at a switch (the issue's): position [rad], velocity [rad/s], acceleration [of its limit].
-BAR = {"position": 1e-9, "velocity": 1e-6, "acceleration": 1e-4}
 #: The acceleration jump [of its limit] the oracle's control adds to the old motion at the
 #: switch time, which the oracle must report.
 CONTROL_JUMP = 1e-4
+#: Window [s] after a switch over which the report reads how far the new motion's own
+#: acceleration moves (a diagnosis of the "over" verdicts, not a check).
+STEEP_WINDOW = 2e-5
 #: Step [s] of the central differences of the limit check.
 FD_LIMIT_STEP = 1e-4
 
@@ -85,15 +86,6 @@ def with_jump(traj, ts: float, da: np.ndarray):
         x = np.maximum(np.asarray(t, float) - ts, 0.0)
         return traj(t) + 0.5 * da * x[:, None] ** 2
     return f
-
-
-def verdict(jump: dict) -> str:
-    """``"within"`` (jump plus its error bound under the bar for position, velocity and
-    acceleration), ``"over"`` (jump minus its bound over the bar in one of them), else
-    ``"undecided"`` (the oracle's resolution there is coarser than the bar)."""
-    if any(j - e > BAR[k] for k, (j, e) in jump.items()):
-        return "over"
-    return "within" if all(j + e <= BAR[k] for k, (j, e) in jump.items()) else "undecided"
 
 
 def fd_limit_ratios(traj, limits, samples: int = 20001, h: float = FD_LIMIT_STEP) -> dict:
@@ -264,6 +256,10 @@ def run_case(c: dict, repeats: int = 3) -> dict:
     span = (0.0, old.duration)
     row["limit"] = limit_jumps(traj, ts, lim.acceleration, span=(0.0, traj.duration))
     row["control"] = limit_jumps(old, ts, lim.acceleration, span=span)
+    # (diagnosis, not the check: how far the new motion's own acceleration moves in the
+    # first STEEP_WINDOW after the switch, which the oracle's finest step cannot split)
+    own = traj(np.array([ts, ts + STEEP_WINDOW]), 2)
+    row["own_change"] = float((np.abs(own[1] - own[0]) / lim.acceleration).max())
     row["control_jump"] = limit_jumps(with_jump(old, ts, CONTROL_JUMP * lim.acceleration), ts, lim.acceleration,
                                       span=span)
     # how fast the acceleration changes in the first 10 ms after the switch, against the
@@ -299,10 +295,13 @@ def run_state(c: dict) -> dict:
         return {**row, "ok": False, "error": f"{type(e).__name__}: {e}"}
     want = np.array([c["q"], c["qd"], c["qdd"]])
     err = np.abs(one_sided(traj, 0.0, +1) - want)
-    lim_v, lim_e = one_sided_limits(traj, 0.0, +1, span=(0.0, traj.duration))
+    tol = np.array([np.full(lim.dof, BAR["position"]), np.full(lim.dof, BAR["velocity"]),
+                    BAR["acceleration"] * lim.acceleration])
+    lim_v, lim_e, lim_h = one_sided_limits(traj, 0.0, +1, tol, span=(0.0, traj.duration))
     d = np.abs(lim_v - want)
     d[2], lim_e[2] = d[2] / lim.acceleration, lim_e[2] / lim.acceleration
-    limit = {k: (float(d[n].max()), float(lim_e[n].max())) for n, k in enumerate(BAR)}
+    limit = {k: (float(d[n].max()), float(lim_e[n].max()), float(lim_h[n, np.argmax(d[n])]))
+             for n, k in enumerate(BAR)}
     fine = np.abs(one_sided(traj, 0.0, +1, FD_FINE) - want)
     sp = traj.info.details["state_path"]
     top = toppra_duration(sp, lim)
@@ -369,23 +368,32 @@ def _summary(rows: list, label: str, key_t: str | None) -> list[str]:
     ver = {r["index"]: verdict(r["limit"]) for r in ok}
     names = {r["index"]: f"{r['index']} ({r.get('switch', r.get('kind'))})" for r in ok}
     wl = {k: max(ok, key=lambda r: r["limit"][k][0])["limit"][k] for k in BAR}
-    lines.append("  - one-sided limits as the step goes to 0 (Ridders-extrapolated one-sided cubics, steps "
-                 "1e-3 s / 2^i, i < 14; error bound: the tableau's changes plus the positions' rounding): "
-                 + ", ".join(f"{k} {j:.2e} (bound {e:.1e})" for k, (j, e) in wl.items()) + " (worst jump)")
+    steps = np.array([r["limit"]["acceleration"][2] for r in ok])
+    lines.append("  - one-sided limits as the step goes to 0 (tests/switch_fd.py: one-sided cubics at steps "
+                 "1e-3 s / 2^i, Richardson over the finest four whose rounding stays within a quarter of the bar; "
+                 "error: the tableau's changes plus the positions' rounding): "
+                 + ", ".join(f"{k} {j:.2e} (error {e:.1e})" for k, (j, e, _) in wl.items())
+                 + f" (worst jump); the acceleration read at steps {steps.min():.1e}-{steps.max():.1e} s")
+    steep = {r["index"]: r.get("own_change") for r in ok}
     for v in ("within", "undecided", "over"):
         idx = [i for i, x in ver.items() if x == v]
         lines.append(f"    - {v} the bar (1e-9 rad, 1e-6 rad/s, 1e-4 of the acceleration limit"
-                     f"{', jump +- bound' if v != 'undecided' else ': the bound straddles it'}): {len(idx)}"
-                     + (": " + ", ".join(names[i] for i in idx) if idx and v != "within" else ""))
+                     f"{', jump +- error' if v != 'undecided' else ': the error straddles it'}): {len(idx)}"
+                     + (": " + ", ".join(names[i] + (f" [{steep[i]:.1e}]" if steep[i] is not None else "")
+                                         for i in idx) if idx and v != "within" else ""))
+    if any(v is not None for v in steep.values()):
+        lines.append(f"    - [in brackets: how far the new motion's own acceleration moves in the first "
+                     f"{STEEP_WINDOW * 1e6:g} us after the switch, of its limit; a diagnosis from traj(t, 2), not the check]")
     if "control" in ok[0]:
         cj = [r["control"]["acceleration"] for r in ok]
         kj = [r["control_jump"]["acceleration"] for r in ok]
+        cv = [verdict(r["control"]) for r in ok]
         lines.append(f"  - its control on the old motion at the switch time, no switch: acceleration jump at most "
-                     f"{max(j for j, _ in cj):.2e} of the limit (bound at most {max(e for _, e in cj):.1e}); "
-                     f"{sum(j - e > BAR['acceleration'] for j, e in cj)} of {len(cj)} reported over the bar")
+                     f"{max(j for j, _, _ in cj):.2e} of the limit (error at most {max(e for _, e, _ in cj):.1e}); "
+                     f"{cv.count('within')} within, {cv.count('undecided')} undecided, {cv.count('over')} over")
         lines.append(f"  - its control with an added acceleration jump of {CONTROL_JUMP:g} of the limit at the switch "
-                     f"time: reported {min(j for j, _ in kj):.3e}-{max(j for j, _ in kj):.3e}; the added jump within "
-                     f"the bound in {sum(abs(j - CONTROL_JUMP) <= e for j, e in kj)} of {len(kj)}")
+                     f"time: reported {min(j for j, _, _ in kj):.3e}-{max(j for j, _, _ in kj):.3e}; the added jump "
+                     f"within the error in {sum(abs(j - CONTROL_JUMP) <= e for j, e, _ in kj)} of {len(kj)}")
     if "floor_v" in ok[0]:
         lines.append(f"  - the same stencils on the old motion without a switch: velocity "
                      f"{max(r['floor_v'] for r in ok):.2e} rad/s, acceleration {max(r['floor_a'] for r in ok):.2e} "

@@ -3,17 +3,24 @@
 An oracle for continuity at a switch: it reads ``f(t)`` (positions, shape ``(m, dof)``
 for ``m`` times) and nothing else, so it is independent of the trajectory's own
 derivatives.  A one-sided finite difference at one step ``h`` mixes a real jump with its
-own truncation error (about ``jerk * h`` in the acceleration, where the jerk changes
-within the stencil, as it does at every grid node of an SCP motion); at a small ``h`` the
-rounding error of the positions (about ``eps / h^2``) takes over.  Ridders' method
-(Numerical Recipes, ``dfridr``) separates the three: a cubic through ``f`` at ``t0 + s h
-m`` (``m = 1..4``, ``s = -1`` left, ``+1`` right, no sample at ``t0``) gives each
-derivative at ``t0`` for steps ``h = h0 / 2^i``; Richardson's tableau removes the
-``h^2, h^3, ...`` terms of the acceleration (``h^3, ...`` of the velocity, ``h^4, ...`` of the
-position) level by level; the entry whose change from its neighbours is smallest is the
-estimate and that change its error, per joint.  Where the motion is smooth on that side
-within the stencil the tableau converges; where it is not (a node inside the stencil,
-rounding) the neighbours disagree and the error estimate says by how much.
+own truncation error (about ``jerk * h`` in the acceleration); where the jerk changes
+within the stencil, as it does at every grid node of an SCP motion, a coarse stencil
+extrapolates the motion beyond the node back to ``t0``, and at a small ``h`` the rounding
+of the positions (about ``eps / h^2``) takes over.
+
+The estimate: a cubic through ``f`` at ``t0 + s h m`` (``m = 1..4``, ``s = -1`` left, ``+1``
+right, no sample at ``t0``) gives each derivative at ``t0`` for the steps ``h = h0 / 2^i``.
+Of these, the finest ``WINDOW`` steps whose rounding bound (:func:`noise` through the
+stencil's weights) stays within ``RESOLVE`` of the tolerance are kept: the limit as
+``h -> 0`` is read at the finest steps the positions resolve, not at coarse ones that
+agree with one another about the motion beyond a node.  Over them Richardson's tableau
+removes the ``h^2, h^3`` terms of the acceleration (``h^3, ...`` of the velocity, ``h^4,
+...`` of the position); the entry with the smallest error estimate (Ridders' rule,
+Numerical Recipes ``dfridr``: its change from its parents, and to the next finer level,
+plus its rounding bound) is the limit, that estimate its error.  The oracle therefore
+resolves a change of the acceleration as fast as about the finest kept step
+(``jumps``' ``resolved``): an acceleration that moves by more than the tolerance within a
+few microseconds is reported as a jump, which at that time scale it is.
 """
 
 from __future__ import annotations
@@ -22,12 +29,14 @@ from math import factorial
 
 import numpy as np
 
-#: Largest step [s] and number of halvings of :func:`one_sided_limits`: down to
-#: ``1e-3 / 2^13`` (1.2e-7 s), where the rounding of positions near 1 rad (about 1e-16)
-#: reaches 1e-2 rad/s^2 in the acceleration.
-H0, LEVELS = 1e-3, 14
+#: Largest step [s] and number of halvings of :func:`one_sided_limits` (down to 6e-8 s).
+H0, LEVELS = 1e-3, 15
 #: Points of each one-sided stencil (a polynomial of degree ``POINTS - 1``).
 POINTS = 4
+#: Steps of the tableau: the finest this many whose rounding bound is within ``RESOLVE``.
+WINDOW = 4
+#: Largest rounding bound of a kept step, relative to the tolerance.
+RESOLVE = 0.25
 
 
 def _stencil_estimates(f, t0: float, side: int, h: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -52,7 +61,7 @@ def _stencil_estimates(f, t0: float, side: int, h: np.ndarray) -> tuple[np.ndarr
 def noise(f, t0: float, side: int, samples: int = 16, step: float = 1e-11) -> float:
     """Rounding error [rad] of ``f``'s positions near ``t0``: the largest deviation of
     ``samples`` positions ``step`` apart (on one side) from the line through them, where the
-    motion itself is a line to far below rounding."""
+    motion itself is a line to far below rounding; at least ``eps`` of the positions."""
     x = side * step * np.arange(1, samples + 1)
     q = np.asarray(f(t0 + x), float)
     A = np.vander(x, 2)
@@ -60,42 +69,45 @@ def noise(f, t0: float, side: int, samples: int = 16, step: float = 1e-11) -> fl
     return float(np.abs(q - fit).max()) + float(np.finfo(float).eps * np.abs(q).max())
 
 
-def _ridders(est: np.ndarray, first_power: int, rounding: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Richardson's tableau over steps halving level by level (error ``h^p``, ``p = first_power,
-    first_power + 1, ...``); per component the entry with the smallest error estimate and that
-    estimate.  The estimate of entry ``(j, i)`` (level ``j``, column ``i``) is the largest
-    change from its two parents (Ridders' rule) and to the same column one level finer,
-    plus the rounding bound of its level (``rounding``, per level; each column at most
-    triples it).  The finer level guards against two coarse levels that agree by chance
-    (a grid node inside both stencils); the rounding term against fine levels that do."""
-    levels = est.shape[0]
+def _ridders(est: np.ndarray, first_power: int, rounding: np.ndarray) -> tuple[float, float]:
+    """Richardson's tableau over ``est`` (one component, steps halving level by level, error
+    ``h^p``, ``p = first_power, first_power + 1, ...``): the entry with the smallest error
+    estimate and that estimate.  The estimate of entry ``(j, i)`` (level ``j``, column
+    ``i``) is the largest change from its two parents and to the same column one level
+    finer, plus the rounding bound of its finest level (``rounding``, per level; each
+    column at most triples it)."""
+    n = len(est)
+    if n == 1:
+        return float(est[0]), float(np.inf)
     T = [[est[0]]]
-    for j in range(1, levels):
+    for j in range(1, n):
         row = [est[j]]
         for i in range(1, j + 1):
             r = 2.0 ** (first_power + i - 1)
             row.append((r * row[i - 1] - T[j - 1][i - 1]) / (r - 1.0))
         T.append(row)
-    best = est[0].copy()
-    err = np.full(est.shape[1:], np.inf)
-    for j in range(1, levels - 1):
+    best, err = float(est[-1]), abs(float(est[-1] - est[-2])) + rounding[-1]
+    for j in range(1, n):
         for i in range(1, j + 1):
-            e = np.maximum.reduce([np.abs(T[j][i] - T[j][i - 1]), np.abs(T[j][i] - T[j - 1][i - 1]),
-                                   np.abs(T[j + 1][i] - T[j][i])]) + 3.0**i * rounding[j + 1]
-            better = e < err
-            best = np.where(better, T[j][i], best)
-            err = np.where(better, e, err)
+            parts = [abs(T[j][i] - T[j][i - 1]), abs(T[j][i] - T[j - 1][i - 1])]
+            if j + 1 < n:
+                parts.append(abs(T[j + 1][i] - T[j][i]))
+            e = max(parts) + 3.0**i * rounding[min(j + 1, n - 1)]
+            if e < err:
+                best, err = float(T[j][i]), float(e)
     return best, err
 
 
-def one_sided_limits(f, t0: float, side: int, h0: float = H0, levels: int = LEVELS,
-                     span: tuple[float, float] = (-np.inf, np.inf)) -> tuple[np.ndarray, np.ndarray]:
-    """``(q, qdot, qddot)`` of ``f`` at ``t0`` as ``t -> t0`` from one side, and their error estimates.
+def one_sided_limits(f, t0: float, side: int, tol=None, h0: float = H0, levels: int = LEVELS,
+                     span: tuple[float, float] = (-np.inf, np.inf)) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(q, qdot, qddot)`` of ``f`` at ``t0`` as ``t -> t0`` from one side, their error
+    estimates, and the finest step [s] each was read at.
 
-    ``side = -1``: from ``t < t0``; ``+1``: from ``t > t0``; ``span``: the times ``f``
-    accepts (the largest step shrinks to keep the stencil inside).  Returns two arrays of
-    shape (3, dof): the extrapolated limits and the error estimate of each (Ridders'
-    plus the rounding of the positions, :func:`noise`, through the stencil's weights).
+    ``side = -1``: from ``t < t0``; ``+1``: from ``t > t0``.  ``tol``: the tolerance of each
+    derivative, shape (3,) or (3, dof) (default: 1e-9 rad, 1e-6 rad/s, 1e-4 rad/s^2),
+    which sets the finest step kept (its rounding bound at most ``RESOLVE`` of it).
+    ``span``: the times ``f`` accepts (the largest step shrinks to keep the stencil inside).
+    Returns three arrays of shape (3, dof).
     """
     room = (t0 - span[0]) if side < 0 else (span[1] - t0)
     h0 = min(h0, 0.999 * room / POINTS)
@@ -104,19 +116,47 @@ def one_sided_limits(f, t0: float, side: int, h0: float = H0, levels: int = LEVE
     h = h0 / 2.0 ** np.arange(levels)
     est, gain = _stencil_estimates(f, t0, side, h)
     delta = noise(f, t0, side)
-    vals, errs = zip(*(_ridders(est[k], POINTS - k, gain[k] * delta) for k in range(3)))
-    return np.array(vals), np.array(errs)
+    dof = est.shape[2]
+    tol = np.broadcast_to(np.asarray([1e-9, 1e-6, 1e-4] if tol is None else tol, float).reshape(3, -1), (3, dof))
+    vals, errs, steps = np.empty((3, dof)), np.empty((3, dof)), np.empty((3, dof))
+    for k in range(3):
+        rounding = gain[k] * delta
+        for j in range(dof):
+            ok = np.flatnonzero(rounding <= RESOLVE * tol[k, j])
+            last = int(ok[-1]) if ok.size else 0  # (rounding grows with every halving)
+            keep = slice(max(0, last - WINDOW + 1), last + 1)
+            vals[k, j], errs[k, j] = _ridders(est[k, keep, j], POINTS - k, rounding[keep])
+            steps[k, j] = h[last]
+    return vals, errs, steps
 
 
-def jumps(f, t0: float, scale: np.ndarray | None = None, **kw) -> dict:
-    """Largest jump of position [rad], velocity [rad/s] and acceleration (over ``scale``, e.g.
-    the acceleration limits; default 1) of ``f`` at ``t0``, and the oracle's error bound of
-    each (the two sides' error estimates added), as ``{name: (jump, error)}``.  ``kw``:
+#: The bar at a switch (the issue's): position [rad], velocity [rad/s], acceleration [of its limit].
+BAR = {"position": 1e-9, "velocity": 1e-6, "acceleration": 1e-4}
+
+
+def jumps(f, t0: float, acceleration: np.ndarray, **kw) -> dict:
+    """Largest jump of position [rad], velocity [rad/s] and acceleration [of ``acceleration``,
+    e.g. the limits] of ``f`` at ``t0``, as ``{name: (jump, error, step)}``: the difference
+    of the two one-sided limits, the two sides' error estimates added, and the finest step
+    [s] read (the time scale resolved).  Tolerances: :data:`BAR`.  ``kw``:
     :func:`one_sided_limits`' ``h0``, ``levels`` and ``span``."""
-    left, e_left = one_sided_limits(f, t0, -1, **kw)
-    right, e_right = one_sided_limits(f, t0, +1, **kw)
-    d, e = np.abs(right - left), e_left + e_right
-    s = np.ones(d.shape[1]) if scale is None else np.asarray(scale, float)
-    d[2], e[2] = d[2] / s, e[2] / s
-    return {name: (float(d[k].max()), float(e[k].max())) for k, name in enumerate(("position", "velocity",
-                                                                                  "acceleration"))}
+    scale = np.asarray(acceleration, float)
+    tol = np.array([np.full_like(scale, BAR["position"]), np.full_like(scale, BAR["velocity"]),
+                    BAR["acceleration"] * scale])
+    left, e_left, h_left = one_sided_limits(f, t0, -1, tol, **kw)
+    right, e_right, h_right = one_sided_limits(f, t0, +1, tol, **kw)
+    d, e, h = np.abs(right - left), e_left + e_right, np.maximum(h_left, h_right)
+    d[2], e[2] = d[2] / scale, e[2] / scale
+    out = {}
+    for k, name in enumerate(BAR):
+        j = int(np.argmax(d[k]))
+        out[name] = (float(d[k, j]), float(e[k].max()), float(h[k, j]))
+    return out
+
+
+def verdict(jump: dict) -> str:
+    """``"within"`` (every jump plus its error under :data:`BAR`), ``"over"`` (a jump minus its
+    error over it), else ``"undecided"`` (the oracle's error there is wider than the bar)."""
+    if any(j - e > BAR[k] for k, (j, e, _) in jump.items()):
+        return "over"
+    return "within" if all(j + e <= BAR[k] for k, (j, e, _) in jump.items()) else "undecided"

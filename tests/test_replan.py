@@ -7,6 +7,7 @@ trajectory's own derivatives or its limit checker.
 
 import numpy as np
 import pytest
+import switch_fd
 from conftest import TOL
 
 import jointtime
@@ -35,9 +36,12 @@ def one_sided_state(f, t0: float, side: int, h: float = H_SWITCH) -> np.ndarray:
 
 
 def jumps_at(traj, ts: float, acceleration: np.ndarray) -> dict:
-    """Largest jump of position, velocity and acceleration (relative to ``acceleration``) at ``ts``."""
-    d = np.abs(one_sided_state(traj, ts, +1) - one_sided_state(traj, ts, -1))
-    return {"position": d[0].max(), "velocity": d[1].max(), "acceleration": (d[2] / acceleration).max()}
+    """Largest jump of position, velocity and acceleration (relative to ``acceleration``) at
+    ``ts``: the difference of the one-sided limits as the step goes to 0
+    (:func:`switch_fd.jumps`), which a steep but continuous change farther than the finest
+    step from ``ts`` does not enter."""
+    span = (0.0, traj.duration)
+    return {name: j for name, (j, _, _) in switch_fd.jumps(traj, ts, acceleration, span=span).items()}
 
 
 def fd_ratios(traj, limits, samples: int = TOL["samples"], h: float = 1e-4) -> dict:
@@ -201,8 +205,9 @@ def test_replan_with_jerk_limits_keeps_the_jerk(robots):
     lim = panda.controller_limits
     rng = np.random.default_rng(2702)
     old = retime(JointPath.from_waypoints(panda.random_waypoints(3, rng, margin=0.2)), lim)
-    # a switch where no joint rides its acceleration limit: from a state on the limit
-    # with jerk limits the SCP does not find the new motion (docs/replanning.md, known limits)
+    # a switch where no joint rides its acceleration limit (from some states on the limit
+    # with jerk limits the SCP finds no new motion, docs/replanning.md "Known limits"; the
+    # test below takes one on the limit that it does find)
     times = np.linspace(0.3, 0.7, 41) * old.duration
     off_limit = np.abs(old(times, 2) / lim.acceleration).max(axis=1) < 0.95
     ts = float(times[np.flatnonzero(off_limit)[0]])
@@ -212,6 +217,57 @@ def test_replan_with_jerk_limits_keeps_the_jerk(robots):
         assert jumps[name] <= bar, (name, jumps)
     for name, r in fd_ratios(traj, lim).items():
         assert r <= 1 + TOL["limit"], (name, r)
+
+
+def test_replan_from_a_joint_riding_its_acceleration_limit(robots):
+    """The motion of the test above at 0.5 T: a joint at 0.99997 of its acceleration limit,
+    libfranka's jerk limits.  The SCP finds no feasible iterate with the moving start's
+    band and retries without it; the retry keeps the band's shape in its first guess
+    (``scp.shape.guess_in_band``), without which its first QP has no point either."""
+    panda = robots["panda"]
+    lim = panda.controller_limits
+    rng = np.random.default_rng(2702)
+    old = retime(JointPath.from_waypoints(panda.random_waypoints(3, rng, margin=0.2)), lim)
+    ts = 0.5 * old.duration
+    assert np.abs(old(ts, 2)[0] / lim.acceleration).max() > 0.9999
+    traj = jointtime.replan(old, ts, new_goals(panda, 13, 1), lim)
+    got = switch_fd.jumps(traj, ts, lim.acceleration, span=(0.0, traj.duration))
+    assert switch_fd.verdict(got) != "over", got
+    for name, bar in JUMP.items():
+        assert got[name][0] <= bar, (name, got)
+    for name, r in fd_ratios(traj, lim).items():
+        assert r <= 1 + TOL["limit"], (name, r)
+
+
+def test_retime_from_a_state_nearly_at_rest_with_a_large_acceleration(panda):
+    """State 36 of comparisons/replan.py: speed 1e-4 of the limits, acceleration up to 0.56 of
+    them; its state path leaves along a tangent of length 0.002 (the "slow" jet).  The
+    SCP's first iterate breaks the limits (1.04 s); it converges to 2.72 s, which the
+    post-solve rule measures against TOPP-RA's motion on the same path instead."""
+    q = np.array([1.3353558909341914, 0.2526162235040341, 1.4657539367875632, -0.6978028524355555,
+                  -1.1362250021677347, 2.197699499439905, -0.7301081670138925])
+    qd = np.array([-6.7076585339494667e-05, 7.1543315569289154e-05, -1.1911389995645545e-04,
+                   1.3045594234443130e-04, 1.1021599906996843e-04, 8.6594611442521538e-05,
+                   -4.7735284164433076e-05])
+    qdd = np.array([-5.553620392221303, 5.162918606936579, -2.254055766523794, -1.5085372945176159,
+                    -3.6745949861059124, -11.264118204343333, -8.616964630531971])
+    W = np.array([[-0.27176906647832366, 0.449791807184003, 0.4550181753272369, -0.9445508116678987,
+                   -1.3886250679795094, 0.7227535367247878, -0.7333881902235462],
+                  [1.359876419816615, -0.5473005442013115, 0.16561584132655782, -1.8591097693625032,
+                   1.4199360672003494, 1.5137280268975957, 1.310571728614306],
+                  [-0.5773156445537655, 0.2952722945064057, -1.5081859973567024, -1.6279923033782113,
+                   1.20652067430656, 1.004051619882913, 0.4622947616999109]])
+    traj = jointtime.retime_from(q, qd, qdd, W, panda.limits)
+    assert traj.info.details["state_path"].start.kind == "slow"
+    ref = retime(traj.path, panda.limits.without_jerk(), "toppra", grid_points=2000,
+                 start_velocity=traj.info.details["state_path"].start.speed).duration
+    assert traj.duration <= 1.05 * ref
+    for name, r in fd_ratios(traj, panda.limits).items():
+        assert r <= 1 + TOL["limit"], (name, r)
+    tol = np.array([np.full(7, JUMP["position"]), np.full(7, JUMP["velocity"]),
+                    JUMP["acceleration"] * panda.limits.acceleration])
+    got, err, _ = switch_fd.one_sided_limits(traj, 0.0, +1, tol, span=(0.0, traj.duration))
+    assert np.all(np.abs(got[:2] - [q, qd]) <= tol[:2])
 
 
 def test_replan_at_rest_is_a_rest_to_rest_retime(panda, old):
