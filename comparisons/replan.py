@@ -1,16 +1,24 @@
 """Change course mid-motion: ``jointtime.replan`` and ``retime_from`` on seeded cases, against TOPP-RA.
 
 Cases (``case(i)``, generator ``np.random.default_rng([seed, i])``): Panda and UR5 in turn,
-every other Panda case with libfranka's jerk limits (``robot.controller_limits``); an old
+every other Panda case with ``robot.controller_limits`` (libfranka's), the others with
+``robot.limits`` (for the Panda both hold the same jerk limits; the UR5 has none); an old
 rest-to-rest motion along a random 2-5 waypoint path; a switch time in turn at random, in
 the start rest ramp, in the end rest ramp, at 1 % and at 99 % of the motion; 1-3 new
 waypoints at random, every third case with a goal behind the direction of motion.  Each
 case is checked by finite differences of positions sampled through the public
-``traj(t)`` only: the jump of position, velocity and acceleration at the switch (one-sided
-quartic fits at 1e-4 s), every limit over the whole combined motion (central differences
-at 20,001 instants), and the peak jerk within 10 ms after the switch against the old
-motion's within its first 10 ms (third differences at 1e-5 s): how fast the acceleration
-changes after the switch compared with a start from rest.  Per case it also retimes the
+``traj(t)`` only: the jump of position, velocity and acceleration at the switch, by the
+one-sided limits of ``tests/switch_fd.py`` (one-sided cubics at steps ``1e-3 s / 2^i``,
+Richardson's tableau over the finest four steps whose rounding stays within a quarter
+of the bar, an error estimate from the tableau and the rounding) with two controls: the
+old motion at the switch time without a switch (must report no jump) and the old
+motion with an acceleration jump of 1e-4 of its limit added there (must report it);
+also the single-step one-sided quartics at 1e-4 s and 1e-5 s the earlier reports used,
+whose truncation error (about the jerk times the step) mixes with the jump; every limit
+over the whole combined motion (central differences at 20,001 instants), and the peak
+jerk within 10 ms after the switch against the old motion's within its first 10 ms
+(third differences at 1e-5 s): how fast the acceleration changes after the switch
+compared with a start from rest.  Per case it also retimes the
 same new path with TOPP-RA from the same start speed (``toppra_profile``, 1000 grid
 points, without jerk limits, which it cannot hold) and rest to rest with jointtime, and
 times ``replan`` against that rest-to-rest ``retime`` (alternating, median of 3 each).  A second
@@ -18,6 +26,8 @@ part runs ``retime_from`` from random measured states (velocity and acceleration
 inside the limits, some at rest with an acceleration, some nearly at rest).  Writes
 ``results/replan.md``, ``results/replan.json`` and the figure ``results/replan.png``
 (joint velocity and acceleration through one switch, jointtime against TOPP-RA).
+``--only`` and ``--states`` run the listed replan cases and ``retime_from`` states alone
+and print them (nothing is written).
 
     python comparisons/replan.py [--quick] [--cases 60] [--only 6,36] [--states 4,12]
 """
@@ -178,7 +188,7 @@ def case(i: int, seed: int = 27):
     else:
         raise RuntimeError(f"case {i}: no new goal in 200 draws whose path stays in the joint ranges")
     return dict(index=i, robot=name, limits=lim, old=old, ts=ts, switch=kind, behind=behind, waypoints=W,
-                jerk=jerk)
+                jerk=lim.jerk is not None)
 
 
 def random_state(i: int, seed: int = 270):
@@ -216,7 +226,8 @@ def random_state(i: int, seed: int = 270):
             break
     else:
         raise RuntimeError(f"state {i}: no goal in 200 draws whose path stays in the joint ranges")
-    return dict(index=i, robot=name, limits=lim, q=q, qd=qd, qdd=qdd, waypoints=W, kind=kind, jerk=jerk)
+    return dict(index=i, robot=name, limits=lim, q=q, qd=qd, qdd=qdd, waypoints=W, kind=kind,
+                jerk=lim.jerk is not None)
 
 
 def toppra_duration(sp, limits) -> float:
@@ -375,15 +386,17 @@ def _summary(rows: list, label: str, key_t: str | None) -> list[str]:
                  + ", ".join(f"{k} {j:.2e} (error {e:.1e})" for k, (j, e, _) in wl.items())
                  + f" (worst jump); the acceleration read at steps {steps.min():.1e}-{steps.max():.1e} s")
     steep = {r["index"]: r.get("own_change") for r in ok}
+    ctrl = {r["index"]: verdict(r["control"]) if "control" in r else None for r in ok}
     for v in ("within", "undecided", "over"):
         idx = [i for i, x in ver.items() if x == v]
         lines.append(f"    - {v} the bar (1e-9 rad, 1e-6 rad/s, 1e-4 of the acceleration limit"
                      f"{', jump +- error' if v != 'undecided' else ': the error straddles it'}): {len(idx)}"
-                     + (": " + ", ".join(names[i] + (f" [{steep[i]:.1e}]" if steep[i] is not None else "")
-                                         for i in idx) if idx and v != "within" else ""))
+                     + (": " + ", ".join(names[i] + (f" [{steep[i]:.1e}, control {ctrl[i]}]" if steep[i] is not None
+                                                     else "") for i in idx) if idx and v != "within" else ""))
     if any(v is not None for v in steep.values()):
         lines.append(f"    - [in brackets: how far the new motion's own acceleration moves in the first "
-                     f"{STEEP_WINDOW * 1e6:g} us after the switch, of its limit; a diagnosis from traj(t, 2), not the check]")
+                     f"{STEEP_WINDOW * 1e6:g} us after the switch, of its limit (a diagnosis from traj(t, 2), not "
+                     "the check), and the oracle's verdict on the old motion at the same time (no switch)]")
     if "control" in ok[0]:
         cj = [r["control"]["acceleration"] for r in ok]
         kj = [r["control_jump"]["acceleration"] for r in ok]
