@@ -171,6 +171,31 @@ def frozen_length(path, limits, end: int, sd: float, sdd: float, h: float) -> fl
     return float(good.max()) if good.size else float(d[0])
 
 
+#: Largest growth of the speed caps (orders 1 and 2) over the first cell at a moving end
+#: (:func:`cap_length`).
+CAP_GROWTH = 2.0
+
+
+def cap_length(path, limits, end: int, h: float) -> float:
+    """How far from a moving end the speed caps stay within ``CAP_GROWTH`` of their value at the end.
+
+    A cell carries one smooth piece of ``l = log udot``; where the caps the order-1 and
+    -2 limits set on ``udot`` grow steeply from the end (a path whose tangent nearly
+    vanishes there, :func:`jointtime.replan.start_jet`'s *slow* jet: ``q'' udot^2`` caps
+    ``udot`` at the end, and ``q'`` grows within a fraction of a uniform cell), a cell
+    spanning that growth keeps the motion near the end's cap over all of it, and the SCP
+    crawls through it.  Returns the longest ``h 2^-j`` (``j <= 40``) over which the caps
+    (their minimum, in ``log``) rise by at most ``log CAP_GROWTH`` above the end's."""
+    d = h * 2.0 ** -np.arange(41.0)[::-1]  # increasing
+    u = np.r_[0.0, d] if end == 0 else 1.0 - np.r_[0.0, d]
+    cfs = [lim.coefficients(path, u) for lim in limits]
+    caps = cons.smallest(limits, cfs, "speed_cap", orders=(1, 2))
+    if not np.isfinite(caps[0]):
+        return h
+    ok = np.maximum.accumulate(caps[1:]) <= caps[0] + np.log(CAP_GROWTH)
+    return float(d[ok].max()) if ok.any() else float(d[0])
+
+
 def drift_jerk(path, limits, end: int, sd: float, sdd: float, alpha: float) -> float:
     """Path jerk the order-2 limits need at a moving end for the band of
     :func:`jointtime.scp.shape.band_rows` to leave a motion.
@@ -259,8 +284,9 @@ def plan_ends(path, limits, method: str, opts: Options, boundary: Boundary, jerk
         allow, ``udot^2`` changes by ``sd^2`` over ``sd^2 / (2 alpha)``; with ``k =
         uddot / udot^2`` pinned by the boundary acceleration, ``udot`` changes by
         ``e^(k h)`` over ``h``; and the frozen boundary state keeps the limits only over
-        :func:`frozen_length`.  All tend to 0 with ``sd``, so a slowly moving end gets
-        the grid of a resting one and more."""
+        :func:`frozen_length`; and the speed caps grow by at most ``CAP_GROWTH`` over it
+        (:func:`cap_length`).  All but the last tend to 0 with ``sd``, so a slowly moving
+        end gets the grid of a resting one and more."""
         if sd == 0:
             return ramp
         cands = [sd**2 / (2.0 * alpha)] if np.isfinite(alpha) else []
@@ -268,6 +294,7 @@ def plan_ends(path, limits, method: str, opts: Options, boundary: Boundary, jerk
         if k > 0:
             cands.append(0.05 / k)
         cands.append(frozen_length(path, limits, end, sd, sdd, 1.0 / opts.segments))
+        cands.append(cap_length(path, limits, end, 1.0 / opts.segments))
         return min(cands)
 
     # a jerk-limited rest ramp ends where the motion still keeps its constant path jerk
