@@ -270,6 +270,31 @@ def test_retime_from_a_state_nearly_at_rest_with_a_large_acceleration(panda):
     assert np.all(np.abs(got[:2] - [q, qd]) <= tol[:2])
 
 
+def test_retime_from_rest_with_an_acceleration_is_near_toppra(panda):
+    """State 10 of comparisons/replan.py: at rest, accelerating at up to 0.67 of the limits.
+    Its state path leaves with ``q' = 0`` (the "slow" jet), where ``q'' udot^2`` caps the path
+    speed; the grid's first cell ends before the caps double (``scp.grid.cap_length``), not
+    a uniform cell later, through which the motion would crawl at the cusp's speed."""
+    q = np.array([-0.9685073953383122, -0.04142875893429943, -0.9752696215662426, -2.242886566808018,
+                  -1.6537789434794092, 1.3844889363367847, 1.3117180092514016])
+    qdd = np.array([9.02685139852502, 3.936960894796757, -4.159471653564271, -8.318624826618462,
+                    3.5882605039300683, 7.478148987533104, -3.921443307735406])
+    W = np.array([[0.8906598362057541, -0.0930471137207971, 0.14799064950892848, -1.6643829667498828,
+                   -1.0408708876908996, 2.2896543922265113, 1.125428444487041],
+                  [-1.51813036296868, -0.9696879551894471, 0.40227741875297895, -1.3880543885718655,
+                   0.962773005095882, 2.337715587495651, 1.0787356265939414],
+                  [1.471192248251752, 0.4056351534533136, 0.6625464532276026, -1.2305726219133521,
+                   1.2025982477811084, 1.2638395393959696, -1.012646418470139]])
+    traj = jointtime.retime_from(q, np.zeros(7), qdd, W, panda.limits)
+    sp = traj.info.details["state_path"]
+    assert sp.start.kind == "slow"
+    ref = retime(traj.path, panda.limits.without_jerk(), "toppra", grid_points=2000,
+                 start_velocity=sp.start.speed).duration
+    assert traj.duration <= 1.05 * ref
+    for name, r in fd_ratios(traj, panda.limits).items():
+        assert r <= 1 + TOL["limit"], (name, r)
+
+
 def test_replan_at_rest_is_a_rest_to_rest_retime(panda, old):
     W = new_goals(panda, 14)
     traj = jointtime.replan(old, old.duration, W)
