@@ -389,8 +389,10 @@ def _summary(rows: list, label: str, key_t: str | None) -> list[str]:
     ctrl = {r["index"]: verdict(r["control"]) if "control" in r else None for r in ok}
     for v in ("within", "undecided", "over"):
         idx = [i for i, x in ver.items() if x == v]
-        lines.append(f"    - {v} the bar (1e-9 rad, 1e-6 rad/s, 1e-4 of the acceleration limit"
-                     f"{', jump +- error' if v != 'undecided' else ': the error straddles it'}): {len(idx)}"
+        what = {"within": "within the bar (1e-9 rad, 1e-6 rad/s, 1e-4 of the acceleration limit; jump + error)",
+                "undecided": "undecided (the error straddles the bar)",
+                "over": "over the bar (jump - error)"}[v]
+        lines.append(f"    - {what}: {len(idx)}"
                      + (": " + ", ".join(names[i] + (f" [{steep[i]:.1e}, control {ctrl[i]}]" if steep[i] is not None
                                                      else "") for i in idx) if idx and v != "within" else ""))
     if any(v is not None for v in steep.values()):
