@@ -1,16 +1,24 @@
 """Change course mid-motion: ``jointtime.replan`` and ``retime_from`` on seeded cases, against TOPP-RA.
 
 Cases (``case(i)``, generator ``np.random.default_rng([seed, i])``): Panda and UR5 in turn,
-every other Panda case with libfranka's jerk limits (``robot.controller_limits``); an old
+every other Panda case with ``robot.controller_limits`` (libfranka's), the others with
+``robot.limits`` (for the Panda both hold the same jerk limits; the UR5 has none); an old
 rest-to-rest motion along a random 2-5 waypoint path; a switch time in turn at random, in
 the start rest ramp, in the end rest ramp, at 1 % and at 99 % of the motion; 1-3 new
 waypoints at random, every third case with a goal behind the direction of motion.  Each
 case is checked by finite differences of positions sampled through the public
-``traj(t)`` only: the jump of position, velocity and acceleration at the switch (one-sided
-quartic fits at 1e-4 s), every limit over the whole combined motion (central differences
-at 20,001 instants), and the peak jerk within 10 ms after the switch against the old
-motion's within its first 10 ms (third differences at 1e-5 s): how fast the acceleration
-changes after the switch compared with a start from rest.  Per case it also retimes the
+``traj(t)`` only: the jump of position, velocity and acceleration at the switch, by the
+one-sided limits of ``tests/switch_fd.py`` (one-sided cubics at steps ``1e-3 s / 2^i``,
+Richardson's tableau over the finest four steps whose rounding stays within a quarter
+of the bar, an error estimate from the tableau and the rounding) with two controls: the
+old motion at the switch time without a switch (must report no jump) and the old
+motion with an acceleration jump of 1e-4 of its limit added there (must report it);
+also the single-step one-sided quartics at 1e-4 s and 1e-5 s the earlier reports used,
+whose truncation error (about the jerk times the step) mixes with the jump; every limit
+over the whole combined motion (central differences at 20,001 instants), and the peak
+jerk within 10 ms after the switch against the old motion's within its first 10 ms
+(third differences at 1e-5 s): how fast the acceleration changes after the switch
+compared with a start from rest.  Per case it also retimes the
 same new path with TOPP-RA from the same start speed (``toppra_profile``, 1000 grid
 points, without jerk limits, which it cannot hold) and rest to rest with jointtime, and
 times ``replan`` against that rest-to-rest ``retime`` (alternating, median of 3 each).  A second
@@ -18,8 +26,10 @@ part runs ``retime_from`` from random measured states (velocity and acceleration
 inside the limits, some at rest with an acceleration, some nearly at rest).  Writes
 ``results/replan.md``, ``results/replan.json`` and the figure ``results/replan.png``
 (joint velocity and acceleration through one switch, jointtime against TOPP-RA).
+``--only`` and ``--states`` run the listed replan cases and ``retime_from`` states alone
+and print them (nothing is written).
 
-    python comparisons/replan.py [--quick] [--cases 60]
+    python comparisons/replan.py [--quick] [--cases 60] [--only 6,36] [--states 4,12]
 """
 
 from __future__ import annotations
@@ -31,7 +41,10 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import parse_args, provenance, robot, write_json, write_text  # noqa: E402
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
+from common import comma_list, parse_args, provenance, robot, write_json, write_text  # noqa: E402
+from switch_fd import BAR, one_sided_limits, verdict  # noqa: E402
+from switch_fd import jumps as limit_jumps  # noqa: E402
 
 import jointtime  # noqa: E402
 from jointtime import JointPath, retime  # noqa: E402
@@ -39,10 +52,17 @@ from jointtime.baselines import toppra_profile  # noqa: E402
 from jointtime.replan import replan, replan_path, retime_from, state_path  # noqa: E402
 
 SWITCHES = ("random", "start ramp", "end ramp", "1 %", "99 %")
-#: Steps [s] of the one-sided finite differences at a switch: a controller's period, and
-#: a tenth of it (which resolves an acceleration that changes steeply right after the switch
-#: from one that jumps; its rounding error is about 2e-5 of the acceleration limit).
+#: Steps [s] of the single-step one-sided finite differences at a switch: a controller's
+#: period, and a tenth of it (each mixes a jump with its own truncation error, about the
+#: jerk times the step; the sound measure is :func:`switch_fd.jumps`'s limit as the step
+#: goes to 0, with its error bound).
 FD_STEP, FD_FINE = 1e-4, 1e-5
+#: The acceleration jump [of its limit] the oracle's control adds to the old motion at the
+#: switch time, which the oracle must report.
+CONTROL_JUMP = 1e-4
+#: Window [s] after a switch over which the report reads how far the new motion's own
+#: acceleration moves (a diagnosis of the "over" verdicts, not a check).
+STEEP_WINDOW = 2e-5
 #: Step [s] of the central differences of the limit check.
 FD_LIMIT_STEP = 1e-4
 
@@ -67,6 +87,15 @@ def one_sided(traj, ts: float, side: int, h: float = FD_STEP) -> np.ndarray:
 def switch_jumps(traj, ts: float, h: float = FD_STEP) -> np.ndarray:
     """``|jump|`` of position, velocity and acceleration of ``traj`` at ``ts``, shape (3, dof)."""
     return np.abs(one_sided(traj, ts, +1, h) - one_sided(traj, ts, -1, h))
+
+
+def with_jump(traj, ts: float, da: np.ndarray):
+    """Positions of ``traj`` plus ``da (t - ts)^2 / 2`` after ``ts``: the same motion with an
+    acceleration jump of ``da`` at ``ts`` (the control of the continuity oracle)."""
+    def f(t):
+        x = np.maximum(np.asarray(t, float) - ts, 0.0)
+        return traj(t) + 0.5 * da * x[:, None] ** 2
+    return f
 
 
 def fd_limit_ratios(traj, limits, samples: int = 20001, h: float = FD_LIMIT_STEP) -> dict:
@@ -159,7 +188,7 @@ def case(i: int, seed: int = 27):
     else:
         raise RuntimeError(f"case {i}: no new goal in 200 draws whose path stays in the joint ranges")
     return dict(index=i, robot=name, limits=lim, old=old, ts=ts, switch=kind, behind=behind, waypoints=W,
-                jerk=jerk)
+                jerk=lim.jerk is not None)
 
 
 def random_state(i: int, seed: int = 270):
@@ -197,7 +226,8 @@ def random_state(i: int, seed: int = 270):
             break
     else:
         raise RuntimeError(f"state {i}: no goal in 200 draws whose path stays in the joint ranges")
-    return dict(index=i, robot=name, limits=lim, q=q, qd=qd, qdd=qdd, waypoints=W, kind=kind, jerk=jerk)
+    return dict(index=i, robot=name, limits=lim, q=q, qd=qd, qdd=qdd, waypoints=W, kind=kind,
+                jerk=lim.jerk is not None)
 
 
 def toppra_duration(sp, limits) -> float:
@@ -231,6 +261,18 @@ def run_case(c: dict, repeats: int = 3) -> dict:
                fine_q=float(fine[0].max()), fine_v=float(fine[1].max()),
                fine_a=float((fine[2] / lim.acceleration).max()),
                fd=fd_limit_ratios(traj, lim), own=traj.limit_ratio())
+    # the sound measure: one-sided limits as the step goes to 0 (switch_fd), with error
+    # bounds; its controls on the old motion at the same time, without a switch (must
+    # report ~0) and with an added acceleration jump of CONTROL_JUMP (must report it)
+    span = (0.0, old.duration)
+    row["limit"] = limit_jumps(traj, ts, lim.acceleration, span=(0.0, traj.duration))
+    row["control"] = limit_jumps(old, ts, lim.acceleration, span=span)
+    # (diagnosis, not the check: how far the new motion's own acceleration moves in the
+    # first STEEP_WINDOW after the switch, which the oracle's finest step cannot split)
+    own = traj(np.array([ts, ts + STEEP_WINDOW]), 2)
+    row["own_change"] = float((np.abs(own[1] - own[0]) / lim.acceleration).max())
+    row["control_jump"] = limit_jumps(with_jump(old, ts, CONTROL_JUMP * lim.acceleration), ts, lim.acceleration,
+                                      span=span)
     # how fast the acceleration changes in the first 10 ms after the switch, against the
     # first 10 ms of the old motion's own start from rest (its rest ramp)
     window = min(1e-2, 0.5 * traj.after.duration, 0.5 * old.duration)
@@ -264,6 +306,13 @@ def run_state(c: dict) -> dict:
         return {**row, "ok": False, "error": f"{type(e).__name__}: {e}"}
     want = np.array([c["q"], c["qd"], c["qdd"]])
     err = np.abs(one_sided(traj, 0.0, +1) - want)
+    tol = np.array([np.full(lim.dof, BAR["position"]), np.full(lim.dof, BAR["velocity"]),
+                    BAR["acceleration"] * lim.acceleration])
+    lim_v, lim_e, lim_h = one_sided_limits(traj, 0.0, +1, tol, span=(0.0, traj.duration))
+    d = np.abs(lim_v - want)
+    d[2], lim_e[2] = d[2] / lim.acceleration, lim_e[2] / lim.acceleration
+    limit = {k: (float(d[n].max()), float(lim_e[n].max()), float(lim_h[n, np.argmax(d[n])]))
+             for n, k in enumerate(BAR)}
     fine = np.abs(one_sided(traj, 0.0, +1, FD_FINE) - want)
     sp = traj.info.details["state_path"]
     top = toppra_duration(sp, lim)
@@ -272,7 +321,7 @@ def run_state(c: dict) -> dict:
             "jump_q": float(err[0].max()), "jump_v": float(err[1].max()),
             "jump_a": float((err[2] / lim.acceleration).max()), "fd": fd_limit_ratios(traj, lim),
             "fine_q": float(fine[0].max()), "fine_v": float(fine[1].max()),
-            "fine_a": float((fine[2] / lim.acceleration).max()),
+            "fine_a": float((fine[2] / lim.acceleration).max()), "limit": limit,
             "jerk_switch": peak_jerk(traj, 0.0, min(1e-2, 0.5 * traj.duration)),
             "own": traj.limit_ratio()}
 
@@ -319,14 +368,47 @@ def _summary(rows: list, label: str, key_t: str | None) -> list[str]:
     if not ok:
         return lines
     worst = {k: max(r[k] for r in ok) for k in ("jump_q", "jump_v", "jump_a")}
-    lines.append(f"  - at the switch (finite differences of positions): position {worst['jump_q']:.2e} rad, "
+    lines.append(f"  - at the switch, single-step quartic one-sided differences at {FD_STEP:g} s: position {worst['jump_q']:.2e} rad, "
                  f"velocity {worst['jump_v']:.2e} rad/s, acceleration {worst['jump_a']:.2e} of its limit (worst)")
-    for key, h in (("jump", FD_STEP), ("fine", FD_FINE)):
+    for key, h in (("jump", FD_STEP), ("fine", FD_FINE)):  # single steps (truncation included)
         bad = [r for r in ok if r[f"{key}_q"] > 1e-9 or r[f"{key}_v"] > 1e-6 or r[f"{key}_a"] > 1e-4]
-        lines.append(f"  - finite differences at {h:g} s: {len(ok) - len(bad)} of {len(ok)} within 1e-9 rad, 1e-6 "
+        lines.append(f"  - single-step quartic one-sided differences at {h:g} s: {len(ok) - len(bad)} of {len(ok)} within 1e-9 rad, 1e-6 "
                      "rad/s and 1e-4 of the acceleration limit" + (
                          ": over them " + ", ".join(f"{r['index']} ({r.get('switch', r.get('kind'))})" for r in bad)
                          if bad else ""))
+    ver = {r["index"]: verdict(r["limit"]) for r in ok}
+    names = {r["index"]: f"{r['index']} ({r.get('switch', r.get('kind'))})" for r in ok}
+    wl = {k: max(ok, key=lambda r: r["limit"][k][0])["limit"][k] for k in BAR}
+    steps = np.array([r["limit"]["acceleration"][2] for r in ok])
+    lines.append("  - one-sided limits as the step goes to 0 (tests/switch_fd.py: one-sided cubics at steps "
+                 "1e-3 s / 2^i, Richardson over the finest four whose rounding stays within a quarter of the bar; "
+                 "error: the tableau's changes plus the positions' rounding): "
+                 + ", ".join(f"{k} {j:.2e} (error {e:.1e})" for k, (j, e, _) in wl.items())
+                 + f" (worst jump); the acceleration read at steps {steps.min():.1e}-{steps.max():.1e} s")
+    steep = {r["index"]: r.get("own_change") for r in ok}
+    ctrl = {r["index"]: verdict(r["control"]) if "control" in r else None for r in ok}
+    for v in ("within", "undecided", "over"):
+        idx = [i for i, x in ver.items() if x == v]
+        what = {"within": "within the bar (1e-9 rad, 1e-6 rad/s, 1e-4 of the acceleration limit; jump + error)",
+                "undecided": "undecided (the error straddles the bar)",
+                "over": "over the bar (jump - error)"}[v]
+        lines.append(f"    - {what}: {len(idx)}"
+                     + (": " + ", ".join(names[i] + (f" [{steep[i]:.1e}, control {ctrl[i]}]" if steep[i] is not None
+                                                     else "") for i in idx) if idx and v != "within" else ""))
+    if any(v is not None for v in steep.values()):
+        lines.append(f"    - [in brackets: how far the new motion's own acceleration moves in the first "
+                     f"{STEEP_WINDOW * 1e6:g} us after the switch, of its limit (a diagnosis from traj(t, 2), not "
+                     "the check), and the oracle's verdict on the old motion at the same time (no switch)]")
+    if "control" in ok[0]:
+        cj = [r["control"]["acceleration"] for r in ok]
+        kj = [r["control_jump"]["acceleration"] for r in ok]
+        cv = [verdict(r["control"]) for r in ok]
+        lines.append(f"  - its control on the old motion at the switch time, no switch: acceleration jump at most "
+                     f"{max(j for j, _, _ in cj):.2e} of the limit (error at most {max(e for _, e, _ in cj):.1e}); "
+                     f"{cv.count('within')} within, {cv.count('undecided')} undecided, {cv.count('over')} over")
+        lines.append(f"  - its control with an added acceleration jump of {CONTROL_JUMP:g} of the limit at the switch "
+                     f"time: reported {min(j for j, _, _ in kj):.3e}-{max(j for j, _, _ in kj):.3e}; the added jump "
+                     f"within the error in {sum(abs(j - CONTROL_JUMP) <= e for j, e, _ in kj)} of {len(kj)}")
     if "floor_v" in ok[0]:
         lines.append(f"  - the same stencils on the old motion without a switch: velocity "
                      f"{max(r['floor_v'] for r in ok):.2e} rad/s, acceleration {max(r['floor_a'] for r in ok):.2e} "
@@ -358,10 +440,17 @@ def _summary(rows: list, label: str, key_t: str | None) -> list[str]:
 
 
 def main(argv=None) -> int:
-    args = parse_args(__doc__.splitlines()[0], argv, lambda p: p.add_argument("--cases", type=int, default=60))
+    def extra(p):
+        p.add_argument("--cases", type=int, default=60)
+        p.add_argument("--only", type=comma_list(int), default=None,
+                       help="replan cases to run, e.g. 6,36 (prints, writes nothing)")
+        p.add_argument("--states", type=comma_list(int), default=None,
+                       help="retime_from states to run, e.g. 4,12 (prints, writes nothing)")
+    args = parse_args(__doc__.splitlines()[0], argv, extra)
     n = 10 if args.quick else args.cases
+    subset = args.only is not None or args.states is not None
     rows, states = [], []
-    for i in range(n):
+    for i in (args.only or ()) if subset else range(n):
         c = case(i)
         r = run_case(c)
         rows.append(r)
@@ -369,17 +458,22 @@ def main(argv=None) -> int:
               "ok" if r["ok"] else r["error"][:200],
               *([f"jumps {r['jump_q']:.1e} {r['jump_v']:.1e} {r['jump_a']:.1e}",
                  f"fd {max(r['fd'].values()):.6f}", f"/toppra {r['ratio_toppra']:.4f}",
+                 f"limit {verdict(r['limit'])} a {r['limit']['acceleration'][0]:.1e}+-{r['limit']['acceleration'][1]:.1e}",
+                 f"control a {r['control']['acceleration'][0]:.1e} jump {r['control_jump']['acceleration'][0]:.2e}",
                  f"jerk {r['jerk_switch']:.3g}/{r['jerk_rest']:.3g}",
                  f"wall {r['wall'] * 1e3:.0f}/{r['wall_rest'] * 1e3:.0f} ms"] if r["ok"] else []), flush=True)
-        if i == 0:
+        if i == 0 and not subset:
             figure(c, args.out / "replan.png")
-    for i in range(n):
+    for i in (args.states or ()) if subset else range(n):
         r = run_state(random_state(i))
         states.append(r)
         print("state", i, r["robot"], r["kind"], "ok" if r["ok"] else r["error"][:200],
               *([r["jet"], f"jumps {r['jump_q']:.1e} {r['jump_v']:.1e} {r['jump_a']:.1e}",
+                 f"limit {verdict(r['limit'])} a {r['limit']['acceleration'][0]:.1e}+-{r['limit']['acceleration'][1]:.1e}",
                  f"fd {max(r['fd'].values()):.6f}", f"/toppra {r['ratio_toppra']:.4f}"] if r["ok"] else []),
               flush=True)
+    if subset:
+        return 0
     lines = ["# Replanning mid-motion", "", provenance("replan.py", args.argv), "",
              *_summary(rows, "replan", "wall"), *_summary(states, "retime_from (random measured states)", None)]
     fails = [r for r in rows + states if not r["ok"]]
