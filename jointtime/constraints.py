@@ -389,6 +389,14 @@ def _cap_of(coef: np.ndarray, cf: Coefficients) -> np.ndarray:
         return row_min(np.where(np.abs(coef) > _TINY, side / np.abs(coef), np.inf))
 
 
+def _log_cap(cap: np.ndarray) -> np.ndarray:
+    """``log`` of a speed cap; ``-inf`` where the cap is not positive: a value at rest
+    (``c``, e.g. gravity torque) at or beyond its bound leaves no speed admissible there
+    (:func:`check_statically_feasible` names such a point)."""
+    with np.errstate(divide="ignore"):
+        return np.log(np.where(cap > 0.0, cap, np.where(np.isnan(cap), cap, 0.0)))
+
+
 def _rate_of(cf: Coefficients) -> np.ndarray:
     """``min_j min(up_j, down_j) / |a_j|``: the largest path acceleration (order 2) or path
     jerk (order 3) from rest, ``a`` being what that path derivative adds to each component."""
@@ -411,7 +419,7 @@ class Order1:
         """``log`` of the largest ``udot`` the limit allows at each point (eq. 20); +inf if none."""
         with np.errstate(divide="ignore", invalid="ignore"):
             s = np.where(cf.a > _TINY, cf.up / cf.a, np.where(cf.a < -_TINY, cf.down / -cf.a, np.inf))
-        return np.log(row_min(s))
+        return _log_cap(row_min(s))
 
     rate_cap = None  # no path derivative is bounded from rest
 
@@ -434,8 +442,7 @@ class Order2:
     def speed_cap(cf: Coefficients) -> np.ndarray:
         """``log udot`` at which the limit binds with ``k = 0``: ``udot^2 <= bound / |b|``
         (the curvature speed)."""
-        with np.errstate(divide="ignore"):
-            return 0.5 * np.log(_cap_of(cf.b, cf))
+        return 0.5 * _log_cap(_cap_of(cf.b, cf))
 
     #: the path acceleration ``uddot`` the limit allows from rest, ``bound / |a|``
     rate_cap = staticmethod(_rate_of)
@@ -459,8 +466,7 @@ class Order3:
     def speed_cap(cf: Coefficients) -> np.ndarray:
         """``log udot`` at which the limit binds with ``k = k' = 0``: the value is then
         ``udot^3 e + c`` (for joint jerk ``e = q^(3)``), so ``udot^3 <= bound / |e|``."""
-        with np.errstate(divide="ignore"):
-            return np.log(_cap_of(cf.e, cf)) / 3.0
+        return _log_cap(_cap_of(cf.e, cf)) / 3.0
 
     #: the path jerk ``udddot`` the limit allows from rest, ``bound / |a|`` (``a = q'`` for joint jerk)
     rate_cap = staticmethod(_rate_of)

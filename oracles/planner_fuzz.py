@@ -227,8 +227,13 @@ def check_motion(case: Case, traj, limits: Limits, samples: int = SAMPLES) -> li
     if not all(np.isfinite(x).all() for x in (q, qd, qdd)):
         return ["non-finite values"]
     # the derivatives are those of the positions: central differences at interior instants
+    # whose stencil stays within one cell of the time law (at a node the jerk may step, and
+    # a stencil across it reads the acceleration off by about h |jerk step| / 4)
     h = 1e-6 * T
     tm = np.linspace(0.02 * T, 0.98 * T, 97)
+    if nodes.size:
+        gap = np.abs(tm[:, None] - nodes[None, :]).min(axis=1)
+        tm = tm[gap > 2 * h]
     for k, lim in ((0, limits.velocity), (1, limits.acceleration)):
         fd = (traj(tm + h, k) - traj(tm - h, k)) / (2 * h)
         scale = np.where(np.isfinite(lim), lim, 1.0)

@@ -50,6 +50,16 @@ def test_a_refinement_in_the_last_iteration_keeps_the_feasible_iterate():
     assert out.kind == "valid", f"{out.kind}: {out.detail}"
 
 
+def test_the_judge_reads_derivatives_within_one_cell_of_the_time_law():
+    # a TALOS-arm blend whose jerk steps from -293 to 4478 rad/s^3 at a node 0.9 us from one
+    # of the judge's instants: a central difference of the velocity across the node read the
+    # acceleration 1.1e-3 of its limit off (a kink, not a wrong derivative: at a tenth of
+    # the step it agrees to 6 digits); the judge keeps its stencils inside one cell
+    case = make_case(1_000_267)
+    out = run_case(case)
+    assert out.kind == "valid", f"{out.kind}: {out.detail}"
+
+
 def test_cases_cover_the_planner_inputs():
     cases = [make_case(s) for s in range(120)]
     assert {c.kind for c in cases} == set(KINDS)

@@ -165,3 +165,20 @@ def test_an_iterator_of_limit_objects_is_read_once(torque_cases):
     assert [c.name for c in again.constraints] == [c.name for c in lim.constraints]
     assert set(again.limit_ratio()) == {"velocity", "acceleration", "torque"}
     assert again.dense_check().worst <= 1 + TOL["limit"]
+
+
+def test_gravity_beyond_the_limit_leaves_no_admissible_speed():
+    # tau = udot^2 (m k + b) + g: where |g| > tau_max no speed holds the limit (log cap
+    # -inf, without a warning); where |g| < tau_max with k = 0 the cap is
+    # udot^2 = (tau_max - g) / b for b > 0, by hand
+    import warnings
+
+    from jointtime.constraints import Coefficients, Order2
+    g = np.array([[5.0], [-0.5]])
+    cf = Coefficients(a=np.ones((2, 1)), b=np.full((2, 1), 2.0), c=g, lo=np.full((2, 1), -1.0),
+                      hi=np.full((2, 1), 1.0))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        cap = Order2.speed_cap(cf)
+    assert cap[0] == -np.inf
+    assert cap[1] == pytest.approx(0.5 * np.log((1.0 + 0.5) / 2.0))
