@@ -72,7 +72,7 @@ def comma_list(kind):
 
 def command_line(script: str, argv) -> str:
     """The command that reproduces an output, as written into the markdown files."""
-    return " ".join(["python", f"comparisons/{script}", *map(shlex.quote, argv)])
+    return " ".join(["python", f"comparisons/{Path(script).name}", *map(shlex.quote, argv)])
 
 
 _ROBOT_CACHE: dict = {}
