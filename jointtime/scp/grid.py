@@ -175,6 +175,14 @@ def frozen_length(path, limits, end: int, sd: float, sdd: float, h: float) -> fl
 #: (:func:`cap_length`).
 CAP_GROWTH = 2.0
 
+#: Share of ``udot^2`` at a moving end that its first cell may give up where no band
+#: (:func:`jointtime.scp.shape.band_rows`) bounds how fast the acceleration leaves its given
+#: value (:func:`plan_ends`, ``end_cell``): the cell's linear ``k`` leaves the pinned
+#: boundary acceleration over the whole cell, which costs a start that must brake (or
+#: accelerate) at once about ``alpha h`` of ``udot^2`` (``docs/decisions.md``, "The first
+#: cell at a moving end without a band").
+FIRST_CELL_LOSS = 1e-4
+
 
 def cap_length(path, limits, end: int, h: float) -> float:
     """How far from a moving end the speed caps stay within ``CAP_GROWTH`` of their value at the end.
@@ -244,12 +252,15 @@ def shape_reach(ramps: np.ndarray, j: np.ndarray, alpha: np.ndarray, sd: np.ndar
     return np.clip(np.where(np.isfinite(reach), reach, 0.5), ramps, 0.5)
 
 
-def plan_ends(path, limits, method: str, opts: Options, boundary: Boundary, jerk: bool) -> Ends:
+def plan_ends(path, limits, method: str, opts: Options, boundary: Boundary, jerk: bool,
+              band: bool = True) -> Ends:
     """The ends' ramps and path jerks, and the grid (see :class:`Ends`).
 
     ``path``: the unit path (its evaluations shared by the limits); ``jerk``: order-3
-    limits present.  A moving end leaves like a resting one: within the ramp's length,
-    no faster than the ramp's path jerk allows
+    limits present; ``band``: the SCP imposes the moving ends' band where one is planned
+    (``False``: the run without it, :func:`jointtime.scp.loop.solve`; ``band_jerk`` is
+    still planned, for the first guess's shape).  A moving end leaves like a resting one:
+    within the ramp's length, no faster than the ramp's path jerk allows
     (:func:`jointtime.scp.shape.leave_like_rest_rows`), the first guess too.
     """
     sd0, sdd0, sdf, sddf = boundary
@@ -286,10 +297,20 @@ def plan_ends(path, limits, method: str, opts: Options, boundary: Boundary, jerk
         ``e^(k h)`` over ``h``; and the frozen boundary state keeps the limits only over
         :func:`frozen_length`; and the speed caps grow by at most ``CAP_GROWTH`` over it
         (:func:`cap_length`).  All but the last tend to 0 with ``sd``, so a slowly moving
-        end gets the grid of a resting one and more."""
+        end gets the grid of a resting one and more.
+
+        Where no band binds the end (none planned, or the run without it), nothing but
+        this cell bounds how fast the acceleration leaves its given value: ``k`` is linear
+        across the cell ("continuous"; constant, "discontinuous"), so a start that must
+        leave its acceleration at once (brake for a corner just within reach) keeps about
+        half of it over the cell and gives up ``~alpha h`` of ``udot^2``.  The cell then
+        gives up at most :data:`FIRST_CELL_LOSS` of ``sd^2``: ``h <= FIRST_CELL_LOSS
+        sd^2 / alpha``."""
         if sd == 0:
             return ramp
         cands = [sd**2 / (2.0 * alpha)] if np.isfinite(alpha) else []
+        if np.isfinite(alpha) and not (band and np.isfinite(band_jerk[end])):
+            cands.append(FIRST_CELL_LOSS * sd**2 / alpha)
         k = abs(sdd) / sd**2
         if k > 0:
             cands.append(0.05 / k)

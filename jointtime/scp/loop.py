@@ -397,7 +397,7 @@ def solve(path, limits, method: str, opts: Options, boundary, band: bool = True)
     _allocator.warm_up()
     unit = UnitPath(path)
     boundary_in = Boundary(*boundary)
-    prob = Problem(unit, limits, method, opts, boundary_in.per_length(unit.L))
+    prob = Problem(unit, limits, method, opts, boundary_in.per_length(unit.L), band)
     guess_jerk = prob.band_jerk  # (the first guess keeps the band's shape without its rows too)
     if not band:
         prob.band_jerk = np.full(2, np.inf)

@@ -57,15 +57,17 @@ class Problem:
     opts : Options
     boundary : Boundary or 4-tuple
         ``(udot_0, uddot_0, udot_f, uddot_f)`` in the unit path's parameter.
+    band : bool
+        The SCP imposes the moving ends' band (:func:`jointtime.scp.grid.plan_ends`).
     """
 
-    def __init__(self, path: gridmod.UnitPath, limits, method: str, opts: Options, boundary):
+    def __init__(self, path: gridmod.UnitPath, limits, method: str, opts: Options, boundary, band: bool = True):
         boundary = Boundary(*boundary)
         self.unit = path
         path = SamePoints(path)  # the limits share path evaluations at the same samples
         self.path, self.limits, self.opts, self.boundary = path, limits, opts, boundary
         self.jerk = any(lim.order == 3 for lim in limits)  # order-3 (jerk-like) limits present
-        ends = gridmod.plan_ends(path, limits, method, opts, boundary, self.jerk)
+        ends = gridmod.plan_ends(path, limits, method, opts, boundary, self.jerk, band)
         self.ramps, self.path_jerk, self.shape_jerk = ends.ramps, ends.path_jerk, ends.shape_jerk
         self.band_jerk, self.band_reach = ends.band_jerk, ends.band_reach
         g = gridmod.grid_data(ends.grid, method, boundary, opts.interior_points, self.jerk)
