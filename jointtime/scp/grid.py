@@ -139,6 +139,21 @@ def ramp_lengths(limits, cfs, opts: Options, jerk: bool, alpha: np.ndarray,
     return np.clip(reach, opts.ramp_fraction, RAMP_CAP), j
 
 
+def frozen_ratios(path, limits, end: int, sd: float, sdd: float, dist: np.ndarray) -> np.ndarray:
+    """The largest order-1 and -2 limit ratio of the frozen boundary state ``udot = sd exp(k d)``
+    (``k = sdd / sd^2``) at the distances ``dist`` from a moving end."""
+    sign = 1.0 if end == 0 else -1.0
+    u = (0.0 if end == 0 else 1.0) + sign * dist
+    k = sdd / sd**2
+    sdot = sd * np.exp(np.minimum(sign * k * dist, 50.0))
+    ratio = np.zeros(len(dist))
+    for lim in limits:
+        if cons.order_of(lim).state_bounded:
+            r = cons.ratios(lim.order, lim.coefficients(path, u), sdot, k * sdot**2)
+            ratio = np.maximum(ratio, r.max(axis=1))
+    return ratio
+
+
 def frozen_length(path, limits, end: int, sd: float, sdd: float, h: float) -> float:
     """How far from a moving end the frozen boundary state keeps the limits with margin.
 
@@ -156,15 +171,7 @@ def frozen_length(path, limits, end: int, sd: float, sdd: float, h: float) -> fl
     """
     d = h * 2.0 ** -np.arange(41.0)[::-1]  # increasing
     dist = np.sort(np.r_[d, 0.5 * (d[:-1] + d[1:]), 0.0])
-    sign = 1.0 if end == 0 else -1.0
-    u = (0.0 if end == 0 else 1.0) + sign * dist
-    k = sdd / sd**2
-    sdot = sd * np.exp(np.minimum(sign * k * dist, 50.0))
-    ratio = np.zeros(len(dist))
-    for lim in limits:
-        if cons.order_of(lim).state_bounded:
-            r = cons.ratios(lim.order, lim.coefficients(path, u), sdot, k * sdot**2)
-            ratio = np.maximum(ratio, r.max(axis=1))
+    ratio = frozen_ratios(path, limits, end, sd, sdd, dist)
     worst = np.maximum.accumulate(ratio)
     ok = worst <= ratio[0] + 0.5 * (1.0 - ratio[0])
     good = d[ok[np.searchsorted(dist, d)]]
@@ -182,6 +189,8 @@ CAP_GROWTH = 2.0
 #: accelerate) at once about ``alpha h`` of ``udot^2`` (``docs/decisions.md``, "The first
 #: cell at a moving end without a band").
 FIRST_CELL_LOSS = 1e-4
+#: Largest limit ratio of a boundary state that gets that first cell (:func:`plan_ends`).
+FREE_STATE = 0.5
 
 
 def cap_length(path, limits, end: int, h: float) -> float:
@@ -305,11 +314,16 @@ def plan_ends(path, limits, method: str, opts: Options, boundary: Boundary, jerk
         leave its acceleration at once (brake for a corner just within reach) keeps about
         half of it over the cell and gives up ``~alpha h`` of ``udot^2``.  The cell then
         gives up at most :data:`FIRST_CELL_LOSS` of ``sd^2``: ``h <= FIRST_CELL_LOSS
-        sd^2 / alpha``."""
+        sd^2 / alpha``, where the end is fast (``sd^2 / (2 alpha)`` beyond a uniform cell:
+        a slower end's first cell is already of its own speed-change scale, and the
+        bound would take it to rounding) and its state uses at most :data:`FREE_STATE`
+        of every limit (:func:`frozen_ratios`; a state nearer its limits must leave them
+        through ``l`` too, which takes distance)."""
         if sd == 0:
             return ramp
         cands = [sd**2 / (2.0 * alpha)] if np.isfinite(alpha) else []
-        if np.isfinite(alpha) and not (band and np.isfinite(band_jerk[end])):
+        if cands and cands[0] > 1.0 / opts.segments and not (band and np.isfinite(band_jerk[end])) \
+                and frozen_ratios(path, limits, end, sd, sdd, np.zeros(1))[0] <= FREE_STATE:
             cands.append(FIRST_CELL_LOSS * sd**2 / alpha)
         k = abs(sdd) / sd**2
         if k > 0:
