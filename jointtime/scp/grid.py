@@ -311,8 +311,9 @@ def plan_ends(path, limits, method: str, opts: Options, boundary: Boundary, jerk
         Where no band binds the end (none planned, or the run without it), nothing but
         this cell bounds how fast the acceleration leaves its given value: ``k`` is linear
         across the cell ("continuous"; constant, "discontinuous"), so a start that must
-        leave its acceleration at once (brake for a corner just within reach) keeps about
-        half of it over the cell and gives up ``~alpha h`` of ``udot^2``.  The cell then
+        leave its acceleration at once (brake for a corner just within reach) has on average
+        about half the acceleration it needs over the cell and gives up ``~alpha h`` of
+        ``udot^2``.  The cell then
         gives up at most :data:`FIRST_CELL_LOSS` of ``sd^2``: ``h <= FIRST_CELL_LOSS
         sd^2 / alpha``, where the end is fast (``sd^2 / (2 alpha)`` beyond a uniform cell:
         a slower end's first cell is already of its own speed-change scale, and the
