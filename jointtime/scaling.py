@@ -91,8 +91,9 @@ def make_grid(u0: float, uf: float, segments: int, end_cells: tuple, grading: fl
         n1 = int(np.ceil(np.log(h / coarse) / np.log(grading)))
         d = h * grading ** -np.arange(1, n1 + 1, dtype=float)
         if h_end < coarse:
-            n2 = int(np.ceil(np.log2(d[-1] / h_end) - 1e-9))
-            d = np.r_[d, d[-1] * 0.5 ** np.arange(1, n2 + 1, dtype=float)]
+            top = d[-1] if d.size else h  # (a uniform cell no longer than the ramp: no graded cells)
+            n2 = int(np.ceil(np.log2(top / h_end) - 1e-9))
+            d = np.r_[d, top * 0.5 ** np.arange(1, n2 + 1, dtype=float)]
         nodes.append(end + sign * d)
     nodes = np.unique(np.concatenate(nodes))
     for end, sign, f in ((u0, 1.0, after_ramp[0]), (uf, -1.0, after_ramp[1])):

@@ -70,3 +70,12 @@ def test_grid_first_cell_longer_than_a_uniform_one(ends):
     assert h.max() <= max(0.1, *(e for e in ends if e is not None)) * (1 + 1e-9)
     # no sliver cells: the graded chain's cells are (1 - 1 / 1.25) of their distance to the end
     assert h.min() >= 0.2 * min([1e-3] + [e for e in ends if e is not None]) * (1 - 1e-9)
+
+
+def test_a_short_end_cell_on_a_grid_finer_than_the_ramp_gets_a_doubling_chain():
+    # uniform cells (1e-4) shorter than the ramp's length (2e-4): no graded cells, only the chain
+    g = make_grid(0.0, 1.0, 10000, (1e-7, None), 1.25, ramp=2e-4)
+    h = np.diff(g)
+    assert (h > 0).all() and h[0] <= 1e-7
+    np.testing.assert_allclose(h[1:12] / h[:11], np.r_[1.0, np.full(10, 2.0)][:11], rtol=1e-9)
+    np.testing.assert_allclose(h[-1], 1e-4, rtol=1e-9)
