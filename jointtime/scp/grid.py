@@ -139,6 +139,21 @@ def ramp_lengths(limits, cfs, opts: Options, jerk: bool, alpha: np.ndarray,
     return np.clip(reach, opts.ramp_fraction, RAMP_CAP), j
 
 
+def frozen_ratios(path, limits, end: int, sd: float, sdd: float, dist: np.ndarray) -> np.ndarray:
+    """The largest order-1 and -2 limit ratio of the frozen boundary state ``udot = sd exp(k d)``
+    (``k = sdd / sd^2``) at the distances ``dist`` from a moving end."""
+    sign = 1.0 if end == 0 else -1.0
+    u = (0.0 if end == 0 else 1.0) + sign * dist
+    k = sdd / sd**2
+    sdot = sd * np.exp(np.minimum(sign * k * dist, 50.0))
+    ratio = np.zeros(len(dist))
+    for lim in limits:
+        if cons.order_of(lim).state_bounded:
+            r = cons.ratios(lim.order, lim.coefficients(path, u), sdot, k * sdot**2)
+            ratio = np.maximum(ratio, r.max(axis=1))
+    return ratio
+
+
 def frozen_length(path, limits, end: int, sd: float, sdd: float, h: float) -> float:
     """How far from a moving end the frozen boundary state keeps the limits with margin.
 
@@ -156,15 +171,7 @@ def frozen_length(path, limits, end: int, sd: float, sdd: float, h: float) -> fl
     """
     d = h * 2.0 ** -np.arange(41.0)[::-1]  # increasing
     dist = np.sort(np.r_[d, 0.5 * (d[:-1] + d[1:]), 0.0])
-    sign = 1.0 if end == 0 else -1.0
-    u = (0.0 if end == 0 else 1.0) + sign * dist
-    k = sdd / sd**2
-    sdot = sd * np.exp(np.minimum(sign * k * dist, 50.0))
-    ratio = np.zeros(len(dist))
-    for lim in limits:
-        if cons.order_of(lim).state_bounded:
-            r = cons.ratios(lim.order, lim.coefficients(path, u), sdot, k * sdot**2)
-            ratio = np.maximum(ratio, r.max(axis=1))
+    ratio = frozen_ratios(path, limits, end, sd, sdd, dist)
     worst = np.maximum.accumulate(ratio)
     ok = worst <= ratio[0] + 0.5 * (1.0 - ratio[0])
     good = d[ok[np.searchsorted(dist, d)]]
@@ -174,6 +181,16 @@ def frozen_length(path, limits, end: int, sd: float, sdd: float, h: float) -> fl
 #: Largest growth of the speed caps (orders 1 and 2) over the first cell at a moving end
 #: (:func:`cap_length`).
 CAP_GROWTH = 2.0
+
+#: Share of ``udot^2`` at a moving end that its first cell may give up where no band
+#: (:func:`jointtime.scp.shape.band_rows`) bounds how fast the acceleration leaves its given
+#: value (:func:`plan_ends`, ``end_cell``): the cell's linear ``k`` leaves the pinned
+#: boundary acceleration over the whole cell, which costs a start that must brake (or
+#: accelerate) at once about ``alpha h`` of ``udot^2`` (``docs/decisions.md``, "The first
+#: cell at a moving end without a band").
+FIRST_CELL_LOSS = 1e-4
+#: Largest limit ratio of a boundary state that gets that first cell (:func:`plan_ends`).
+FREE_STATE = 0.5
 
 
 def cap_length(path, limits, end: int, h: float) -> float:
@@ -244,12 +261,15 @@ def shape_reach(ramps: np.ndarray, j: np.ndarray, alpha: np.ndarray, sd: np.ndar
     return np.clip(np.where(np.isfinite(reach), reach, 0.5), ramps, 0.5)
 
 
-def plan_ends(path, limits, method: str, opts: Options, boundary: Boundary, jerk: bool) -> Ends:
+def plan_ends(path, limits, method: str, opts: Options, boundary: Boundary, jerk: bool,
+              band: bool = True) -> Ends:
     """The ends' ramps and path jerks, and the grid (see :class:`Ends`).
 
     ``path``: the unit path (its evaluations shared by the limits); ``jerk``: order-3
-    limits present.  A moving end leaves like a resting one: within the ramp's length,
-    no faster than the ramp's path jerk allows
+    limits present; ``band``: the SCP imposes the moving ends' band where one is planned
+    (``False``: the run without it, :func:`jointtime.scp.loop.solve`; ``band_jerk`` is
+    still planned, for the first guess's shape).  A moving end leaves like a resting one:
+    within the ramp's length, no faster than the ramp's path jerk allows
     (:func:`jointtime.scp.shape.leave_like_rest_rows`), the first guess too.
     """
     sd0, sdd0, sdf, sddf = boundary
@@ -286,10 +306,26 @@ def plan_ends(path, limits, method: str, opts: Options, boundary: Boundary, jerk
         ``e^(k h)`` over ``h``; and the frozen boundary state keeps the limits only over
         :func:`frozen_length`; and the speed caps grow by at most ``CAP_GROWTH`` over it
         (:func:`cap_length`).  All but the last tend to 0 with ``sd``, so a slowly moving
-        end gets the grid of a resting one and more."""
+        end gets the grid of a resting one and more.
+
+        Where no band binds the end (none planned, or the run without it), nothing but
+        this cell bounds how fast the acceleration leaves its given value: ``k`` is linear
+        across the cell ("continuous"; constant, "discontinuous"), so a start that must
+        leave its acceleration at once (brake for a corner just within reach) has on average
+        about half the acceleration it needs over the cell and gives up ``~alpha h`` of
+        ``udot^2``.  The cell then
+        gives up at most :data:`FIRST_CELL_LOSS` of ``sd^2``: ``h <= FIRST_CELL_LOSS
+        sd^2 / alpha``, where the end is fast (``sd^2 / (2 alpha)`` beyond a uniform cell:
+        a slower end's first cell is already of its own speed-change scale, and the
+        bound would take it to rounding) and its state uses at most :data:`FREE_STATE`
+        of every limit (:func:`frozen_ratios`; a state nearer its limits must leave them
+        through ``l`` too, which takes distance)."""
         if sd == 0:
             return ramp
         cands = [sd**2 / (2.0 * alpha)] if np.isfinite(alpha) else []
+        if cands and cands[0] > 1.0 / opts.segments and not (band and np.isfinite(band_jerk[end])) \
+                and frozen_ratios(path, limits, end, sd, sdd, np.zeros(1))[0] <= FREE_STATE:
+            cands.append(FIRST_CELL_LOSS * sd**2 / alpha)
         k = abs(sdd) / sd**2
         if k > 0:
             cands.append(0.05 / k)
