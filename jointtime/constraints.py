@@ -394,7 +394,7 @@ def _log_cap(cap: np.ndarray) -> np.ndarray:
     (``c``, e.g. gravity torque) at or beyond its bound leaves no speed admissible there
     (:func:`check_statically_feasible` names such a point)."""
     with np.errstate(divide="ignore"):
-        return np.log(np.where(cap > 0.0, cap, np.where(np.isnan(cap), cap, 0.0)))
+        return np.log(np.maximum(cap, 0.0))  # (NaN stays NaN)
 
 
 def _rate_of(cf: Coefficients) -> np.ndarray:

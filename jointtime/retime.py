@@ -255,18 +255,14 @@ def _blend_segments(path) -> int:
 
 
 def _toppra_duration(path, constraints, bc: tuple) -> float:
-    """TOPP-RA's duration on ``path`` for the boundary speeds, under the order-1 and -2
-    limits (no jerk, free boundary accelerations: at most the duration of any motion that
-    also holds those, up to its grid): the reference of the post-solve rule where the
-    SCP's first iterate is faster than that (an iterate breaking the limits)."""
-    from .baselines import toppra_profile
-    from .scp.failure import verdict_grid
-
+    """TOPP-RA's duration on ``path`` (:func:`jointtime.scp.failure.verdict_profile`: at
+    most that of any motion within the limits, up to its grid; ``inf`` if none): the
+    reference of the post-solve rule where the SCP's first iterate is faster than that (an
+    iterate breaking the limits)."""
     try:
-        law, _ = toppra_profile(path, [c for c in constraints if c.order <= 2], verdict_grid(path), bc[0], bc[2])
+        return float(scp.failure.verdict_profile(path, constraints, bc).duration)
     except InfeasibleError:
         return np.inf
-    return float(law.duration)
 
 
 def _solve(path, constraints, method: str, opts, bc: tuple) -> tuple:

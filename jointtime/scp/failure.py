@@ -52,21 +52,30 @@ def verdict_grid(path) -> int:
     return int(min(max(VERDICT_GRID, np.ceil(4.0 * path.length / rho)), VERDICT_GRID_MAX))
 
 
+def verdict_profile(path, limits, boundary):
+    """TOPP-RA's time law on ``path`` under the order-1 and -2 ``limits`` for the boundary
+    speeds ``boundary[0]``, ``boundary[2]``, on :func:`verdict_grid` points; raises
+    :class:`InfeasibleError` if it finds none.  It holds neither jerk limits nor boundary
+    accelerations: no motion that holds them too is faster, and its "no motion" proves
+    there is none."""
+    from ..baselines import toppra_profile
+
+    law, _ = toppra_profile(path, [lim for lim in limits if lim.order <= 2], verdict_grid(path),
+                            boundary[0], boundary[2])
+    return law
+
+
 def no_motion(path, limits, boundary, what: str):
     """Raise the right error when the SCP finds no valid profile.
 
     The SCP's failure alone proves nothing (its rows are inner approximations
     on a finite grid), so TOPP-RA's reachability analysis decides: if it finds
     no motion either the problem is infeasible (:class:`InfeasibleError`); if it
-    does, our solver failed (:class:`SolverError`, naming what was tried).  TOPP-RA
-    holds neither jerk limits nor boundary accelerations, so those are left out of
-    its check: its "no motion" still proves there is none.
+    does, our solver failed (:class:`SolverError`, naming what was tried)
+    (:func:`verdict_profile`).
     """
-    from ..baselines import toppra_profile
-
     try:
-        toppra_profile(path, [lim for lim in limits if lim.order <= 2], verdict_grid(path), boundary[0],
-                       boundary[2])
+        verdict_profile(path, limits, boundary)
     except InfeasibleError as e:
         raise InfeasibleError(
             "no velocity profile meets the limits and the boundary states (confirmed by "

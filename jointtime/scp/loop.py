@@ -94,6 +94,12 @@ class State:
     durations: list = field(default_factory=list)
     phases: list = field(default_factory=list)
 
+    @property
+    def usable(self) -> bool:
+        """``x`` is a motion :func:`finish` can return: feasible at the points, or feasible
+        before the refinement round just placed (up to the excess its dense check measured)."""
+        return self.feasible or self.refined
+
 
 def solve_elastic(qp: QPSolver, P, c, A, b, G, h):
     """Phase-1 QP: ``min 0.5 x'Px + c'x + W s  s.t.  A x = b,  G x - s <= h,  s >= 0``.
@@ -438,11 +444,11 @@ def solve(path, limits, method: str, opts: Options, boundary, band: bool = True)
         x_qp, tried = solve_qp(st, prob, rows, active, P, c)  # 2. solve the QP
         if x_qp is None and band_failed(st, prob):
             return solve(path, limits, method, opts, boundary, band=False)
-        if x_qp is None and not (st.feasible or st.refined) and warm_up(st):
+        if x_qp is None and not st.usable and warm_up(st):
             continue  # the time model failed far from the optimum: eq. (28) first
         if x_qp is None:
             what = f"SCP iteration {it + 1}: PIQP returned " + ", then ".join(tried)
-            if not (st.feasible or st.refined):
+            if not st.usable:
                 fail(what)
             status = f"stopped early: {what}"  # keep the last feasible (or just refined) iterate
             break
@@ -466,7 +472,7 @@ def solve(path, limits, method: str, opts: Options, boundary, band: bool = True)
             continue
         status = "converged"
         break
-    if not (st.feasible or st.refined):
+    if not st.usable:
         fail(f"no feasible iterate in {len(st.history)} SCP iterations")
     # an iterate refined in the last iteration is feasible up to the excess its dense check
     # measured, which finish removes (rest to rest) or refuses (moving ends)
