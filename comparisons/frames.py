@@ -22,7 +22,6 @@ speed over time on the first speed case.
 from __future__ import annotations
 
 import re
-import tempfile
 import time
 from pathlib import Path
 
@@ -30,7 +29,6 @@ import numpy as np
 import pinocchio as pin
 from common import md_table, parse_args, provenance, robot, write_json, write_text
 
-import jointtime
 from jointtime import JointPath, Limits, retime
 from jointtime.frames import FrameAcceleration, FrameLimit
 from jointtime.robots import _urdf_root

@@ -15,7 +15,6 @@ walks need it takes minutes per walk.
 
 from __future__ import annotations
 
-import numpy as np
 from common import md_table, parse_args, provenance, robot, timed, write_json, write_text
 from jerk import ours_kinematics, panda_jerk, peak, ratios
 from scaling import walk

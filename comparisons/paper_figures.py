@@ -102,7 +102,7 @@ def main(argv=None) -> int:
               f"(T = {tp.duration:.5f} s)")
     finals = [float(r[5]) for r in rows]
     f = figure_convergence(runs, out / "fig4_panda.png", final=float(np.median(finals)), band=BAND,
-                           title=f"panda path of Fig. 3: SCP from initial slacks J^0 = "
+                           title="panda path of Fig. 3: SCP from initial slacks J^0 = "
                                  + ", ".join(runs))
     md += [f"## Fig. 4: SCP from {len(slacks)} initial slacks (Panda path above)", "", f"![{f.name}]({f.name})", "",
            "`within 0.5% from`: first SCP iteration from which the traversal time of every later iterate "

@@ -123,7 +123,7 @@ def report(cases, outcomes, wall: float, what: str, argv) -> tuple[str, dict]:
         common.provenance(__file__, argv), "",
         f"{len(cases)} cases (seeds {min(cases)}..{max(cases)}) on {what}, wall time {wall:.0f} s.", "",
         "Outcomes: " + ", ".join(f"{k} {v}" for k, v in sorted(count.items())) + ".", "",
-        f"Input mix: " + ", ".join(f"{k}{' (blend)' if b else ''} {v}" for (k, b), v in sorted(mix.items())) + ".", "",
+        "Input mix: " + ", ".join(f"{k}{' (blend)' if b else ''} {v}" for (k, b), v in sorted(mix.items())) + ".", "",
         f"Solve time of a returned motion: median {np.median(secs):.2f} s, max {secs.max():.1f} s; "
         f"over 60 s: {int((secs > 60).sum())}." if secs.size else "", "",
         "Duration / TOPP-RA on the same path (1000 grid points and four per narrowest corner "

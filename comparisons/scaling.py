@@ -317,7 +317,7 @@ def main(argv=None) -> int:
         md += [f"No size was capped (cap: {args.cap:g} s per solve).", ""]
     if walk_rows:
         wt = walk_table(walk_rows)
-        md += [f"## Long paths: Panda random walks (steps N(0, 0.01) rad per joint, seed 0)", "",
+        md += ["## Long paths: Panda random walks (steps N(0, 0.01) rad per joint, seed 0)", "",
                "Default `retime()` (two cells per waypoint gap), alternating per size with toppra as its "
                "documentation uses it (`toppra`: `SplineInterpolator` on the chord length, default grid, "
                "`compute_trajectory()`), TOPP-RA at our node count on our path (`retime(method=\"toppra\", "

@@ -6,6 +6,8 @@ outside ``[0, T]`` raises; a scalar ``t`` gives one row; a path that comes back
 along itself stops at the turning point.
 """
 
+import warnings
+
 import numpy as np
 import pytest
 from conftest import TOL, assert_valid
@@ -442,14 +444,20 @@ def test_every_piqp_failure_is_typed_or_the_result_still_valid(monkeypatch, stat
 
     monkeypatch.setattr(qp_module.QPSolver, "solve", failing)
     path = JointPath.from_waypoints(PANDA.random_waypoints(4, np.random.default_rng(6)))
-    try:
-        traj = retime(path, LIM)
-    except (InfeasibleError, SolverError) as e:
-        assert status in str(e)  # says what PIQP returned
-        if isinstance(e, InfeasibleError):
-            assert status == "PIQP_PRIMAL_INFEASIBLE" and from_call == 1
-    else:
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            traj = retime(path, LIM)
+        except (InfeasibleError, SolverError) as e:
+            assert status in str(e)  # says what PIQP returned
+            if isinstance(e, InfeasibleError):
+                assert status == "PIQP_PRIMAL_INFEASIBLE" and from_call == 1
+            traj = None
+    if traj is not None:
         assert from_call > 1 and status in traj.info.status  # stopped early, said so
+        # and told the caller: the motion holds the limits but is not the converged one
+        told = [w for w in caught if issubclass(w.category, jointtime.errors.ConvergenceWarning)]
+        assert len(told) == 1 and status in str(told[0].message)
         _assert_valid(traj)
     assert calls["n"] >= from_call  # the failure was injected
 

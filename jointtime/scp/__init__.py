@@ -29,4 +29,6 @@ from .problem import WINDOW_CELLS, WINDOW_FRACTION, WINDOW_MIN_CELLS, Problem
 
 
 __all__ = ["OBJECTIVES", "Boundary", "Options", "Problem", "ScpInfo", "Solution", "UnitPath", "WINDOW_CELLS",
-           "WINDOW_FRACTION", "WINDOW_MIN_CELLS", "cached_grids", "check_boundary", "clear_grid_cache", "solve"]
+           "WINDOW_FRACTION", "WINDOW_MIN_CELLS", "below_cell_caps", "cached_grids", "check_boundary",
+           "clear_grid_cache", "double_s_peak_speed", "jerk_bound_double_s", "moving_average", "solve",
+           "solve_in_window"]
