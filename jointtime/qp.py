@@ -12,6 +12,8 @@ import numpy as np
 import piqp
 import scipy.sparse as sp
 
+from .rows import csr, to_csc
+
 
 
 SOLVED = "PIQP_SOLVED"
@@ -80,7 +82,7 @@ class QPSolver:
             norm[has] = np.maximum.reduceat(np.abs(M.data), M.indptr[:-1][has])
         norm[norm == 0] = 1.0
         scale = np.repeat(1.0 / norm, nnz)
-        M = sp.csr_matrix((M.data * scale, M.indices, M.indptr), shape=M.shape)
+        M = csr(M.data * scale, M.indices, M.indptr, M.shape)
         return M, rhs / norm
 
     def solve(self, P, c, A, b, G, h) -> QPResult:
@@ -96,7 +98,7 @@ class QPSolver:
             A.sort_indices()
             self._equalities = (A_in, b_in, A, b)
         G, h = self._normalise_rows(G, np.asarray(h, dtype=float))
-        G = G.tocsc()
+        G = to_csc(G)
         for m in (P, G):
             m.sort_indices()
         sig = self._signature(P, A, G)

@@ -17,6 +17,101 @@ from typing import NamedTuple
 import numpy as np
 import scipy.sparse as sp
 
+try:  # the kernels behind scipy's ``csr_matrix @ vector`` and ``tocsc``
+    from scipy.sparse._sparsetools import csr_matvec as _csr_matvec, csr_tocsc as _csr_tocsc
+except ImportError:  # pragma: no cover - another scipy layout: its methods serve
+    _csr_matvec = _csr_tocsc = None
+
+
+def _assembled(cls, data: np.ndarray, indices: np.ndarray, indptr: np.ndarray, shape) -> sp.spmatrix:
+    """A scipy ``cls`` (``csr_matrix`` or ``csc_matrix``) holding the given arrays as they are.
+
+    scipy's constructor checks and converts its arguments (index types, array copies, the
+    format), some sixty Python calls per matrix, more than the arithmetic that builds the
+    SCP's matrices of a few hundred rows; every matrix built here comes from arrays the
+    callers assemble in canonical form (int32 indices and pointers, float64 data, one entry
+    per position), so the instance is filled in directly.  Where this scipy's matrices do
+    not work so (:data:`_DIRECT`), the constructor builds them.
+    """
+    if not _DIRECT:
+        return cls((data, indices, indptr), shape=shape)
+    M = cls.__new__(cls)
+    M.__dict__.update(_BLANK[cls])
+    M.data, M.indices, M.indptr, M._shape = data, indices, indptr, (int(shape[0]), int(shape[1]))
+    return M
+
+
+def csr(data: np.ndarray, indices: np.ndarray, indptr: np.ndarray, shape) -> sp.csr_matrix:
+    """``csr_matrix((data, indices, indptr), shape=shape)`` of canonical arrays (see :func:`_assembled`)."""
+    return _assembled(sp.csr_matrix, data, indices, indptr, shape)
+
+
+def csc(data: np.ndarray, indices: np.ndarray, indptr: np.ndarray, shape) -> sp.csc_matrix:
+    """``csc_matrix((data, indices, indptr), shape=shape)`` of canonical arrays (see :func:`_assembled`)."""
+    return _assembled(sp.csc_matrix, data, indices, indptr, shape)
+
+
+def empty_csr(shape) -> sp.csr_matrix:
+    """The all-zero CSR matrix of ``shape``."""
+    return csr(np.zeros(0), np.zeros(0, np.int32), np.zeros(int(shape[0]) + 1, np.int32), shape)
+
+
+def to_csc(M: sp.csr_matrix) -> sp.csc_matrix:
+    """``M.tocsc()`` of a CSR matrix of canonical arrays, by scipy's own kernel (sorted indices)."""
+    if not _DIRECT or _csr_tocsc is None or type(M) is not sp.csr_matrix or M.indices.dtype != np.int32 \
+            or M.indptr.dtype != np.int32 or M.data.dtype != np.float64:
+        return M.tocsc()
+    m, n = M.shape
+    nnz = int(M.indptr[-1])
+    indptr, indices, data = np.empty(n + 1, np.int32), np.empty(nnz, np.int32), np.empty(nnz)
+    _csr_tocsc(m, n, M.indptr, M.indices, M.data, indptr, indices, data)
+    return csc(data, indices, indptr, M.shape)
+
+
+def _direct_works() -> bool:
+    """Whether :func:`_assembled`'s instances behave as the constructor's in this scipy."""
+    try:
+        data, indices, indptr = np.array([1.0, 2.0, 3.0]), np.array([1, 0, 2], np.int32), np.array([0, 1, 3], np.int32)
+        for cls, shape in ((sp.csr_matrix, (2, 3)), (sp.csc_matrix, (3, 2))):
+            M = cls.__new__(cls)
+            M.__dict__.update(_BLANK[cls])
+            M.data, M.indices, M.indptr, M._shape = data, indices, indptr, shape
+            ref = cls((data, indices, indptr), shape=shape)
+            x = np.arange(1.0, shape[1] + 1)
+            if M.shape != ref.shape or M.format != ref.format or not np.array_equal(M.toarray(), ref.toarray()) \
+                    or not np.array_equal(M @ x, ref @ x) or not np.array_equal(M.T.toarray(), ref.T.toarray()):
+                return False
+        return True
+    except Exception:  # pragma: no cover - another scipy layout
+        return False
+
+
+try:  # the attributes scipy's constructor sets besides the arrays and the shape (maxprint)
+    _BLANK = {cls: {k: v for k, v in cls((1, 1)).__dict__.items() if k not in ("data", "indices", "indptr", "_shape")}
+              for cls in (sp.csr_matrix, sp.csc_matrix)}
+    _DIRECT = _direct_works()
+except Exception:  # pragma: no cover - another scipy layout
+    _BLANK, _DIRECT = {}, False
+
+
+def matvec(M: sp.csr_matrix, x: np.ndarray) -> np.ndarray:
+    """``M @ x`` for a CSR matrix ``M`` and a float vector ``x``, bit for bit.
+
+    The SCP multiplies its maps ``L``, ``K``, ``D`` and the time quadrature by the
+    unknowns some forty times per call on matrices of a few hundred rows, where
+    scipy's operator dispatch (format, shape and index-type checks, the result's
+    type) costs more than the product; this calls the same kernel directly.
+    """
+    if _csr_matvec is None or type(M) is not sp.csr_matrix or M.data.dtype != np.float64 \
+            or M.indptr.dtype != M.indices.dtype:
+        return M @ x
+    x = np.ascontiguousarray(x, dtype=np.float64)
+    if x.shape != (M.shape[1],):
+        return M @ x
+    y = np.zeros(M.shape[0])
+    _csr_matvec(M.shape[0], M.shape[1], M.indptr, M.indices, M.data, x, y)
+    return y
+
 
 def _read_only(x: np.ndarray) -> np.ndarray:
     x.flags.writeable = False
@@ -26,8 +121,8 @@ def _read_only(x: np.ndarray) -> np.ndarray:
 def _stack_rows(a: sp.csr_matrix, b: sp.csr_matrix) -> sp.csr_matrix:
     """``vstack([a, b])`` of two CSR matrices from their arrays (cheaper than scipy's vstack)."""
     n, m = a.indptr[-1], b.indptr[-1]
-    return sp.csr_matrix((np.concatenate((a.data[:n], b.data[:m])), np.concatenate((a.indices[:n], b.indices[:m])),
-                          np.concatenate((a.indptr, b.indptr[1:] + n))), shape=(a.shape[0] + b.shape[0], a.shape[1]))
+    return csr(np.concatenate((a.data[:n], b.data[:m])), np.concatenate((a.indices[:n], b.indices[:m])),
+               np.concatenate((a.indptr, b.indptr[1:] + n)), (a.shape[0] + b.shape[0], a.shape[1]))
 
 
 @dataclass(frozen=True)
@@ -266,8 +361,8 @@ class Rows:
 
     def values(self, pts: Points, x: np.ndarray) -> np.ndarray:
         """``G x`` for every row (without building ``G``)."""
-        Lx, Kx = pts.L @ x, pts.K @ x
-        Dx = None if self.gamma is None else pts.D @ x
+        Lx, Kx = matvec(pts.L, x), matvec(pts.K, x)
+        Dx = None if self.gamma is None else matvec(pts.D, x)
         v = np.empty(len(self))
         for r in _row_blocks(len(self)):
             p = self.point[r]
@@ -305,4 +400,4 @@ class Rows:
             data += self.gamma[select][:, None] * Dv[p]
         valid = np.arange(cols.shape[1])[None, :] < nnz[p][:, None]
         indptr = np.concatenate(([0], np.cumsum(nnz[p]))).astype(np.int32)
-        return sp.csr_matrix((data[valid], cols[p][valid], indptr), shape=(len(p), nx))
+        return csr(data[valid], cols[p][valid], indptr, (len(p), nx))

@@ -37,6 +37,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
+from .rows import csr, empty_csr
+
 EXP, RAMP_START, RAMP_END = 0, 1, 2
 BETA = {"continuous": 2.0 / 3.0, "discontinuous": 0.5}
 
@@ -334,7 +336,7 @@ def _csr_from_triplets(r: np.ndarray, c: np.ndarray, v: np.ndarray, shape) -> sp
     r, c, v = r[nz], c[nz], v[nz]
     indptr = np.zeros(shape[0] + 1, dtype=np.int32)
     np.cumsum(np.bincount(r, minlength=shape[0]), out=indptr[1:])
-    return sp.csr_matrix((v, c.astype(np.int32), indptr), shape=shape)
+    return csr(v.astype(np.float64, copy=False), c.astype(np.int32), indptr, shape)
 
 
 class Parametrization:
@@ -462,7 +464,7 @@ class Parametrization:
         dist = np.where(kind[r] == RAMP_START, tau[r], h[r] - tau[r])
         dc[r] = -self.beta / dist**2
         if not (self.continuous and e.size):
-            return sp.csr_matrix((P, self.nx)), dc
+            return empty_csr((P, self.nx)), dc
         s = seg[e]
         return self._fold_triplets([e, e], [self.ik(s), self.ik(s + 1)], [-1.0 / h[e], 1.0 / h[e]], P, dc)
 
@@ -470,7 +472,7 @@ class Parametrization:
         """The sparse matrix given by triplets (lists of arrays), its columns scaled to ``x``
         and the fixed unknowns' part moved into ``const``, in one CSR construction."""
         if not r_:
-            return sp.csr_matrix((P, self.nx)), const
+            return empty_csr((P, self.nx)), const
         r, c = np.concatenate(r_), np.concatenate(c_)
         v = np.concatenate(v_).astype(float)
         fixed = ~np.isnan(self.fixed)

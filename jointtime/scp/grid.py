@@ -20,7 +20,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .. import constraints as cons
-from ..rows import SampleMaps, sorted_unique
+from ..rows import SampleMaps, csc, empty_csr, sorted_unique
 from ..scaling import EXP, RAMP_END, RAMP_START, ExponentialProfile, Parametrization, make_grid
 from .options import Boundary, Options
 
@@ -350,7 +350,7 @@ def sample_maps(param: Parametrization, seg: np.ndarray, tau: np.ndarray, jerk: 
     if jerk:
         D, dc = param.slope_map(seg, tau)
     else:  # k' = dk/du enters the order-3 rows only
-        D, dc = sp.csr_matrix((len(seg), param.nx)), np.zeros(len(seg))
+        D, dc = empty_csr((len(seg), param.nx)), np.zeros(len(seg))
     return SampleMaps(L, lc, K, kc, D, dc)
 
 
@@ -428,7 +428,7 @@ class WeightedGram:
         grid share this object."""
         w = np.concatenate((weights[self._row] * self._v, self._reg))
         data = np.bincount(self._slot, weights=w, minlength=self._n)
-        return sp.csc_matrix((data, self._indices.copy(), self._indptr.copy()), shape=self._shape)
+        return csc(data, self._indices.copy(), self._indptr.copy(), self._shape)
 
 
 @dataclass(frozen=True)

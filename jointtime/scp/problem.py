@@ -16,7 +16,7 @@ import scipy.sparse as sp
 
 from .. import constraints as cons
 from ..dense import LimitCheck, SampleCache, SamePoints, dense_check
-from ..rows import Points, Rows
+from ..rows import Points, Rows, matvec
 from ..scaling import RAMP_END, RAMP_START, ExponentialProfile
 from . import grid as gridmod
 from .guess import first_iterate
@@ -163,7 +163,7 @@ class Problem:
         """``(l, k, k')`` of ``x`` at the points, and the last step in ``k`` (from ``x_prev``;
         the first: half of ``k``), the trust region of the order-3 rows."""
         l, k, kd = self.lk(x)
-        step = 0.25 * (np.abs(k) + 1.0) if x_prev is None else self.pts.K @ (x - x_prev)
+        step = 0.25 * (np.abs(k) + 1.0) if x_prev is None else matvec(self.pts.K, x - x_prev)
         return cons.Linearisation(l, k, kd, step)
 
     def rows(self, lin: cons.Linearisation, slack=None) -> Rows:
@@ -181,7 +181,7 @@ class Problem:
     def lk(self, x):
         """``(l, k, k')`` at the sample points."""
         p = self.pts
-        return p.L @ x + p.lc, p.K @ x + p.kc, p.D @ x + p.dc
+        return matvec(p.L, x) + p.lc, matvec(p.K, x) + p.kc, matvec(p.D, x) + p.dc
 
     def point_ratios(self, x) -> np.ndarray:
         """Worst limit ratio (shifted bounds) at each sample point for the unknowns ``x``."""
@@ -199,7 +199,7 @@ class Problem:
     def time(self, x) -> float:
         """The traversal time [s] of ``x`` (the unit path's; the time is invariant under ``u -> u / L``)."""
         with np.errstate(over="ignore"):  # a trial point at standstill takes forever: inf, not a warning
-            return float(np.sum(self.wq * np.exp(-(self.Lq @ x + self.lcq))))
+            return float(np.sum(self.wq * np.exp(-(matvec(self.Lq, x) + self.lcq))))
 
     def objective_value(self, x, phase: str) -> float:
         if phase == "time":
@@ -230,15 +230,15 @@ class Problem:
             c[i] = -2.0 * ls
             return sp.diags(w) + reg, c
         with np.errstate(over="ignore"):
-            e = self.wq * np.exp(-(self.Lq @ x + self.lcq))
+            e = self.wq * np.exp(-(matvec(self.Lq, x) + self.lcq))
         T = e.sum()
         if not (np.isfinite(T) and T > 0):  # an iterate at standstill somewhere: no Newton model
             return self.objective_model(x, "paper")  # of the time; eq. (28) is finite everywhere
         w = e / T
         H = self._gram(w)  # upper triangle of Lq' diag(w) Lq + 1e-9 I
-        grad = -(self._gram.MT @ e) / T
+        grad = -matvec(self._gram.MT, e) / T
         # minus H x without the 1e-9 (unknowns no row touches, fixed ones, may hold anything)
-        return H, grad - self._gram.MT @ (w * (self.Lq @ x))
+        return H, grad - matvec(self._gram.MT, w * matvec(self.Lq, x))
 
     def initial_x(self) -> np.ndarray:
         """The first iterate (:func:`jointtime.scp.guess.first_iterate`)."""

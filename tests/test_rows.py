@@ -1,0 +1,47 @@
+"""The sparse helpers of jointtime.rows against scipy's own constructors and operators."""
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from jointtime import rows
+
+
+def _random_csr(rng, m, n, density):
+    M = sp.random(m, n, density, format="csr", random_state=rng)
+    M.sum_duplicates()
+    return sp.csr_matrix((M.data, M.indices.astype(np.int32), M.indptr.astype(np.int32)), shape=M.shape)
+
+
+@pytest.mark.parametrize("shape", [(0, 5), (7, 1), (40, 30), (300, 200)])
+def test_assembled_matrices_are_scipy_matrices(shape):
+    rng = np.random.default_rng(3)
+    M = _random_csr(rng, *shape, 0.05)
+    A = rows.csr(M.data, M.indices, M.indptr, M.shape)
+    assert type(A) is sp.csr_matrix and A.shape == M.shape
+    np.testing.assert_array_equal(A.toarray(), M.toarray())
+    # operations that read the structure (transpose, products, slicing, conversion) agree
+    np.testing.assert_array_equal((A.T @ A).toarray(), (M.T @ M).toarray())
+    np.testing.assert_array_equal(A[::2].toarray(), M[::2].toarray())
+    C = rows.to_csc(A)
+    ref = M.tocsc()
+    assert type(C) is sp.csc_matrix
+    np.testing.assert_array_equal(C.indptr, ref.indptr)
+    np.testing.assert_array_equal(C.indices, ref.indices)
+    np.testing.assert_array_equal(C.data, ref.data)
+    C2 = rows.csc(ref.data, ref.indices, ref.indptr, ref.shape)
+    np.testing.assert_array_equal(C2.toarray(), M.toarray())
+    assert rows.empty_csr(shape).nnz == 0 and rows.empty_csr(shape).shape == shape
+
+
+def test_matvec_is_scipys_product_bit_for_bit():
+    rng = np.random.default_rng(5)
+    M = _random_csr(rng, 250, 120, 0.04)
+    x = rng.normal(size=120)
+    assert np.array_equal(rows.matvec(M, x), M @ x)
+    assert np.array_equal(rows.matvec(M, x[::-1]), M @ x[::-1])  # (a strided view)
+    Z = rows.empty_csr((4, 120))
+    assert np.array_equal(rows.matvec(Z, x), np.zeros(4))
+    # not a float CSR matrix: scipy's operator
+    assert np.array_equal(rows.matvec(M.tocsc(), x), M @ x)
+    assert np.array_equal(rows.matvec(M, np.arange(120)), M @ np.arange(120))
