@@ -86,7 +86,8 @@ class SamePoints:
     acceleration both need ``q'``, torque needs ``q, q', q''``); callers that
     pass one array object to every limit get each derivative evaluated once.
     The array is recognised by identity, so nothing is hashed; the results are
-    read-only (shared between limits).  Every other attribute is the path's.
+    read-only (shared between limits).  ``q'`` and ``q''`` come together from a path
+    that has ``velocity_acceleration(u)``.  Every other attribute is the path's.
     """
 
     def __init__(self, path):
@@ -99,6 +100,12 @@ class SamePoints:
             self._u, self._out = u, {}
         out = self._out.get(order)
         if out is None:
+            both = getattr(self._path, "velocity_acceleration", None) if order in (1, 2) else None
+            if both is not None:  # q' and q'' in one evaluation (see JointPath.velocity_acceleration)
+                for o, q in zip((1, 2), both(u)):
+                    q.flags.writeable = False
+                    self._out.setdefault(o, q)
+                return self._out[order]
             out = self._path(u, order)
             out.flags.writeable = False
             self._out[order] = out

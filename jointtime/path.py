@@ -141,6 +141,15 @@ def _piecewise_polynomials(spline: BSpline, end_points: np.ndarray) -> tuple[lis
     return [pp] + [pp.derivative(m) for m in range(1, 4)], ends
 
 
+def _velocity_acceleration(derivs: list) -> PPoly:
+    """``q'`` and ``q''`` as one piecewise polynomial (values of shape (2, dof)): the second's
+    Taylor coefficients padded with zeros of higher degree, which add exact zeros, so that one
+    evaluation gives both bit for bit as the two polynomials of ``derivs`` do apart."""
+    c1, c2 = derivs[1].c, derivs[2].c
+    pad = np.zeros((c1.shape[0] - c2.shape[0],) + c2.shape[1:])
+    return PPoly(np.stack((c1, np.concatenate((pad, c2))), axis=2), derivs[1].x)
+
+
 def narrowest_blend(path) -> float:
     """The smallest corner-blend half-width ``rho`` [rad of ``u``] of ``path``
     (:attr:`JointPath.corner_radii`, straight-on corners left out); ``inf`` for a path
@@ -495,6 +504,7 @@ class JointPath(_PathBase):
                  corner_radii: np.ndarray | None = None, deviation_bound: float | None = None):
         self._spline = spline
         self._derivs, self._ends = _piecewise_polynomials(spline, waypoints[[0, -1]])
+        self._pair = _velocity_acceleration(self._derivs)
         self.waypoints = waypoints
         self.knots_u = knots_u
         self.corner_radii = corner_radii
@@ -511,6 +521,7 @@ class JointPath(_PathBase):
         spline = BSpline(np.array(sp.t, dtype=float), np.array(sp.c, dtype=float), sp.k)
         self._spline = spline
         self._derivs, self._ends = _piecewise_polynomials(spline, self.waypoints[[0, -1]])
+        self._pair = _velocity_acceleration(self._derivs)
 
     @classmethod
     def from_waypoints(
@@ -801,6 +812,20 @@ class JointPath(_PathBase):
             out[u <= interval[0]] = self._ends[order, 0]
         if at_end:
             out[u >= interval[1]] = self._ends[order, 1]
+        return out
+
+    def velocity_acceleration(self, u) -> tuple[np.ndarray, np.ndarray]:
+        """``(self(u, 1), self(u, 2))``, the same numbers from one pass over the pieces (the
+        acceleration limits and the checks ask for both at every set of samples)."""
+        interval = self.interval
+        u, at_start, at_end = _path_points(u, 1, interval)
+        both = self._pair(u).reshape(u.size, 2, self.dof)
+        out = both[:, 0].copy(), both[:, 1].copy()
+        for order, q in ((1, out[0]), (2, out[1])):
+            if at_start:
+                q[u <= interval[0]] = self._ends[order, 0]
+            if at_end:
+                q[u >= interval[1]] = self._ends[order, 1]
         return out
 
 

@@ -17,6 +17,7 @@ from .trajectory import DENSE_POINTS, Trajectory, TrajectoryInfo, as_constraints
 
 METHODS = ("continuous", "discontinuous", "toppra")
 _OPTION_NAMES = {f.name for f in dataclasses.fields(scp.Options)}
+_SCP_INFO_FIELDS = dataclasses.fields(scp.ScpInfo)
 
 #: A returned trajectory of the exponential methods has ``|value| / limit <= 1 + LIMIT_TOL``
 #: at every sample of :meth:`Trajectory.dense_check`; otherwise retime raises SolverError.
@@ -446,7 +447,10 @@ def retime(
     scp.check_boundary(path, constraints, bc)
     _check_boundary_direction(path, constraints, bc)
     profile, sinfo, samples = _solve(path, constraints, method, opts, (bc[0], bc[1], bc[2], bc[3]))
-    details = dataclasses.asdict(sinfo)
+    # (ScpInfo holds numbers, strings, tuples of them and the timings' dict: a shallow copy
+    # with its own dict is what dataclasses.asdict's recursive copy gives)
+    details = {f.name: getattr(sinfo, f.name) for f in _SCP_INFO_FIELDS}
+    details["timings"] = dict(details["timings"])
     info = TrajectoryInfo(
         method, sinfo.status, sinfo.iterations, sinfo.history, time.perf_counter() - t0,
         sinfo.durations, details,

@@ -45,6 +45,14 @@ class UnitPath:
     def __call__(self, v, order: int = 0) -> np.ndarray:
         return self.base(self.u0 + self.L * np.asarray(v, dtype=float), order) * self.L**order
 
+    def velocity_acceleration(self, v) -> tuple[np.ndarray, np.ndarray]:
+        """``(self(v, 1), self(v, 2))`` (one evaluation where the base path has one)."""
+        both = getattr(self.base, "velocity_acceleration", None)
+        if both is None:
+            return self(v, 1), self(v, 2)
+        q1, q2 = both(self.u0 + self.L * np.asarray(v, dtype=float))
+        return q1 * self.L**1, q2 * self.L**2
+
 
 def to_path_units(p: ExponentialProfile, unit: UnitPath, shift: float = 0.0) -> ExponentialProfile:
     """The profile in the original path parameter (``l + log L``, ``k / L``), ``l`` shifted by ``shift``."""

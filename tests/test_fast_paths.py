@@ -1,4 +1,5 @@
-"""The sparse helpers of jointtime.rows against scipy's own constructors and operators."""
+"""Fast paths of the per-call code against the general ones: the sparse helpers of jointtime.rows
+against scipy's own constructors and operators, q' and q'' evaluated together against apart."""
 
 import numpy as np
 import pytest
@@ -45,3 +46,24 @@ def test_matvec_is_scipys_product_bit_for_bit():
     # not a float CSR matrix: scipy's operator
     assert np.array_equal(rows.matvec(M.tocsc(), x), M @ x)
     assert np.array_equal(rows.matvec(M, np.arange(120)), M @ np.arange(120))
+
+
+@pytest.mark.parametrize("blend", [None, 0.05])
+def test_velocity_acceleration_together_bit_for_bit(blend):
+    """One evaluation of q' and q'' gives the numbers of path(u, 1) and path(u, 2), ends included,
+    on the quintic through the waypoints and on the corner blend; through the unit path too."""
+    import jointtime
+    from jointtime.dense import SamePoints
+    from jointtime.scp.grid import UnitPath
+
+    rng = np.random.default_rng(21)
+    for n in (2, 3, 6):
+        W = rng.uniform(-1.5, 1.5, size=(n, 7))
+        path = jointtime.JointPath.from_waypoints(W, max_deviation=blend)
+        u0, uf = path.interval
+        u = np.r_[u0, u0 - 1e-13, np.sort(rng.uniform(u0, uf, 300)), path.knots_u, uf, uf + 1e-10]
+        for p, x in ((path, u), (UnitPath(path), (np.clip(u, u0, uf) - u0) / path.length)):
+            q1, q2 = p.velocity_acceleration(x)
+            assert np.array_equal(q1, p(x, 1)) and np.array_equal(q2, p(x, 2))
+            same = SamePoints(p)
+            assert np.array_equal(same(x, 2), p(x, 2)) and np.array_equal(same(x, 1), p(x, 1))
