@@ -189,7 +189,7 @@ class Problem:
         # (a QP solution far out, before the line search, can overflow: its ratios are inf)
         with np.errstate(over="ignore", invalid="ignore"):
             sd = np.exp(l)
-            sddd = sd**3 * (kd + 2.0 * k**2)  # d^3u/dt^3 = udot^3 (k' + 2 k^2)
+            sddd = sd**3 * (kd + 2.0 * k**2) if self.jerk else None  # d^3u/dt^3 = udot^3 (k' + 2 k^2)
             return np.max([cons.row_max(cons.ratios(lim.order, cf, sd, k * sd**2, shifted=True, sddd=sddd))
                            for lim, cf in zip(self.limits, self.pts.coeffs)], axis=0)
 
