@@ -67,3 +67,23 @@ def test_velocity_acceleration_together_bit_for_bit(blend):
             assert np.array_equal(q1, p(x, 1)) and np.array_equal(q2, p(x, 2))
             same = SamePoints(p)
             assert np.array_equal(same(x, 2), p(x, 2)) and np.array_equal(same(x, 1), p(x, 1))
+
+
+def test_fallbacks_give_the_same_motion(monkeypatch):
+    """Without the direct assembly and the kernels (another scipy's layout), retime builds its
+    matrices with scipy's constructors and operators: the same motion bit for bit."""
+    import jointtime
+
+    rb = jointtime.load_robot("panda")
+    W = rb.random_waypoints(3, np.random.default_rng(4))
+    path = jointtime.JointPath.from_waypoints(W)
+    fast = jointtime.retime(path, rb.limits.without_jerk())
+    monkeypatch.setattr(rows, "_DIRECT", False)
+    monkeypatch.setattr(rows, "_csr_matvec", None)
+    monkeypatch.setattr(rows, "_csr_tocsc", None)
+    M = rows.csr(np.ones(1), np.array([1], np.int32), np.array([0, 1], np.int32), (1, 2))
+    assert type(M) is sp.csr_matrix and M.toarray().tolist() == [[0.0, 1.0]]
+    slow = jointtime.retime(path, rb.limits.without_jerk())
+    assert slow.duration == fast.duration
+    t = np.linspace(0.0, fast.duration, 50)
+    assert np.array_equal(slow(t, 2), fast(t, 2))
