@@ -152,6 +152,15 @@ def _check_moving_joints(path: JointPath, limits) -> None:
     )
 
 
+def _at_rest_within_joint_limits(limits, bc) -> bool:
+    """Both ends at rest (``bc`` all zero) under joint velocity, acceleration and jerk limits
+    alone: each such limit's value is ``udot`` times a polynomial of the path's derivatives
+    and ``k`` (no part at rest), so at rest it is 0 and no boundary state can break it;
+    :func:`scp.check_boundary` has nothing to find."""
+    return not any(bc) and all(type(lim) in (cons.JointVelocity, cons.JointAcceleration, cons.JointJerk)
+                               for lim in limits)
+
+
 def _check_boundary_direction(path: JointPath, limits, bc) -> None:
     """An end exactly at an order-1 (velocity) limit must not drive that joint past it.
 
@@ -444,7 +453,8 @@ def retime(
         raise InvalidInputError(f"ramp_fraction must be in [1e-5, 0.25), got {opts.ramp_fraction}")
     if not 1.0 < opts.grading <= 4.0:
         raise InvalidInputError(f"grading must be in (1, 4], got {opts.grading}")
-    scp.check_boundary(path, constraints, bc)
+    if not _at_rest_within_joint_limits(constraints, bc):
+        scp.check_boundary(path, constraints, bc)
     _check_boundary_direction(path, constraints, bc)
     profile, sinfo, samples = _solve(path, constraints, method, opts, (bc[0], bc[1], bc[2], bc[3]))
     # (ScpInfo holds numbers, strings, tuples of them and the timings' dict: a shallow copy

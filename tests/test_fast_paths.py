@@ -87,3 +87,27 @@ def test_fallbacks_give_the_same_motion(monkeypatch):
     assert slow.duration == fast.duration
     t = np.linspace(0.0, fast.duration, 50)
     assert np.array_equal(slow(t, 2), fast(t, 2))
+
+
+def test_rest_to_rest_joint_limits_skip_a_check_that_finds_nothing():
+    """retime skips scp.check_boundary from rest to rest under joint velocity, acceleration and
+    jerk limits: there each limit's value at the ends is exactly 0, so the check cannot fire."""
+    import jointtime
+    import importlib
+
+    rt = importlib.import_module("jointtime.retime")  # (the module: jointtime.retime is the function)
+    from jointtime.scp.failure import _boundary_values
+
+    rb = jointtime.load_robot("panda")
+    rng = np.random.default_rng(8)
+    for n in (2, 4):
+        path = jointtime.JointPath.from_waypoints(rb.random_waypoints(n, rng))
+        cons = rb.limits.constraints  # velocity, acceleration and jerk
+        assert rt._at_rest_within_joint_limits(cons, [0.0, 0.0, 0.0, 0.0])
+        seen = 0
+        for lim, cf, val, r in _boundary_values(cons, path, (0.0, 0.0, 0.0, 0.0)):
+            assert np.all(val == 0.0) and np.all(r == 0.0)
+            seen += 1
+        assert seen == 2  # the two limits a boundary state fixes (orders 1 and 2)
+    assert not rt._at_rest_within_joint_limits(cons, [0.1, 0.0, 0.0, 0.0])
+    assert not rt._at_rest_within_joint_limits(list(cons) + [object()], [0.0, 0.0, 0.0, 0.0])
