@@ -13,6 +13,7 @@ from .errors import ConvergenceWarning, InfeasibleError, InvalidInputError, Solv
 from .limits import Limits
 from .path import JointPath, as_path, narrowest_blend
 from . import constraints as cons
+from .dense import SamePoints
 from .trajectory import DENSE_POINTS, Trajectory, TrajectoryInfo, as_constraints
 
 METHODS = ("continuous", "discontinuous", "toppra")
@@ -58,7 +59,8 @@ def default_segments(path, constraints=(), moving: bool = False) -> int:
         jerk = any(lim.order == 3 for lim in constraints)
         return max(scp.Options().segments, 2 * gaps, 0 if jerk else _blend_segments(path))
     mid = np.array([0.5 * (path.interval[0] + path.interval[1])])
-    coeffs = [lim.coefficients(path, mid) for lim in constraints]
+    same = SamePoints(path)  # (q' once for both limits)
+    coeffs = [lim.coefficients(same, mid) for lim in constraints]
     speed = float(np.exp(cons.smallest(constraints, coeffs, "speed_cap", orders=(1,))[0]))
     accel = float(cons.smallest(constraints, coeffs, "rate_cap", orders=(2,))[0])
     cruises = np.isfinite(accel) and path.length * accel >= CRUISE * speed**2
@@ -138,7 +140,19 @@ def _check_constraints(path: JointPath, limits) -> tuple:
 
 
 def _check_moving_joints(path: JointPath, limits) -> None:
-    """Some limit must bound the motion somewhere, or it would take zero time."""
+    """Some limit must bound the motion somewhere, or it would take zero time.
+
+    On a :class:`JointPath` a joint moves exactly where its B-spline coefficients are not all
+    equal (the B-splines are a basis: only equal coefficients give a constant); its ``q'`` is
+    then nonzero somewhere, and a finite joint velocity or acceleration bound on it bounds
+    ``udot`` there.  Otherwise the limits' coefficients are sampled along the path."""
+    if isinstance(path, JointPath):
+        lo, hi = path.position_enclosure()
+        moving = hi > lo
+        for lim in limits:
+            bound = {cons.JointVelocity: "vmax", cons.JointAcceleration: "amax"}.get(type(lim))
+            if bound is not None and (np.isfinite(getattr(lim, bound)) & moving).any():
+                return
     u = np.unique(np.r_[np.linspace(*path.interval, 65), path.knots_u])
     for lim in limits:
         cf = lim.coefficients(path, u)

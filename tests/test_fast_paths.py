@@ -111,3 +111,28 @@ def test_rest_to_rest_joint_limits_skip_a_check_that_finds_nothing():
         assert seen == 2  # the two limits a boundary state fixes (orders 1 and 2)
     assert not rt._at_rest_within_joint_limits(cons, [0.1, 0.0, 0.0, 0.0])
     assert not rt._at_rest_within_joint_limits(list(cons) + [object()], [0.0, 0.0, 0.0, 0.0])
+
+
+def test_moving_joints_from_the_spline_coefficients():
+    """A finite bound on a joint the path moves bounds the motion; finite bounds on still joints
+    only do not (the sampled check then names the moving joints), on both path kinds."""
+    import jointtime
+    from jointtime.errors import InvalidInputError
+
+    rng = np.random.default_rng(13)
+    W = rng.uniform(-1.0, 1.0, size=(4, 7))
+    W[:, 2] = 0.3  # joint 2 stays still
+    inf = np.full(7, np.inf)
+    only_still = inf.copy()
+    only_still[2] = 1.0
+    one_moving = inf.copy()
+    one_moving[5] = 1.0
+    for blend in (None, 0.05):
+        path = jointtime.JointPath.from_waypoints(W, max_deviation=blend)
+        lo, hi = path.position_enclosure()
+        assert hi[2] == lo[2] and np.all(hi[[0, 1, 3, 4, 5, 6]] > lo[[0, 1, 3, 4, 5, 6]])
+        with pytest.raises(InvalidInputError, match="zero time"):
+            jointtime.retime(path, jointtime.Limits(only_still, only_still))
+        tr = jointtime.retime(path, jointtime.Limits(one_moving, one_moving))
+        q1 = tr(np.linspace(0.0, tr.duration, 2001), 1)
+        assert np.abs(q1[:, 5]).max() <= 1.0 + 1e-4  # the one finite bound holds
