@@ -344,15 +344,15 @@ class Rows:
         Callers keep no other reference to the parts."""
         sizes = [len(r) for r in parts]
         out = {}
-        for f, dtype, fill in _ROW_FIELDS:
-            arrays = [getattr(r, f) for r in parts]
-            if fill is None or any(x is not None for x in arrays):
-                with np.errstate(over="ignore"):  # (a score beyond float32's range is inf: as far out)
+        with np.errstate(over="ignore"):  # (a score beyond float32's range is inf: as far out)
+            for f, dtype, fill in _ROW_FIELDS:
+                arrays = [getattr(r, f) for r in parts]
+                if fill is None or any(x is not None for x in arrays):
                     out[f] = np.concatenate([np.full(n, fill, dtype) if x is None else x
                                              for x, n in zip(arrays, sizes)], dtype=dtype, casting="same_kind")
-            del arrays
-            for r in parts:  # (handed over: nobody else sees them)
-                setattr(r, f, None)
+                del arrays
+                for r in parts:  # (handed over: nobody else sees them)
+                    setattr(r, f, None)
         parts.clear()
         return Rows(**out)
 
