@@ -15,7 +15,6 @@ import scipy.sparse as sp
 from .rows import csr, to_csc
 
 
-
 SOLVED = "PIQP_SOLVED"
 
 

@@ -18,7 +18,8 @@ import numpy as np
 import scipy.sparse as sp
 
 try:  # the kernels behind scipy's ``csr_matrix @ vector`` and ``tocsc``
-    from scipy.sparse._sparsetools import csr_matvec as _csr_matvec, csr_tocsc as _csr_tocsc
+    from scipy.sparse._sparsetools import csr_matvec as _csr_matvec
+    from scipy.sparse._sparsetools import csr_tocsc as _csr_tocsc
 except ImportError:  # pragma: no cover - another scipy layout: its methods serve
     _csr_matvec = _csr_tocsc = None
 
@@ -26,12 +27,12 @@ except ImportError:  # pragma: no cover - another scipy layout: its methods serv
 def _assembled(cls, data: np.ndarray, indices: np.ndarray, indptr: np.ndarray, shape) -> sp.spmatrix:
     """A scipy ``cls`` (``csr_matrix`` or ``csc_matrix``) holding the given arrays as they are.
 
-    scipy's constructor checks and converts its arguments (index types, array copies, the
-    format), some sixty Python calls per matrix, more than the arithmetic that builds the
-    SCP's matrices of a few hundred rows; every matrix built here comes from arrays the
-    callers assemble in canonical form (int32 indices and pointers, float64 data, one entry
-    per position), so the instance is filled in directly.  Where this scipy's matrices do
-    not work so (:data:`_DIRECT`), the constructor builds them.
+    scipy's constructor checks and converts its arguments (index types from the indices'
+    largest entry, array copies, the format): on the SCP's matrices of a few hundred rows, as
+    much work as the arithmetic that builds them.  Every matrix built here comes from arrays
+    the callers assemble in a valid layout (float64 data, index and pointer arrays of one
+    integer type, the SCP's own int32), so the instance is filled in directly.  Where this
+    scipy's matrices do not work so (:data:`_DIRECT`), the constructor builds them.
     """
     if not _DIRECT:
         return cls((data, indices, indptr), shape=shape)
@@ -42,12 +43,12 @@ def _assembled(cls, data: np.ndarray, indices: np.ndarray, indptr: np.ndarray, s
 
 
 def csr(data: np.ndarray, indices: np.ndarray, indptr: np.ndarray, shape) -> sp.csr_matrix:
-    """``csr_matrix((data, indices, indptr), shape=shape)`` of canonical arrays (see :func:`_assembled`)."""
+    """``csr_matrix((data, indices, indptr), shape=shape)`` (see :func:`_assembled`)."""
     return _assembled(sp.csr_matrix, data, indices, indptr, shape)
 
 
 def csc(data: np.ndarray, indices: np.ndarray, indptr: np.ndarray, shape) -> sp.csc_matrix:
-    """``csc_matrix((data, indices, indptr), shape=shape)`` of canonical arrays (see :func:`_assembled`)."""
+    """``csc_matrix((data, indices, indptr), shape=shape)`` (see :func:`_assembled`)."""
     return _assembled(sp.csc_matrix, data, indices, indptr, shape)
 
 
@@ -57,7 +58,7 @@ def empty_csr(shape) -> sp.csr_matrix:
 
 
 def to_csc(M: sp.csr_matrix) -> sp.csc_matrix:
-    """``M.tocsc()`` of a CSR matrix of canonical arrays, by scipy's own kernel (sorted indices)."""
+    """``M.tocsc()`` of a CSR matrix with int32 indices, by scipy's own kernel (sorted indices)."""
     if not _DIRECT or _csr_tocsc is None or type(M) is not sp.csr_matrix or M.indices.dtype != np.int32 \
             or M.indptr.dtype != np.int32 or M.data.dtype != np.float64:
         return M.tocsc()
@@ -82,7 +83,7 @@ def _direct_works() -> bool:
                     or not np.array_equal(M @ x, ref @ x) or not np.array_equal(M.T.toarray(), ref.T.toarray()):
                 return False
         return True
-    except Exception:  # pragma: no cover - another scipy layout
+    except (AttributeError, TypeError, ValueError):  # pragma: no cover - another scipy layout
         return False
 
 
@@ -90,7 +91,7 @@ try:  # the attributes scipy's constructor sets besides the arrays and the shape
     _BLANK = {cls: {k: v for k, v in cls((1, 1)).__dict__.items() if k not in ("data", "indices", "indptr", "_shape")}
               for cls in (sp.csr_matrix, sp.csc_matrix)}
     _DIRECT = _direct_works()
-except Exception:  # pragma: no cover - another scipy layout
+except (AttributeError, TypeError, ValueError):  # pragma: no cover - another scipy layout
     _BLANK, _DIRECT = {}, False
 
 
@@ -98,9 +99,9 @@ def matvec(M: sp.csr_matrix, x: np.ndarray) -> np.ndarray:
     """``M @ x`` for a CSR matrix ``M`` and a float vector ``x``, bit for bit.
 
     The SCP multiplies its maps ``L``, ``K``, ``D`` and the time quadrature by the
-    unknowns some forty times per call on matrices of a few hundred rows, where
-    scipy's operator dispatch (format, shape and index-type checks, the result's
-    type) costs more than the product; this calls the same kernel directly.
+    unknowns at every step, on matrices of a few hundred rows, where scipy's operator
+    dispatch (format, shape and index-type checks, the result's type) costs more than
+    the product; this calls the same kernel directly.
     """
     if _csr_matvec is None or type(M) is not sp.csr_matrix or M.data.dtype != np.float64 \
             or M.indptr.dtype != M.indices.dtype:

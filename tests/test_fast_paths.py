@@ -92,8 +92,9 @@ def test_fallbacks_give_the_same_motion(monkeypatch):
 def test_rest_to_rest_joint_limits_skip_a_check_that_finds_nothing():
     """retime skips scp.check_boundary from rest to rest under joint velocity, acceleration and
     jerk limits: there each limit's value at the ends is exactly 0, so the check cannot fire."""
-    import jointtime
     import importlib
+
+    import jointtime
 
     rt = importlib.import_module("jointtime.retime")  # (the module: jointtime.retime is the function)
     from jointtime.scp.failure import _boundary_values
