@@ -13,10 +13,12 @@ from .errors import ConvergenceWarning, InfeasibleError, InvalidInputError, Solv
 from .limits import Limits
 from .path import JointPath, as_path, narrowest_blend
 from . import constraints as cons
+from .dense import SamePoints
 from .trajectory import DENSE_POINTS, Trajectory, TrajectoryInfo, as_constraints
 
 METHODS = ("continuous", "discontinuous", "toppra")
 _OPTION_NAMES = {f.name for f in dataclasses.fields(scp.Options)}
+_SCP_INFO_FIELDS = dataclasses.fields(scp.ScpInfo)
 
 #: A returned trajectory of the exponential methods has ``|value| / limit <= 1 + LIMIT_TOL``
 #: at every sample of :meth:`Trajectory.dense_check`; otherwise retime raises SolverError.
@@ -57,7 +59,8 @@ def default_segments(path, constraints=(), moving: bool = False) -> int:
         jerk = any(lim.order == 3 for lim in constraints)
         return max(scp.Options().segments, 2 * gaps, 0 if jerk else _blend_segments(path))
     mid = np.array([0.5 * (path.interval[0] + path.interval[1])])
-    coeffs = [lim.coefficients(path, mid) for lim in constraints]
+    same = SamePoints(path)  # (q' once for both limits)
+    coeffs = [lim.coefficients(same, mid) for lim in constraints]
     speed = float(np.exp(cons.smallest(constraints, coeffs, "speed_cap", orders=(1,))[0]))
     accel = float(cons.smallest(constraints, coeffs, "rate_cap", orders=(2,))[0])
     cruises = np.isfinite(accel) and path.length * accel >= CRUISE * speed**2
@@ -137,7 +140,19 @@ def _check_constraints(path: JointPath, limits) -> tuple:
 
 
 def _check_moving_joints(path: JointPath, limits) -> None:
-    """Some limit must bound the motion somewhere, or it would take zero time."""
+    """Some limit must bound the motion somewhere, or it would take zero time.
+
+    On a :class:`JointPath` a joint moves exactly where its B-spline coefficients are not all
+    equal (the B-splines are a basis: only equal coefficients give a constant); its ``q'`` is
+    then nonzero somewhere, and a finite joint velocity or acceleration bound on it bounds
+    ``udot`` there.  Otherwise the limits' coefficients are sampled along the path."""
+    if isinstance(path, JointPath):
+        lo, hi = path.position_enclosure()
+        moving = hi > lo
+        for lim in limits:
+            bound = {cons.JointVelocity: "vmax", cons.JointAcceleration: "amax"}.get(type(lim))
+            if bound is not None and (np.isfinite(getattr(lim, bound)) & moving).any():
+                return
     u = np.unique(np.r_[np.linspace(*path.interval, 65), path.knots_u])
     for lim in limits:
         cf = lim.coefficients(path, u)
@@ -149,6 +164,15 @@ def _check_moving_joints(path: JointPath, limits) -> None:
         f"every joint that moves along the path (joints {', '.join(str(j) for j in moving)}) has infinite "
         f"{' and '.join(lim.name for lim in limits)} limits: the motion would take zero time"
     )
+
+
+def _at_rest_within_joint_limits(limits, bc) -> bool:
+    """Both ends at rest (``bc`` all zero) under joint velocity, acceleration and jerk limits
+    alone: each such limit's value is ``udot`` times a polynomial of the path's derivatives
+    and ``k`` (no part at rest), so at rest it is 0 and no boundary state can break it;
+    :func:`scp.check_boundary` has nothing to find."""
+    return not any(bc) and all(type(lim) in (cons.JointVelocity, cons.JointAcceleration, cons.JointJerk)
+                               for lim in limits)
 
 
 def _check_boundary_direction(path: JointPath, limits, bc) -> None:
@@ -443,10 +467,14 @@ def retime(
         raise InvalidInputError(f"ramp_fraction must be in [1e-5, 0.25), got {opts.ramp_fraction}")
     if not 1.0 < opts.grading <= 4.0:
         raise InvalidInputError(f"grading must be in (1, 4], got {opts.grading}")
-    scp.check_boundary(path, constraints, bc)
+    if not _at_rest_within_joint_limits(constraints, bc):
+        scp.check_boundary(path, constraints, bc)
     _check_boundary_direction(path, constraints, bc)
     profile, sinfo, samples = _solve(path, constraints, method, opts, (bc[0], bc[1], bc[2], bc[3]))
-    details = dataclasses.asdict(sinfo)
+    # (ScpInfo holds numbers, strings, tuples of them and the timings' dict: a shallow copy
+    # with its own dict is what dataclasses.asdict's recursive copy gives)
+    details = {f.name: getattr(sinfo, f.name) for f in _SCP_INFO_FIELDS}
+    details["timings"] = dict(details["timings"])
     info = TrajectoryInfo(
         method, sinfo.status, sinfo.iterations, sinfo.history, time.perf_counter() - t0,
         sinfo.durations, details,

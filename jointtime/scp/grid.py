@@ -20,7 +20,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .. import constraints as cons
-from ..rows import SampleMaps, sorted_unique
+from ..rows import SampleMaps, csc, empty_csr, sorted_unique
 from ..scaling import EXP, RAMP_END, RAMP_START, ExponentialProfile, Parametrization, make_grid
 from .options import Boundary, Options
 
@@ -44,6 +44,14 @@ class UnitPath:
 
     def __call__(self, v, order: int = 0) -> np.ndarray:
         return self.base(self.u0 + self.L * np.asarray(v, dtype=float), order) * self.L**order
+
+    def velocity_acceleration(self, v) -> tuple[np.ndarray, np.ndarray]:
+        """``(self(v, 1), self(v, 2))`` (one evaluation where the base path has one)."""
+        both = getattr(self.base, "velocity_acceleration", None)
+        if both is None:
+            return self(v, 1), self(v, 2)
+        q1, q2 = both(self.u0 + self.L * np.asarray(v, dtype=float))
+        return q1 * self.L**1, q2 * self.L**2
 
 
 def to_path_units(p: ExponentialProfile, unit: UnitPath, shift: float = 0.0) -> ExponentialProfile:
@@ -350,7 +358,7 @@ def sample_maps(param: Parametrization, seg: np.ndarray, tau: np.ndarray, jerk: 
     if jerk:
         D, dc = param.slope_map(seg, tau)
     else:  # k' = dk/du enters the order-3 rows only
-        D, dc = sp.csr_matrix((len(seg), param.nx)), np.zeros(len(seg))
+        D, dc = empty_csr((len(seg), param.nx)), np.zeros(len(seg))
     return SampleMaps(L, lc, K, kc, D, dc)
 
 
@@ -428,7 +436,7 @@ class WeightedGram:
         grid share this object."""
         w = np.concatenate((weights[self._row] * self._v, self._reg))
         data = np.bincount(self._slot, weights=w, minlength=self._n)
-        return sp.csc_matrix((data, self._indices.copy(), self._indptr.copy()), shape=self._shape)
+        return csc(data, self._indices.copy(), self._indptr.copy(), self._shape)
 
 
 @dataclass(frozen=True)
