@@ -87,8 +87,11 @@ def _direct_works() -> bool:
         return False
 
 
-try:  # the attributes scipy's constructor sets besides the arrays and the shape (maxprint)
-    _BLANK = {cls: {k: v for k, v in cls((1, 1)).__dict__.items() if k not in ("data", "indices", "indptr", "_shape")}
+try:  # the attributes scipy's constructor sets besides the arrays and the shape (maxprint),
+    # without the cached facts about an empty matrix's indices (sorted, canonical), which
+    # scipy must find out for the matrices filled in
+    _BLANK = {cls: {k: v for k, v in cls((1, 1)).__dict__.items()
+                    if k not in ("data", "indices", "indptr", "_shape") and not k.startswith("_has")}
               for cls in (sp.csr_matrix, sp.csc_matrix)}
     _DIRECT = _direct_works()
 except (AttributeError, TypeError, ValueError):  # pragma: no cover - another scipy layout
