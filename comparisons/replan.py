@@ -8,7 +8,7 @@ the start rest ramp, in the end rest ramp, at 1 % and at 99 % of the motion; 1-3
 waypoints at random, every third case with a goal behind the direction of motion.  Each
 case is checked by finite differences of positions sampled through the public
 ``traj(t)`` only: the jump of position, velocity and acceleration at the switch, by the
-one-sided limits of ``tests/switch_fd.py`` (one-sided cubics at steps ``1e-3 s / 2^i``,
+one-sided limits of ``oracles/switch_fd.py`` (one-sided cubics at steps ``1e-3 s / 2^i``,
 Richardson's tableau over the finest four steps whose rounding stays within a quarter
 of the bar, an error estimate from the tableau and the rounding) with two controls: the
 old motion at the switch time without a switch (must report no jump) and the old
@@ -41,10 +41,11 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "tests"))
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # the repository's oracles/
 from common import comma_list, parse_args, provenance, robot, write_json, write_text  # noqa: E402
-from switch_fd import BAR, one_sided_limits, verdict  # noqa: E402
-from switch_fd import jumps as limit_jumps  # noqa: E402
+
+from oracles.switch_fd import BAR, one_sided_limits, verdict  # noqa: E402
+from oracles.switch_fd import jumps as limit_jumps  # noqa: E402
 
 import jointtime  # noqa: E402
 from jointtime import JointPath, retime  # noqa: E402
@@ -380,7 +381,7 @@ def _summary(rows: list, label: str, key_t: str | None) -> list[str]:
     names = {r["index"]: f"{r['index']} ({r.get('switch', r.get('kind'))})" for r in ok}
     wl = {k: max(ok, key=lambda r: r["limit"][k][0])["limit"][k] for k in BAR}
     steps = np.array([r["limit"]["acceleration"][2] for r in ok])
-    lines.append("  - one-sided limits as the step goes to 0 (tests/switch_fd.py: one-sided cubics at steps "
+    lines.append("  - one-sided limits as the step goes to 0 (oracles/switch_fd.py: one-sided cubics at steps "
                  "1e-3 s / 2^i, Richardson over the finest four whose rounding stays within a quarter of the bar; "
                  "error: the tableau's changes plus the positions' rounding): "
                  + ", ".join(f"{k} {j:.2e} (error {e:.1e})" for k, (j, e, _) in wl.items())

@@ -7,7 +7,7 @@ trajectory's own derivatives or its limit checker.
 
 import numpy as np
 import pytest
-import switch_fd
+from oracles import switch_fd
 from conftest import TOL
 
 import jointtime

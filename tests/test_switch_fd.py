@@ -1,4 +1,4 @@
-"""The continuity oracle of tests/switch_fd.py on motions whose one-sided limits are known.
+"""The continuity oracle of oracles/switch_fd.py on motions whose one-sided limits are known.
 
 Each motion is a smooth one plus pieces whose jerk jumps at instants 0.2-1.2 ms from the
 test time (as an SCP motion's does at its grid nodes), with and without a jump of velocity
@@ -10,7 +10,7 @@ time scale.
 import numpy as np
 import pytest
 
-import switch_fd
+from oracles import switch_fd
 
 T0 = 0.7
 ACC = np.array([10.0, 15.0, 7.5])  # acceleration scale [rad/s^2] of the three joints

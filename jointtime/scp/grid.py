@@ -192,6 +192,16 @@ FIRST_CELL_LOSS = 1e-4
 #: Largest limit ratio of a boundary state that gets that first cell (:func:`plan_ends`).
 FREE_STATE = 0.5
 
+#: Shortest time [s] the first cell at a slowly moving end lasts (:func:`leave_length`,
+#: :func:`plan_ends`): a controller's period (1 kHz).  Within one cell ``l`` is one quadratic
+#: in ``u`` (eq. 10), so the motion is smooth there; at a node its path jerk ``udot^3 (k' +
+#: 2 k^2)`` steps with ``k'``.  Cells of microseconds at a slow moving end step the jerk
+#: every few microseconds, and the acceleration then moves by up to 1e-2 of its limit within
+#: tens of microseconds: what positions sampled at a controller's rate, or resolved in double
+#: precision (steps of about 8 us at 1e-4 of the limit), cannot tell from a jump
+#: (``docs/decisions.md``, "A slow moving start's first cell in time").
+FIRST_CELL_TIME = 1e-3
+
 
 def cap_length(path, limits, end: int, h: float) -> float:
     """How far from a moving end the speed caps stay within ``CAP_GROWTH`` of their value at the end.
@@ -261,6 +271,15 @@ def shape_reach(ramps: np.ndarray, j: np.ndarray, alpha: np.ndarray, sd: np.ndar
     return np.clip(np.where(np.isfinite(reach), reach, 0.5), ramps, 0.5)
 
 
+def leave_length(sd: float, sdd: float, T: float) -> float:
+    """Distance [of the path] the boundary state ``udot = sd``, ``uddot = sdd`` covers in the
+    time ``T`` at constant path acceleration, up to its stop where it brakes: ``sd T + sdd T^2 / 2``.
+    (At a final end, the time-reversed motion's: ``sdd = -uddot_f``.)"""
+    if sdd < 0.0 and sd + sdd * T < 0.0:
+        return sd**2 / (2.0 * -sdd)
+    return sd * T + 0.5 * sdd * T**2
+
+
 def plan_ends(path, limits, method: str, opts: Options, boundary: Boundary, jerk: bool,
               band: bool = True) -> Ends:
     """The ends' ramps and path jerks, and the grid (see :class:`Ends`).
@@ -319,19 +338,31 @@ def plan_ends(path, limits, method: str, opts: Options, boundary: Boundary, jerk
         a slower end's first cell is already of its own speed-change scale, and the
         bound would take it to rounding) and its state uses at most :data:`FREE_STATE`
         of every limit (:func:`frozen_ratios`; a state nearer its limits must leave them
-        through ``l`` too, which takes distance)."""
+        through ``l`` too, which takes distance).
+
+        Apart from that case these lengths give a slow end, and an end whose state leaves
+        its limits soon (:func:`frozen_length`), cells of microseconds, and the path jerk
+        steps at each of their nodes; the first cell there lasts at least
+        :data:`FIRST_CELL_TIME` instead (:func:`leave_length`, at most a uniform cell), one
+        smooth piece of the profile.  Its far node's ``k`` stays free, which sets the path
+        jerk the cell leaves with and its ``l''`` (eq. 10): the frozen state is the cell's
+        profile to first order only.  Where :data:`FIRST_CELL_LOSS` applies that freedom
+        is what the bound keeps short, and the first cell stays as it is."""
         if sd == 0:
             return ramp
-        cands = [sd**2 / (2.0 * alpha)] if np.isfinite(alpha) else []
-        if cands and cands[0] > 1.0 / opts.segments and not (band and np.isfinite(band_jerk[end])) \
-                and frozen_ratios(path, limits, end, sd, sdd, np.zeros(1))[0] <= FREE_STATE:
-            cands.append(FIRST_CELL_LOSS * sd**2 / alpha)
+        h_uniform = 1.0 / opts.segments
+        scale = sd**2 / (2.0 * alpha) if np.isfinite(alpha) else 0.0
+        cands = [scale] if np.isfinite(alpha) else []
         k = abs(sdd) / sd**2
         if k > 0:
             cands.append(0.05 / k)
-        cands.append(frozen_length(path, limits, end, sd, sdd, 1.0 / opts.segments))
-        cands.append(cap_length(path, limits, end, 1.0 / opts.segments))
-        return min(cands)
+        cands.append(frozen_length(path, limits, end, sd, sdd, h_uniform))
+        cands.append(cap_length(path, limits, end, h_uniform))
+        if scale > h_uniform and not (band and np.isfinite(band_jerk[end])) \
+                and frozen_ratios(path, limits, end, sd, sdd, np.zeros(1))[0] <= FREE_STATE:
+            return min(*cands, FIRST_CELL_LOSS * sd**2 / alpha)
+        leave = leave_length(sd, sdd if end == 0 else -sdd, FIRST_CELL_TIME)
+        return max(min(cands), min(leave, h_uniform))
 
     # a jerk-limited rest ramp ends where the motion still keeps its constant path jerk
     # (udot ~ dist^(2/3), k ~ 1 / dist): the cells after it start at AFTER_JERK_RAMP of
