@@ -512,3 +512,45 @@ def test_measured_state_checks():
     # a goal within the merge tolerance of the point before it is kept, that point dropped
     sp = state_path(np.zeros(2), np.zeros(2), np.zeros(2), [[1, 0], [1, 0.0009]])
     assert np.array_equal(sp.path(np.array([sp.path.length]))[0], [1.0, 0.0009])
+
+
+#: Old paths and new goals of cases 27 (UR5, no jerk limits) and 16 (Panda, libfranka's jerk
+#: limits) of comparisons/replan.py, switched at 1 % of the old motion.
+SLOW_SWITCHES = {
+    "ur5": (np.array([[1.0890946713266603, 1.764051542775067, -0.7242865668496643, -1.3993692333076495,
+                       -0.24361830875893675, -2.105056540261557],
+                      [-0.7628020979214354, 1.6965693004433846, 0.9412994913967849, -0.4467959457050603,
+                       0.6026787872982724, -0.7318120533337751],
+                      [0.6187426112454211, -1.3102271213049326, -0.8946793455914186, 0.6245419136362735,
+                       0.2460190176601471, 1.166786518705326],
+                      [-1.8885775747476994, 1.4992932171804054, 0.9786241652052032, -0.7024690676433292,
+                       -1.3614163011745841, -0.8889441630834924]]),
+            np.array([[-0.24352708846356474, 0.6169474128974994, -1.628135781174823, -1.4588993992613122,
+                       -2.058511368871123, 1.672552714340605]])),
+    "panda": (np.array([[1.833507848469477, 0.3659527600055499, 1.8998800125263435, -2.561772071098748,
+                         1.5528026709165976, 1.076416787569212, 0.46059121313420137],
+                        [1.0775643974448368, 0.21095481051720966, -0.4225310628807162, -2.575150478793324,
+                         0.6147694705942235, 2.367887107126306, -1.4894587335996752],
+                        [-0.8991574647617231, -0.12630822525941232, 1.2030879469617588, -0.6652078636707885,
+                         -0.09721243523889012, 0.804322360140143, -1.4461890143757736]]),
+              np.array([[-0.2513692350439294, 0.27509150518144154, -0.9812835878303001, -1.9073498304778351,
+                         -1.7856612475914078, 2.3524461744573992, 0.6210163087331129]])),
+}
+
+
+@pytest.mark.parametrize("name", ["ur5", "panda"])
+def test_a_slow_switch_leaves_without_an_acceleration_step(robots, name):
+    """A switch at 1 % of a rest-to-rest motion (the old motion still slow, accelerating):
+    the new motion's acceleration leaves the switch in one smooth piece over its first
+    cell (``scp.grid.FIRST_CELL_TIME``), so the one-sided limits of positions on both
+    sides agree within 1e-4 of the acceleration limit, their error included (the
+    verdict "within"), where cells of microseconds stepped the jerk from cell to cell."""
+    rb = robots[name]
+    waypoints, goal = SLOW_SWITCHES[name]
+    old = retime(JointPath.from_waypoints(waypoints), rb.limits)
+    ts = 0.01 * old.duration
+    traj = jointtime.replan(old, ts, goal, rb.limits)
+    got = switch_fd.jumps(traj, ts, rb.limits.acceleration, span=(0.0, traj.duration))
+    assert switch_fd.verdict(got) == "within", got
+    for key, r in fd_ratios(traj, rb.limits).items():
+        assert r <= 1 + TOL["limit"], (key, r)
