@@ -343,11 +343,14 @@ def plan_ends(path, limits, method: str, opts: Options, boundary: Boundary, jerk
         Apart from that case these lengths give a slow end, and an end whose state leaves
         its limits soon (:func:`frozen_length`), cells of microseconds, and the path jerk
         steps at each of their nodes; the first cell there lasts at least
-        :data:`FIRST_CELL_TIME` instead (:func:`leave_length`, at most a uniform cell), one
-        smooth piece of the profile.  Its far node's ``k`` stays free, which sets the path
-        jerk the cell leaves with and its ``l''`` (eq. 10): the frozen state is the cell's
-        profile to first order only.  Where :data:`FIRST_CELL_LOSS` applies that freedom
-        is what the bound keeps short, and the first cell stays as it is."""
+        :data:`FIRST_CELL_TIME` instead (:func:`leave_length`), one smooth piece of the
+        profile, unless the frozen state's ``udot`` grows by more than :data:`CAP_GROWTH`
+        over that distance (a boundary acceleration far beyond the speed's scale, which one
+        quadratic ``l`` cannot follow), and at most a uniform cell.  Its far node's ``k``
+        stays free, which sets the path jerk the cell leaves with and its ``l''`` (eq. 10):
+        the frozen state is the cell's profile to first order only.  Where
+        :data:`FIRST_CELL_LOSS` applies that freedom is what the bound keeps short, and the
+        first cell stays as it is."""
         if sd == 0:
             return ramp
         h_uniform = 1.0 / opts.segments
@@ -362,6 +365,8 @@ def plan_ends(path, limits, method: str, opts: Options, boundary: Boundary, jerk
                 and frozen_ratios(path, limits, end, sd, sdd, np.zeros(1))[0] <= FREE_STATE:
             return min(*cands, FIRST_CELL_LOSS * sd**2 / alpha)
         leave = leave_length(sd, sdd if end == 0 else -sdd, FIRST_CELL_TIME)
+        if k > 0:  # (the frozen state's udot = sd e^(k d) grows by at most CAP_GROWTH over it)
+            leave = min(leave, np.log(CAP_GROWTH) / k)
         return max(min(cands), min(leave, h_uniform))
 
     # a jerk-limited rest ramp ends where the motion still keeps its constant path jerk
