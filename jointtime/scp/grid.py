@@ -22,6 +22,7 @@ import scipy.sparse as sp
 from .. import constraints as cons
 from ..rows import SampleMaps, sorted_unique
 from ..scaling import EXP, RAMP_END, RAMP_START, ExponentialProfile, Parametrization, make_grid
+from . import shape
 from .options import Boundary, Options
 
 
@@ -88,7 +89,8 @@ class Ends(NamedTuple):
     end; ``shape_jerk``: the path jerk of :func:`jointtime.scp.shape.leave_like_rest_rows`
     (``inf`` where it does not apply); ``grid``: the grid's nodes; ``band_jerk`` and
     ``band_reach``: the path jerk and the reach of :func:`jointtime.scp.shape.band_rows`
-    (``inf`` and the ramp where it does not apply).
+    (``inf`` and the ramp where it does not apply); ``snap``: the bound of
+    :func:`jointtime.scp.shape.snap_rows` at each end (None where it does not apply).
     """
 
     ramps: np.ndarray
@@ -97,6 +99,7 @@ class Ends(NamedTuple):
     grid: np.ndarray
     band_jerk: np.ndarray = np.full(2, np.inf)
     band_reach: np.ndarray = np.zeros(2)
+    snap: tuple = (None, None)
 
 
 def ramp_jerk(ramp: np.ndarray, alpha: np.ndarray, speed: np.ndarray) -> np.ndarray:
@@ -377,7 +380,13 @@ def plan_ends(path, limits, method: str, opts: Options, boundary: Boundary, jerk
     grid = make_grid(0.0, 1.0, opts.segments, (end_cell(0, sd0, sdd0, alpha_ends[0], ramps[0]),
                                                end_cell(1, sdf, sddf, alpha_ends[1], ramps[1])),
                      opts.grading, ramp=opts.ramp_fraction, after_ramp=after)
-    return Ends(ramps, path_jerk, shape_jerk, grid, band_jerk, band_reach)
+    # the joint snap a moving end leaves with (scp.shape.snap_rows): a shape like the band,
+    # imposed with it
+    first = (grid[1] - grid[0], grid[-1] - grid[-2])
+    snap = tuple(shape.snap_plan(path, limits, e, sd, sdd, first[e], shape_jerk[e])
+                 if method == "continuous" and band and 0 < sd else None
+                 for e, (sd, sdd) in enumerate(((sd0, sdd0), (sdf, sddf))))
+    return Ends(ramps, path_jerk, shape_jerk, grid, band_jerk, band_reach, snap)
 
 
 def sample_maps(param: Parametrization, seg: np.ndarray, tau: np.ndarray, jerk: bool) -> SampleMaps:

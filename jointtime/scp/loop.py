@@ -44,7 +44,7 @@ from .failure import no_motion
 from .grid import UnitPath, to_path_units
 from .options import Boundary, Options, ScpInfo, Solution
 from .problem import CellCheck, Problem
-from .shape import guess_in_band
+from .shape import guess_in_band, guess_in_snap
 
 #: Price of breaking the linearised rows by one (log) unit in elastic mode.
 ELASTIC_WEIGHT = 1e3
@@ -285,7 +285,7 @@ def band_failed(st: State, prob: Problem) -> bool:
     acceleration faster than the band's path jerk allows (beyond what
     :func:`jointtime.scp.grid.drift_jerk` estimates) is then retimed without it, from the
     start (:func:`solve` with ``band=False``)."""
-    return not st.feasible and bool(np.isfinite(prob.band_jerk).any())
+    return not st.feasible and (bool(np.isfinite(prob.band_jerk).any()) or any(p is not None for p in prob.snap))
 
 
 def refine(st: State, prob: Problem, refine_above: float, points: int, zoom: bool) -> bool:
@@ -413,6 +413,7 @@ def solve(path, limits, method: str, opts: Options, boundary, band: bool = True)
     x0 = prob.initial_x()
     if prob.moving:  # a moving end's band (scp.shape) holds for the first iterate too
         x0 = guess_in_band(prob.param, x0, prob.boundary, prob.band_reach, guess_jerk)
+        x0 = guess_in_snap(prob.param, x0, prob.snap)
     st = State(x=x0, qp=QPSolver(), phase=opts.objective)
     t_guess = prob.time(st.x)
     gate_points = max(opts.check_points, DENSE_POINTS)

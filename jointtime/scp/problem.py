@@ -21,7 +21,7 @@ from ..scaling import RAMP_END, RAMP_START, ExponentialProfile
 from . import grid as gridmod
 from .guess import first_iterate
 from .options import Boundary, Options
-from .shape import band_rows, leave_like_rest_rows
+from .shape import band_rows, leave_like_rest_rows, snap_rows
 
 #: A refinement that touches few cells is followed by a QP in the unknowns of those cells
 #: and WINDOW_CELLS cells on each side only, the others held
@@ -70,6 +70,7 @@ class Problem:
         ends = gridmod.plan_ends(path, limits, method, opts, boundary, self.jerk, band)
         self.ramps, self.path_jerk, self.shape_jerk = ends.ramps, ends.path_jerk, ends.shape_jerk
         self.band_jerk, self.band_reach = ends.band_jerk, ends.band_reach
+        self.snap = ends.snap
         g = gridmod.grid_data(ends.grid, method, boundary, opts.interior_points, self.jerk)
         self.param, self.A, self.b = g.param, g.A, g.b
         self.Lq, self.lcq, self.wq, self._gram = g.Lq, g.lcq, g.wq, g.gram
@@ -176,6 +177,9 @@ class Problem:
         band = band_rows(self.pts, lin, self.band_reach, self.band_jerk)
         if band is not None:
             parts.append(band)
+        snap = snap_rows(self.pts, lin, self.snap)
+        if snap is not None:
+            parts.append(snap)
         return Rows.concat(parts)  # (hands the parts over)
 
     def lk(self, x):

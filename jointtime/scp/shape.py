@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
+from .. import constraints as cons
 from ..constraints import Linearisation
 from ..rows import Points, Rows
 
@@ -155,4 +158,170 @@ def guess_in_band(param, x: np.ndarray, boundary, reach: np.ndarray, jerk: np.nd
         with np.errstate(over="ignore"):
             to_k = np.exp(-2.0 * np.maximum(l[near], -350.0))
             k[near] = np.clip(k[near] / to_k, sdd - band, sdd + band) * to_k
+    return param.to_x(l, k)
+
+
+#: Bound of the joint snap ``d^4 q / dt^4`` at a moving end, per unit of the joint's
+#: acceleration limit [1/s^2] (:func:`snap_plan`).  A rest ramp leaves rest with none (its
+#: path jerk is constant and ``udot = uddot = 0`` there); at this bound the snap moves the
+#: acceleration by ``SNAP_RATE a_max t^2 / 2``, 5e-5 of the limit in the first 100 us
+#: (``docs/decisions.md``, "A slow moving start's first cell in time").
+SNAP_RATE = 1e4
+
+
+#: Largest factor by which ``udot`` may change over the first cell at that ``k'`` (a ``k'``
+#: that brings the motion to a near standstill keeps every limit too).
+SNAP_GROWTH = 4.0
+
+
+class SnapPlan(NamedTuple):
+    """The joint snap at a moving end, ``A + B k_far`` per joint (``k_far``: ``k`` at the
+    first cell's far node, the cell's one free unknown in ``"continuous"``), its bound
+    ``bound`` per joint, and ``k_far`` at the smallest snap the first cell's limits allow
+    (``k_guess``, for the first iterate)."""
+
+    A: np.ndarray
+    B: np.ndarray
+    bound: np.ndarray
+    k_guess: float
+
+
+def first_cell_ratios(path, limits, end: int, sd: float, sdd: float, h: float, kd: np.ndarray,
+                      shape_jerk: float = np.inf, points: int = 17) -> np.ndarray:
+    """Worst limit ratio along the first cell at a moving end, for each slope ``kd`` of its
+    ``k`` (``k'``; ``l = l_0 + k_0 d + k' d^2 / 2`` at the distance ``d`` from the end, eq.
+    10, time reversed at the final end), with the bound of :func:`leave_like_rest_rows` for
+    ``shape_jerk`` as one more ratio."""
+    sign = 1.0 if end == 0 else -1.0
+    d = h * np.linspace(0.0, 1.0, points)
+    u = (0.0 if end == 0 else 1.0) + sign * d
+    cfs = [(lim, lim.coefficients(path, u)) for lim in limits]
+    k0 = sign * sdd / sd**2
+    out = np.zeros(len(kd))
+    for i, c in enumerate(kd):
+        with np.errstate(over="ignore", invalid="ignore"):
+            l = np.log(sd) + k0 * d + 0.5 * c * d**2
+            sdot = np.exp(np.minimum(l, 50.0))
+            k = k0 + c * d
+            sddot = sign * k * sdot**2  # eq. (17), in the path's direction of time
+            sdddot = sdot**3 * (c + 2.0 * k**2)
+            for lim, cf in cfs:
+                out[i] = max(out[i], float(cons.ratios(lim.order, cf, sdot, sddot, sddd=sdddot).max()))
+            if np.isfinite(shape_jerk):
+                out[i] = max(out[i], float((k * sdot**1.5).max() / np.sqrt(2.0 * shape_jerk)))
+    return out
+
+
+def snap_plan(path, limits, end: int, sd: float, sdd: float, h: float,
+              shape_jerk: float = np.inf) -> SnapPlan | None:
+    """The bound of :func:`snap_rows` at a moving end whose first cell has length ``h``.
+
+    Along ``q(u(t))`` the joint snap is ``q' u'''' + q'' (3 uddot^2 + 4 udot u''') + 6 q'''
+    udot^2 uddot + q'''' udot^4`` (eq. 2 differentiated twice more), with the path jerk
+    ``u''' = udot^3 (k' + 2 k^2)`` and the path snap ``u'''' = udot^4 k (7 k' + 6 k^2)``
+    within a cell, ``k' = (k_far - k_0) / h``.  At the end ``udot``, ``uddot`` and ``k_0``
+    are pinned, so the snap there is affine in the first cell's free ``k_far``: exact rows,
+    no linearisation.  A first cell whose jerk follows ``udot^3`` as ``udot`` grows
+    (:data:`jointtime.scp.grid.FIRST_CELL_TIME`) leaves a slow moving end with a large snap
+    (about ``3 j uddot_0 / udot_0`` of path snap, ``4 q'' udot j`` more from a path whose
+    ``q'`` nearly vanishes); without a bound the SCP takes any ``k_far`` its limits allow.
+
+    The bound is :data:`SNAP_RATE` times each joint's acceleration limit, or, where the
+    first cell's limits (:func:`first_cell_ratios`, with ``udot`` within
+    :data:`SNAP_GROWTH` of its end value) allow no ``k'`` that meets it, 1.25 times the
+    smallest snap they allow (the nearest allowed ``k'`` to the unbounded minimum, found
+    by doubling and bisection).  ``q''''`` is a difference of ``q'''`` over
+    ``1e-3 h``.  None without a joint acceleration limit, or where no ``k'`` tried keeps
+    the first cell's limits."""
+    sign = 1.0 if end == 0 else -1.0
+    u0 = 0.0 if end == 0 else 1.0
+    d1, d2, d3 = (sign**n * path(np.array([u0]), n)[0] for n in (1, 2, 3))
+    delta = 1e-3 * h
+    d4 = (sign**3 * path(np.array([u0 + sign * delta]), 3)[0] - d3) / delta
+    a0 = sign * sdd  # time reversed at the final end
+    k0 = a0 / sd**2
+    amax = next((np.asarray(lim.amax, float) for lim in limits if getattr(lim, "name", None) == "acceleration"),
+                None)
+    if amax is None:
+        return None
+
+    def snap(kd):
+        jerk = sd**3 * (kd + 2.0 * k0**2)
+        path_snap = sd**4 * k0 * (7.0 * kd + 6.0 * k0**2)
+        return d1 * path_snap + d2 * (4.0 * sd * jerk + 3.0 * a0**2) + 6.0 * d3 * sd**2 * a0 + d4 * sd**4
+
+    target = SNAP_RATE * amax
+    a = snap(0.0) / target
+    b = snap(1.0) / target - a  # per unit of k'
+
+    def worst(kd):
+        return float(np.abs(a + b * kd).max())
+
+    def allowed(kd):  # (and udot within a factor SNAP_GROWTH of its end value over the cell)
+        return abs(k0 * h + 0.5 * kd * h**2) <= np.log(SNAP_GROWTH) and \
+            first_cell_ratios(path, limits, end, sd, sdd, h, np.array([kd]), shape_jerk)[0] <= 1.0
+
+    # max_j |a_j + b_j k'| is convex and piecewise linear: its minimum is where two of its
+    # lines cross (or one is zero)
+    i, j = np.triu_indices(len(a), 1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cand = np.concatenate([-a / b] + [(s * a[j] - a[i]) / (b[i] - s * b[j]) for s in (1.0, -1.0)])
+    cand = cand[np.isfinite(cand)]
+    if not cand.size:
+        return None
+    kd = float(cand[np.argmin(np.abs(a[None, :] + b[None, :] * cand[:, None]).max(axis=1))])
+    if not allowed(kd):
+        scale, best = max(abs(kd), k0**2, 1.0), None
+        for s in (1.0, -1.0):
+            far = next((kd + s * scale * 2.0**e for e in range(-20, 8) if allowed(kd + s * scale * 2.0**e)), None)
+            if far is None:
+                continue
+            lo, hi = kd, far
+            for _ in range(12):
+                mid = 0.5 * (lo + hi)
+                lo, hi = (lo, mid) if allowed(mid) else (mid, hi)
+            if best is None or worst(hi) < worst(best):
+                best = hi
+        if best is None:
+            return None
+        kd = best
+    # in k_far: k' = (k_far - k_0) / h; at the final end k_far is minus the reversed path's
+    A, B = target * (a - b * k0 / h), target * b / h
+    k_far = k0 + kd * h
+    return SnapPlan(A, B if end == 0 else -B, target * max(1.0, 1.25 * worst(kd)), k_far if end == 0 else -k_far)
+
+
+def snap_rows(pts: Points, lin: Linearisation, plans) -> Rows | None:
+    """Rows ``|A + B k_far| <= bound`` (:class:`SnapPlan`, relative to the bound) at the far
+    node of each moving end's first cell, ``plans`` one per end (None: none there).  A
+    shape, not a limit; exact in ``k``, so linear at any iterate."""
+    parts = []
+    for end, plan in enumerate(plans):
+        if plan is None:
+            continue
+        node = np.flatnonzero((pts.seg == (1 if end == 0 else pts.seg.max())) & (pts.tau == 0.0))
+        if not node.size:
+            continue
+        p = int(node[0])
+        a, b = plan.A / plan.bound, plan.B / plan.bound
+        m = len(a)
+        value = a + b * lin.k[p]
+        idx = np.full(m, p)
+        parts.append(Rows(idx, np.zeros(m), b, 1.0 - a - b * pts.kc[p], value, shape=np.ones(m, bool)))
+        parts.append(Rows(idx.copy(), np.zeros(m), -b, 1.0 + a + b * pts.kc[p], -value, shape=np.ones(m, bool)))
+    return Rows.concat(parts) if parts else None
+
+
+def guess_in_snap(param, x: np.ndarray, plans) -> np.ndarray:
+    """The first iterate ``x`` with ``k`` at each first cell's far node at the plan's
+    ``k_guess`` (:class:`SnapPlan`; ``l`` kept): the order-3 rows, linearised within the
+    iterate's last step in ``k``, reach a far-off ``k_far`` only over many iterations."""
+    if all(p is None for p in plans):
+        return x
+    n = param.N + 1
+    v = x * param.col_scale
+    l, k = v[:n].copy(), v[n:].copy()
+    for end, plan in enumerate(plans):
+        if plan is not None:
+            k[1 if end == 0 else n - 2] = plan.k_guess
     return param.to_x(l, k)
