@@ -554,3 +554,29 @@ def test_a_slow_switch_leaves_without_an_acceleration_step(robots, name):
     assert switch_fd.verdict(got) == "within", got
     for key, r in fd_ratios(traj, rb.limits).items():
         assert r <= 1 + TOL["limit"], (key, r)
+
+
+def test_retime_from_nearly_at_rest_leaves_without_an_acceleration_step(panda):
+    """State 4 of comparisons/replan.py: the Panda at 1e-4 of its speed limits, accelerating
+    at up to 0.7 of its limits, libfranka's jerk limits; the "slow" jet (``q' = qd / sigma``).
+    The path jerk its tiny ``q'`` needs makes ``4 q'' udot u'''`` of joint snap at the start
+    (3e6 rad/s^4) unless the first cell's snap is bounded (``scp.shape.snap_rows``); then
+    the one-sided limits of positions at t = 0 match the measured state within 1e-4 of the
+    acceleration limit, their error included."""
+    q = np.array([-0.9259400794593968, 0.19105120414509003, 1.7083364095824767, -1.2529246293376723,
+                  1.1720574464401168, 0.7461741632833738, -1.1172757093093804])
+    qd = np.array([-1.3614824149557093e-05, 8.2671214804857558e-05, -1.0913315710283138e-04,
+                   3.1233139926133598e-05, -1.1342138730658327e-04, 7.4107191196790998e-05,
+                   5.3001511963621321e-05])
+    qdd = np.array([-4.4318281138262625, -2.954633814578006, 3.8277729136767613, 8.66944498009065,
+                    -8.131299898158812, -8.784123785176, 12.522084163032655])
+    W = np.array([[-0.0859210689173624, 0.04267767405193679, 1.2945372507128756, -2.2320197743444794,
+                   -1.381054534715276, 1.7285553871116681, 0.7606740874639193]])
+    traj = jointtime.retime_from(q, qd, qdd, W, panda.limits)
+    assert traj.info.details["state_path"].start.kind == "slow"
+    tol = np.array([np.full(7, JUMP["position"]), np.full(7, JUMP["velocity"]),
+                    JUMP["acceleration"] * panda.limits.acceleration])
+    got, err, _ = switch_fd.one_sided_limits(traj, 0.0, +1, tol, span=(0.0, traj.duration))
+    assert np.all(np.abs(got - [q, qd, qdd]) + err <= tol), (np.abs(got - [q, qd, qdd]) + err) / tol
+    for name, r in fd_ratios(traj, panda.limits).items():
+        assert r <= 1 + TOL["limit"], (name, r)
