@@ -242,17 +242,20 @@ def snap_plan(path, limits, end: int, sd: float, sdd: float, h: float,
     k0 = a0 / sd**2
     amax = next((np.asarray(lim.amax, float) for lim in limits if getattr(lim, "name", None) == "acceleration"),
                 None)
-    if amax is None:
+    if amax is None or not np.isfinite(amax).any():
         return None
+    # (a joint without an acceleration limit gets no row)
+    amax = np.where(np.isfinite(amax), amax, np.inf)
 
     def snap(kd):
         jerk = sd**3 * (kd + 2.0 * k0**2)
         path_snap = sd**4 * k0 * (7.0 * kd + 6.0 * k0**2)
         return d1 * path_snap + d2 * (4.0 * sd * jerk + 3.0 * a0**2) + 6.0 * d3 * sd**2 * a0 + d4 * sd**4
 
-    target = SNAP_RATE * amax
-    a = snap(0.0) / target
-    b = snap(1.0) / target - a  # per unit of k'
+    bounded = np.isfinite(amax)
+    target = SNAP_RATE * amax[bounded]
+    a = snap(0.0)[bounded] / target
+    b = snap(1.0)[bounded] / target - a  # per unit of k'
 
     def worst(kd):
         return float(np.abs(a + b * kd).max())
