@@ -226,13 +226,15 @@ def snap_plan(path, limits, end: int, sd: float, sdd: float, h: float,
     (about ``3 j uddot_0 / udot_0`` of path snap, ``4 q'' udot j`` more from a path whose
     ``q'`` nearly vanishes); without a bound the SCP takes any ``k_far`` its limits allow.
 
-    The bound is :data:`SNAP_RATE` times each joint's acceleration limit, or, where the
-    first cell's limits (:func:`first_cell_ratios`, with ``udot`` within
-    :data:`SNAP_GROWTH` of its end value) allow no ``k'`` that meets it, 1.25 times the
-    smallest snap they allow (the nearest allowed ``k'`` to the unbounded minimum, found
-    by doubling and bisection).  ``q''''`` is a difference of ``q'''`` over
-    ``1e-3 h``.  None without a joint acceleration limit, or where no ``k'`` tried keeps
-    the first cell's limits."""
+    The bound is :data:`SNAP_RATE` times each joint's acceleration limit.  It applies
+    where some ``k'`` meets it and keeps the first cell's limits (:func:`first_cell_ratios`,
+    with ``udot`` within :data:`SNAP_GROWTH` of its end value): the ``k'`` of the smallest
+    snap (a min-max over the joints, convex and piecewise linear in ``k'``) or one of nine
+    across the interval that meets the bound; the first iterate starts there
+    (:func:`guess_in_snap`).  Elsewhere the limits make the state leave with more snap,
+    and rows the first cell cannot meet only cost the SCP its retry without them: None.
+    ``q''''`` is a difference of ``q'''`` over ``1e-3 h``.  None too without a joint
+    acceleration limit."""
     sign = 1.0 if end == 0 else -1.0
     u0 = 0.0 if end == 0 else 1.0
     d1, d2, d3 = (sign**n * path(np.array([u0]), n)[0] for n in (1, 2, 3))
@@ -257,41 +259,30 @@ def snap_plan(path, limits, end: int, sd: float, sdd: float, h: float,
     a = snap(0.0)[bounded] / target
     b = snap(1.0)[bounded] / target - a  # per unit of k'
 
-    def worst(kd):
-        return float(np.abs(a + b * kd).max())
-
-    def allowed(kd):  # (and udot within a factor SNAP_GROWTH of its end value over the cell)
-        return abs(k0 * h + 0.5 * kd * h**2) <= np.log(SNAP_GROWTH) and \
-            first_cell_ratios(path, limits, end, sd, sdd, h, np.array([kd]), shape_jerk)[0] <= 1.0
-
     # max_j |a_j + b_j k'| is convex and piecewise linear: its minimum is where two of its
-    # lines cross (or one is zero)
+    # lines cross (or one is zero); the rows apply where it can be at most 1
     i, j = np.triu_indices(len(a), 1)
     with np.errstate(divide="ignore", invalid="ignore"):
         cand = np.concatenate([-a / b] + [(s * a[j] - a[i]) / (b[i] - s * b[j]) for s in (1.0, -1.0)])
-    cand = cand[np.isfinite(cand)]
-    if not cand.size:
-        return None
-    kd = float(cand[np.argmin(np.abs(a[None, :] + b[None, :] * cand[:, None]).max(axis=1))])
-    if not allowed(kd):
-        scale, best = max(abs(kd), k0**2, 1.0), None
-        for s in (1.0, -1.0):
-            far = next((kd + s * scale * 2.0**e for e in range(-20, 8) if allowed(kd + s * scale * 2.0**e)), None)
-            if far is None:
-                continue
-            lo, hi = kd, far
-            for _ in range(12):
-                mid = 0.5 * (lo + hi)
-                lo, hi = (lo, mid) if allowed(mid) else (mid, hi)
-            if best is None or worst(hi) < worst(best):
-                best = hi
-        if best is None:
+        cand = cand[np.isfinite(cand)]
+        if not cand.size:
             return None
-        kd = best
+        worst = np.abs(a[None, :] + b[None, :] * cand[:, None]).max(axis=1)
+        if worst.min() > 1.0 or not (b != 0).any():
+            return None
+        edges = np.array([(-1.0 - a) / b, (1.0 - a) / b])[:, b != 0]
+    lo, hi = edges.min(axis=0).max(), edges.max(axis=0).min()
+    kd = np.r_[cand[np.argmin(worst)], np.linspace(lo, hi, 9)]
+    # the first cell's limits along it, and udot within SNAP_GROWTH of its end value
+    ok = (np.abs(k0 * h + 0.5 * kd * h**2) <= np.log(SNAP_GROWTH)) \
+        & (first_cell_ratios(path, limits, end, sd, sdd, h, kd, shape_jerk) <= 1.0)
+    if not ok.any():
+        return None
+    kd = kd[ok][np.argmin(np.abs(a[None, :] + b[None, :] * kd[ok][:, None]).max(axis=1))]
     # in k_far: k' = (k_far - k_0) / h; at the final end k_far is minus the reversed path's
     A, B = target * (a - b * k0 / h), target * b / h
     k_far = k0 + kd * h
-    return SnapPlan(A, B if end == 0 else -B, target * max(1.0, 1.25 * worst(kd)), k_far if end == 0 else -k_far)
+    return SnapPlan(A, B if end == 0 else -B, target, k_far if end == 0 else -k_far)
 
 
 def snap_rows(pts: Points, lin: Linearisation, plans) -> Rows | None:
