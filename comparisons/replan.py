@@ -44,13 +44,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))  # the repository's oracles/
 from common import comma_list, parse_args, provenance, robot, write_json, write_text  # noqa: E402
 
-from oracles.switch_fd import BAR, one_sided_limits, verdict  # noqa: E402
-from oracles.switch_fd import jumps as limit_jumps  # noqa: E402
-
 import jointtime  # noqa: E402
 from jointtime import JointPath, retime  # noqa: E402
 from jointtime.baselines import toppra_profile  # noqa: E402
 from jointtime.replan import replan, replan_path, retime_from, state_path  # noqa: E402
+from oracles.switch_fd import BAR, one_sided_limits, verdict  # noqa: E402
+from oracles.switch_fd import jumps as limit_jumps  # noqa: E402
 
 SWITCHES = ("random", "start ramp", "end ramp", "1 %", "99 %")
 #: Steps [s] of the single-step one-sided finite differences at a switch: a controller's

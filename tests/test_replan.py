@@ -7,12 +7,12 @@ trajectory's own derivatives or its limit checker.
 
 import numpy as np
 import pytest
-from oracles import switch_fd
 from conftest import TOL
 
 import jointtime
 from jointtime import InfeasibleError, InvalidInputError, JointPath, retime
 from jointtime.replan import SwitchedTrajectory, state_path
+from oracles import switch_fd
 
 #: Continuity at a switch (the issue's bar): position [rad], velocity [rad/s],
 #: acceleration [fraction of its limit].

@@ -195,7 +195,7 @@ FIRST_CELL_LOSS = 1e-4
 #: Largest limit ratio of a boundary state that gets that first cell (:func:`plan_ends`).
 FREE_STATE = 0.5
 
-#: Shortest time [s] the first cell at a slowly moving end lasts (:func:`leave_length`,
+#: Shortest time [s] the first cell at a moving end lasts (:func:`leave_length`,
 #: :func:`plan_ends`): a controller's period (1 kHz).  Within one cell ``l`` is one quadratic
 #: in ``u`` (eq. 10), so the motion is smooth there; at a node its path jerk ``udot^3 (k' +
 #: 2 k^2)`` steps with ``k'``.  Cells of microseconds at a slow moving end step the jerk

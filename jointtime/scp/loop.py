@@ -284,8 +284,10 @@ def band_failed(st: State, prob: Problem) -> bool:
     The band is a shape, not a limit: a boundary state the limits make leave its
     acceleration faster than the band's path jerk allows (beyond what
     :func:`jointtime.scp.grid.drift_jerk` estimates) is then retimed without it, from the
-    start (:func:`solve` with ``band=False``)."""
-    return not st.feasible and (bool(np.isfinite(prob.band_jerk).any()) or any(p is not None for p in prob.snap))
+    start (:func:`solve` with ``band=False``); the snap rows of
+    :func:`jointtime.scp.shape.snap_rows`, a shape too, go with it."""
+    shapes = bool(np.isfinite(prob.band_jerk).any()) or any(p is not None for p in prob.snap)
+    return not st.feasible and shapes
 
 
 def refine(st: State, prob: Problem, refine_above: float, points: int, zoom: bool) -> bool:
