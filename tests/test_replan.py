@@ -7,12 +7,12 @@ trajectory's own derivatives or its limit checker.
 
 import numpy as np
 import pytest
-import switch_fd
 from conftest import TOL
 
 import jointtime
 from jointtime import InfeasibleError, InvalidInputError, JointPath, retime
 from jointtime.replan import SwitchedTrajectory, state_path
+from oracles import switch_fd
 
 #: Continuity at a switch (the issue's bar): position [rad], velocity [rad/s],
 #: acceleration [fraction of its limit].
@@ -512,3 +512,71 @@ def test_measured_state_checks():
     # a goal within the merge tolerance of the point before it is kept, that point dropped
     sp = state_path(np.zeros(2), np.zeros(2), np.zeros(2), [[1, 0], [1, 0.0009]])
     assert np.array_equal(sp.path(np.array([sp.path.length]))[0], [1.0, 0.0009])
+
+
+#: Old paths and new goals of cases 27 (UR5, no jerk limits) and 16 (Panda, libfranka's jerk
+#: limits) of comparisons/replan.py, switched at 1 % of the old motion.
+SLOW_SWITCHES = {
+    "ur5": (np.array([[1.0890946713266603, 1.764051542775067, -0.7242865668496643, -1.3993692333076495,
+                       -0.24361830875893675, -2.105056540261557],
+                      [-0.7628020979214354, 1.6965693004433846, 0.9412994913967849, -0.4467959457050603,
+                       0.6026787872982724, -0.7318120533337751],
+                      [0.6187426112454211, -1.3102271213049326, -0.8946793455914186, 0.6245419136362735,
+                       0.2460190176601471, 1.166786518705326],
+                      [-1.8885775747476994, 1.4992932171804054, 0.9786241652052032, -0.7024690676433292,
+                       -1.3614163011745841, -0.8889441630834924]]),
+            np.array([[-0.24352708846356474, 0.6169474128974994, -1.628135781174823, -1.4588993992613122,
+                       -2.058511368871123, 1.672552714340605]])),
+    "panda": (np.array([[1.833507848469477, 0.3659527600055499, 1.8998800125263435, -2.561772071098748,
+                         1.5528026709165976, 1.076416787569212, 0.46059121313420137],
+                        [1.0775643974448368, 0.21095481051720966, -0.4225310628807162, -2.575150478793324,
+                         0.6147694705942235, 2.367887107126306, -1.4894587335996752],
+                        [-0.8991574647617231, -0.12630822525941232, 1.2030879469617588, -0.6652078636707885,
+                         -0.09721243523889012, 0.804322360140143, -1.4461890143757736]]),
+              np.array([[-0.2513692350439294, 0.27509150518144154, -0.9812835878303001, -1.9073498304778351,
+                         -1.7856612475914078, 2.3524461744573992, 0.6210163087331129]])),
+}
+
+
+@pytest.mark.parametrize("name", ["ur5", "panda"])
+def test_a_slow_switch_leaves_without_an_acceleration_step(robots, name):
+    """A switch at 1 % of a rest-to-rest motion (the old motion still slow, accelerating):
+    the new motion's acceleration leaves the switch in one smooth piece over its first
+    cell (``scp.grid.FIRST_CELL_TIME``), so the one-sided limits of positions on both
+    sides agree within 1e-4 of the acceleration limit, their error included (the
+    verdict "within"), where cells of microseconds stepped the jerk from cell to cell."""
+    rb = robots[name]
+    waypoints, goal = SLOW_SWITCHES[name]
+    old = retime(JointPath.from_waypoints(waypoints), rb.limits)
+    ts = 0.01 * old.duration
+    traj = jointtime.replan(old, ts, goal, rb.limits)
+    got = switch_fd.jumps(traj, ts, rb.limits.acceleration, span=(0.0, traj.duration))
+    assert switch_fd.verdict(got) == "within", got
+    for key, r in fd_ratios(traj, rb.limits).items():
+        assert r <= 1 + TOL["limit"], (key, r)
+
+
+def test_retime_from_nearly_at_rest_leaves_without_an_acceleration_step(panda):
+    """State 4 of comparisons/replan.py: the Panda at 1e-4 of its speed limits, accelerating
+    at up to 0.7 of its limits, libfranka's jerk limits; the "slow" jet (``q' = qd / sigma``).
+    The path jerk its tiny ``q'`` needs makes ``4 q'' udot u'''`` of joint snap at the start
+    (3e6 rad/s^4) unless the first cell's snap is bounded (``scp.shape.snap_rows``); then
+    the one-sided limits of positions at t = 0 match the measured state within 1e-4 of the
+    acceleration limit, their error included."""
+    q = np.array([-0.9259400794593968, 0.19105120414509003, 1.7083364095824767, -1.2529246293376723,
+                  1.1720574464401168, 0.7461741632833738, -1.1172757093093804])
+    qd = np.array([-1.3614824149557093e-05, 8.2671214804857558e-05, -1.0913315710283138e-04,
+                   3.1233139926133598e-05, -1.1342138730658327e-04, 7.4107191196790998e-05,
+                   5.3001511963621321e-05])
+    qdd = np.array([-4.4318281138262625, -2.954633814578006, 3.8277729136767613, 8.66944498009065,
+                    -8.131299898158812, -8.784123785176, 12.522084163032655])
+    W = np.array([[-0.0859210689173624, 0.04267767405193679, 1.2945372507128756, -2.2320197743444794,
+                   -1.381054534715276, 1.7285553871116681, 0.7606740874639193]])
+    traj = jointtime.retime_from(q, qd, qdd, W, panda.limits)
+    assert traj.info.details["state_path"].start.kind == "slow"
+    tol = np.array([np.full(7, JUMP["position"]), np.full(7, JUMP["velocity"]),
+                    JUMP["acceleration"] * panda.limits.acceleration])
+    got, err, _ = switch_fd.one_sided_limits(traj, 0.0, +1, tol, span=(0.0, traj.duration))
+    assert np.all(np.abs(got - [q, qd, qdd]) + err <= tol), (np.abs(got - [q, qd, qdd]) + err) / tol
+    for name, r in fd_ratios(traj, panda.limits).items():
+        assert r <= 1 + TOL["limit"], (name, r)
