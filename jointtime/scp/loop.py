@@ -106,10 +106,17 @@ def solve_elastic(qp: QPSolver, P, c, A, b, G, h):
 
     One slack ``s`` shared by all rows (the largest violation) keeps the QP
     small and well conditioned; it is always feasible.  Returns ``(result, x, s)``.
+
+    PIQP is handed the objective divided by ``W``, the slack at price 1: the same
+    minimiser, but PIQP does not scale the cost (its ``preconditioner_scale_cost`` is
+    off), and against a slack priced at ``W`` an objective of order one (the time's
+    Newton model is relative) leaves its interior-point iterations crawling along the
+    slack: hundreds, past its iteration limit, where the scaled QP takes tens
+    (``docs/decisions.md``, "The elastic QP's cost in the slack's units").
     """
     m, nx = G.shape
-    Pe = sp.block_diag([P, sp.csr_matrix((1, 1))], format="csc")
-    ce = np.r_[c, ELASTIC_WEIGHT]
+    Pe = sp.block_diag([P / ELASTIC_WEIGHT, sp.csr_matrix((1, 1))], format="csc")
+    ce = np.r_[c / ELASTIC_WEIGHT, 1.0]
     Ae = sp.hstack([A, sp.csr_matrix((A.shape[0], 1))], format="csr")
     Ge = sp.vstack([sp.hstack([G, -np.ones((m, 1))]), sp.csr_matrix(([-1.0], ([0], [nx])), shape=(1, nx + 1))],
                    format="csr")
