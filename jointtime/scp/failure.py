@@ -33,6 +33,24 @@ def check_boundary(path, limits, boundary) -> None:
                     f"{where} state: {cons.subject(lim, j)} {val[e, j]:.6g} exceeds its limit {bound:.6g}")
 
 
+def end_headroom(path, limits, boundary, headroom: float) -> np.ndarray:
+    """The headroom (relative to the limits) the cells at each end keep: ``headroom``, or
+    half the room the end's state leaves below its nearest limit, if less.
+
+    The cells at a moving end keep their bounds ``headroom`` inside the limits
+    (:class:`jointtime.scp.problem.Problem`: no uniform slow-down can take back an
+    excess there).  A state nearer its limit than that (a replanning switch from a joint
+    riding its acceleration limit) must leave its ratio before the first sample points,
+    nanoseconds away in the first cells; with jerk limits the ratio can fall only at the
+    rate they allow, and the first QP has no point (``docs/decisions.md``, "A boundary
+    state inside the moving end's headroom").  ``boundary`` and ``path`` in the same
+    units; orders 1 and 2, the limits the state fixes; shape (2,): start, end."""
+    out = np.full(2, float(headroom))
+    for _, _, _, r in _boundary_values(limits, path, boundary):
+        out = np.minimum(out, 0.5 * (1.0 - r.max(axis=1)))
+    return np.maximum(out, 0.0)
+
+
 #: TOPP-RA grid points of the "is there any motion" verdict: fine enough that nearly
 #: infeasible paths get no spurious motion (``docs/decisions.md``, "Failure verdicts").
 VERDICT_GRID = 2000

@@ -19,6 +19,7 @@ from ..dense import LimitCheck, SampleCache, SamePoints, dense_check
 from ..rows import Points, Rows
 from ..scaling import RAMP_END, RAMP_START, ExponentialProfile
 from . import grid as gridmod
+from .failure import end_headroom
 from .guess import first_iterate
 from .options import Boundary, Options
 from .shape import band_rows, leave_like_rest_rows
@@ -82,6 +83,12 @@ class Problem:
         self.moving = bool(boundary.moving.any())
         self.headroom = opts.refine_above if self.moving else 0.0
         self.cell_margin = np.full(self.param.N, 1.0 - self.headroom)
+        if self.moving:  # a state inside the headroom keeps half its own room near its end
+            room = end_headroom(path, limits, boundary, self.headroom)
+            u = self.param.u
+            for near, end in ((u[:-1] < self.ramps[0], 0), (u[1:] > 1.0 - self.ramps[1], 1)):
+                if boundary.moving[end]:
+                    self.cell_margin[near] = np.maximum(self.cell_margin[near], 1.0 - room[end])
         self.pts = self._points(g.seg, g.tau, self.cell_margin[g.seg], maps=g.maps)
 
     @functools.cached_property
