@@ -13,7 +13,9 @@ caps at the grid nodes and the sample points:
 3. with jerk limits, :func:`jerk_filtered`: the bang-bang averaged in time over
    ``alpha / j`` (:func:`moving_average`), which turns its jumps of acceleration
    into ramps of path jerk ``j`` (the double S);
-4. no faster than a jerk-limited start from the boundary speed (:func:`jerk_start`);
+4. no faster than a jerk-limited start from the boundary speed (:func:`jerk_start`), and
+   from a moving end no faster than the jerk that the path acceleration causes through
+   the curvature allows (:func:`curvature_start`);
    ``l = log udot`` at the nodes and ``k`` its derivative, the boundary state at a
    moving end.
 """
@@ -184,6 +186,40 @@ def jerk_start(dist: np.ndarray, sd: float, j: float) -> np.ndarray:
     return sd + 0.5 * j * t**2
 
 
+def curvature_jerk(limits, cfs) -> np.ndarray:
+    """``rho`` at the points of ``cfs`` (every limit's coefficients): ``udot uddot <= 1 / rho``
+    keeps the jerk that the path acceleration causes through the curvature within the
+    order-3 limits.
+
+    An order-3 limit reads ``|udot^3 (a X + 3 b k + e)| <= B`` (``X = k' + 2 k^2``, the
+    path jerk over ``udot^3``; ``k = uddot / udot^2``); its middle term, ``3 b udot
+    uddot`` (``3 q'' udot uddot`` for the joint jerk), alone within ``B`` for every
+    component gives ``rho = max_j 3 |b_j| / B_j`` (``B_j`` the smaller shifted bound).
+    The path jerk could take it back along the tangent ``a`` only, by an ``X`` of order
+    ``b k / a``: where the tangent nearly vanishes (the *slow* jet of
+    :func:`jointtime.replan.start_jet`) that is a path jerk the first guess does not have,
+    and its rows would be linearised around a jerk many times the limits."""
+    rho = np.zeros(len(cfs[0]))
+    for lim, cf in zip(limits, cfs):
+        if lim.order == 3:
+            with np.errstate(divide="ignore", invalid="ignore"):
+                r = 3.0 * np.abs(cf.b) / np.minimum(cf.up, cf.down)
+            rho = np.maximum(rho, np.where(np.isfinite(r), r, 0.0).max(axis=1))
+    return rho
+
+
+def curvature_start(u: np.ndarray, sd: float, rho: np.ndarray) -> np.ndarray:
+    """Path speed at the nodes ``u`` (distances from a moving end, increasing) of the fastest
+    start from ``sd`` with ``udot uddot <= 1 / rho`` (:func:`curvature_jerk`): ``udot^3 <= sd^3
+    + 3 int 1 / rho``, the integral by the trapezoid rule on ``rho`` (finite unless ``rho``
+    vanishes at both nodes of a cell); +inf at a resting end (its rest ramp leaves it)."""
+    if sd == 0:
+        return np.full(len(u), np.inf)
+    with np.errstate(divide="ignore"):
+        step = 3.0 * np.diff(u) * 2.0 / (rho[1:] + rho[:-1])
+    return np.cbrt(sd**3 + np.r_[0.0, np.cumsum(step)])
+
+
 def jerk_filtered(limits, u, sq, cap, alpha, cfs, moving: bool) -> np.ndarray:
     """The bang-bang ``udot^2`` through :func:`moving_average` with ``tau = alpha / j``
     (median over the nodes), below the speed caps ``cap`` (log) again.
@@ -247,6 +283,10 @@ def first_iterate(prob) -> np.ndarray:
     # speed: a bang-bang start from a slowly moving end has path jerk ~ alpha^2 / udot_0
     sq = np.minimum(sq, np.minimum(jerk_start(u, sd0, prob.path_jerk[0]),
                                    jerk_start(1.0 - u, sdf, prob.path_jerk[1])) ** 2)
+    if prob.jerk and prob.moving:  # and no faster than the curvature's jerk allows from a moving end
+        rho = curvature_jerk(limits, cfs)
+        sq = np.minimum(sq, np.minimum(curvature_start(u, sd0, rho),
+                                       curvature_start(1.0 - u[::-1], sdf, rho[::-1])[::-1]) ** 2)
     with np.errstate(divide="ignore"):
         l0 = 0.5 * np.log(sq)
     fin = np.isfinite(l0)  # -inf at a resting end (its node is fixed or unused)
