@@ -75,18 +75,21 @@ def test_replan_at_one_percent_from_a_joint_near_its_acceleration_limit(robots, 
     assert traj.after.duration <= 1.1 * toppra_duration(traj, lim)
 
 
-@pytest.mark.parametrize("fraction", [0.48, 0.49])
-def test_replan_from_a_joint_inside_the_moving_ends_headroom(robots, lim, fraction):
-    """The motion of test_replan.py's jerk tests at 0.48 T and 0.49 T: a joint at 0.99999 and
-    0.99998 of its acceleration limit, inside the 1e-4 the cells at a moving end keep from the
-    limits.  Those cells keep half the state's own room instead (``failure.end_headroom``):
-    with the full headroom the first sample points, 58 ns after the switch at 0.49 T, ask the
-    acceleration to fall by 8e-5 of its limit there, 2.8x what the jerk limit allows."""
+@pytest.mark.parametrize("fraction, order", [(0.48, 2), (0.49, 2), (0.53, 1)])
+def test_replan_from_a_joint_inside_the_moving_ends_headroom(robots, lim, fraction, order):
+    """The motion of test_replan.py's jerk tests at 0.48 T and 0.49 T (a joint at 0.99999 and
+    0.99998 of its acceleration limit) and at 0.53 T (one at 0.999997 of its velocity limit):
+    inside the 1e-4 the cells at a moving end keep from the limits.  Those cells keep half
+    the state's own room instead (``failure.cell_margins``): with the full headroom the first
+    sample points, 58 ns after the switch at 0.49 T, ask the acceleration to fall by 8e-5 of
+    its limit there, 2.9x what the jerk limit allows; at 0.53 T the speed must fall by 1e-4
+    before the second cell, 2.4e-4 of the path on, and the jerk limits need 7.8e-4."""
     panda = robots["panda"]
     rng = np.random.default_rng(2702)
     old = retime(JointPath.from_waypoints(panda.random_waypoints(3, rng, margin=0.2)), lim)
     ts = fraction * old.duration
-    assert np.abs(old(ts, 2)[0] / lim.acceleration).max() > 1 - 1e-4
+    bound = lim.velocity if order == 1 else lim.acceleration
+    assert np.abs(old(ts, order)[0] / bound).max() > 1 - 1e-4
     traj = jointtime.replan(old, ts, new_goals(panda, 13, 1), lim)
     check_switch(traj, ts, lim)
     assert traj.after.duration <= 1.1 * toppra_duration(traj, lim)

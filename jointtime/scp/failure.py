@@ -7,6 +7,7 @@ import numpy as np
 from .. import constraints as cons
 from ..errors import InfeasibleError, SolverError
 from ..path import narrowest_blend
+from .options import Boundary
 
 
 def _boundary_values(limits, path, boundary):
@@ -49,6 +50,35 @@ def end_headroom(path, limits, boundary, headroom: float) -> np.ndarray:
     for _, _, _, r in _boundary_values(limits, path, boundary):
         out = np.minimum(out, 0.5 * (1.0 - r.max(axis=1)))
     return np.maximum(out, 0.0)
+
+
+def shed_distance(boundary, path_jerk: np.ndarray, headroom: float) -> np.ndarray:
+    """How far from each moving end (start, end) its path speed can first fall by ``headroom``
+    (relative) at the path jerk ``path_jerk``: ``udot = udot_0 + uddot_0 t - j t^2 / 2`` reaches
+    ``(1 - headroom) udot_0`` at ``t = (uddot_0 + sqrt(uddot_0^2 + 2 j headroom udot_0)) / j``
+    (``uddot_0`` towards the path, time reversed at the final end), covering about ``udot_0 t``;
+    0 at a resting end or without jerk limits (``path_jerk`` infinite)."""
+    sd = np.array([boundary[0], boundary[2]])
+    sdd = np.array([boundary[1], -boundary[3]])
+    j = np.asarray(path_jerk, dtype=float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (sdd + np.sqrt(sdd**2 + 2.0 * j * headroom * sd)) / j
+    return np.where((sd > 0) & np.isfinite(j) & np.isfinite(t), sd * t, 0.0)
+
+
+def cell_margins(u: np.ndarray, headroom: float, path, limits, boundary, ramps, path_jerk) -> np.ndarray:
+    """Each cell's bounds relative to the limits with a moving end (grid nodes ``u``):
+    ``1 - headroom``, and near an end whose state lies inside the headroom
+    (:func:`end_headroom`) ``1`` less half the state's own room, within the larger of the
+    end's ``ramps`` and its :func:`shed_distance` (a state riding its velocity limit sheds
+    the headroom of its speed only at the jerk limits' pace)."""
+    margin = np.full(len(u) - 1, 1.0 - headroom)
+    room = end_headroom(path, limits, boundary, headroom)
+    reach = np.maximum(ramps, shed_distance(boundary, path_jerk, headroom))
+    for near, end in ((u[:-1] < reach[0], 0), (u[1:] > 1.0 - reach[1], 1)):
+        if Boundary(*boundary).moving[end]:
+            margin[near] = np.maximum(margin[near], 1.0 - room[end])
+    return margin
 
 
 #: TOPP-RA grid points of the "is there any motion" verdict: fine enough that nearly

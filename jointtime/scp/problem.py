@@ -19,7 +19,7 @@ from ..dense import LimitCheck, SampleCache, SamePoints, dense_check
 from ..rows import Points, Rows
 from ..scaling import RAMP_END, RAMP_START, ExponentialProfile
 from . import grid as gridmod
-from .failure import end_headroom
+from .failure import cell_margins
 from .guess import first_iterate
 from .options import Boundary, Options
 from .shape import band_rows, leave_like_rest_rows
@@ -84,11 +84,8 @@ class Problem:
         self.headroom = opts.refine_above if self.moving else 0.0
         self.cell_margin = np.full(self.param.N, 1.0 - self.headroom)
         if self.moving:  # a state inside the headroom keeps half its own room near its end
-            room = end_headroom(path, limits, boundary, self.headroom)
-            u = self.param.u
-            for near, end in ((u[:-1] < self.ramps[0], 0), (u[1:] > 1.0 - self.ramps[1], 1)):
-                if boundary.moving[end]:
-                    self.cell_margin[near] = np.maximum(self.cell_margin[near], 1.0 - room[end])
+            self.cell_margin = cell_margins(self.param.u, self.headroom, path, limits, boundary, self.ramps,
+                                            self.path_jerk)
         self.pts = self._points(g.seg, g.tau, self.cell_margin[g.seg], maps=g.maps)
 
     @functools.cached_property
