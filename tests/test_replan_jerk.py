@@ -21,7 +21,7 @@ from jointtime import JointPath, retime
 from jointtime.baselines import toppra_profile
 from jointtime.qp import QPSolver
 from jointtime.replan import retime_from
-from jointtime.scp import guess, loop
+from jointtime.scp import failure, guess, loop
 
 
 @pytest.fixture(scope="module")
@@ -165,3 +165,18 @@ def test_curvature_start_is_the_closed_form_at_constant_rho():
     cap = guess.curvature_start(u, 0.01, rho)
     first = np.flatnonzero(u > 0.5)[0]  # its cell has rho = 1 at the other node
     assert np.isfinite(cap[:first + 1]).all() and np.isinf(cap[first + 1:]).all()
+
+
+def test_shed_distance_is_where_the_speed_has_fallen_by_the_headroom():
+    """``failure.shed_distance``: the time at which ``udot_0 + uddot_0 t - j t^2 / 2`` first falls
+    to ``(1 - h) udot_0`` (found here by bisection on a fine bracket), times ``udot_0``; the
+    final end runs backwards in time; nothing at a resting end or without jerk limits."""
+    h = 1e-4
+    for sd, sdd, j in ((0.9, 0.45, 245.0), (0.48, -4.1, 221.0), (2.0, 0.0, 1e4)):
+        lo, hi = 0.0, 10.0
+        for _ in range(200):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if sd + sdd * mid - 0.5 * j * mid**2 > (1 - h) * sd else (lo, mid)
+        got = failure.shed_distance((sd, sdd, sd, -sdd), np.array([j, j]), h)
+        np.testing.assert_allclose(got, sd * lo, rtol=1e-9)
+    assert (failure.shed_distance((0.0, 0.0, 1.0, 0.0), np.array([100.0, np.inf]), h) == 0).all()

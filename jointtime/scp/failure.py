@@ -41,7 +41,7 @@ def end_headroom(path, limits, boundary, headroom: float) -> np.ndarray:
     The cells at a moving end keep their bounds ``headroom`` inside the limits
     (:class:`jointtime.scp.problem.Problem`: no uniform slow-down can take back an
     excess there).  A state nearer its limit than that (a replanning switch from a joint
-    riding its acceleration limit) must leave its ratio before the first sample points,
+    riding its velocity or acceleration limit) must leave its ratio before the first sample points,
     nanoseconds away in the first cells; with jerk limits the ratio can fall only at the
     rate they allow, and the first QP has no point (``docs/decisions.md``, "A boundary
     state inside the moving end's headroom").  ``boundary`` and ``path`` in the same
