@@ -19,6 +19,7 @@ from ..dense import LimitCheck, SampleCache, SamePoints, dense_check
 from ..rows import Points, Rows, matvec
 from ..scaling import RAMP_END, RAMP_START, ExponentialProfile
 from . import grid as gridmod
+from .failure import cell_margins
 from .guess import first_iterate
 from .options import Boundary, Options
 from .shape import band_rows, leave_like_rest_rows, snap_rows
@@ -83,6 +84,9 @@ class Problem:
         self.moving = bool(boundary.moving.any())
         self.headroom = opts.refine_above if self.moving else 0.0
         self.cell_margin = np.full(self.param.N, 1.0 - self.headroom)
+        if self.moving:  # a state inside the headroom keeps half its own room near its end
+            self.cell_margin = cell_margins(self.param.u, self.headroom, path, limits, boundary, self.ramps,
+                                            self.path_jerk)
         self.pts = self._points(g.seg, g.tau, self.cell_margin[g.seg], maps=g.maps)
 
     @functools.cached_property
