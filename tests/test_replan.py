@@ -205,9 +205,8 @@ def test_replan_with_jerk_limits_keeps_the_jerk(robots):
     lim = panda.controller_limits
     rng = np.random.default_rng(2702)
     old = retime(JointPath.from_waypoints(panda.random_waypoints(3, rng, margin=0.2)), lim)
-    # a switch where no joint rides its acceleration limit (from some states on the limit
-    # with jerk limits the SCP finds no new motion, docs/replanning.md "Known limits"; the
-    # test below takes one on the limit that it does find)
+    # a switch where no joint rides its acceleration limit (states on the limit: the test
+    # below and tests/test_replan_jerk.py)
     times = np.linspace(0.3, 0.7, 41) * old.duration
     off_limit = np.abs(old(times, 2) / lim.acceleration).max(axis=1) < 0.95
     ts = float(times[np.flatnonzero(off_limit)[0]])
