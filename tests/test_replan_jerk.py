@@ -3,7 +3,7 @@ trajectory"): libfranka's jerk limits on the Panda.
 
 Every motion is checked through positions only: finite differences of the public
 ``traj(t)`` for the limits (:func:`test_replan.fd_ratios`) and the one-sided limits of
-:mod:`switch_fd` for the continuity at the switch; durations against TOPP-RA on the same
+:mod:`oracles.switch_fd` for the continuity at the switch; durations against TOPP-RA on the same
 path from the same start speed (which holds no jerk limits, so no motion that holds them
 is faster by more than its grid error).
 """
@@ -11,7 +11,6 @@ is faster by more than its grid error).
 import numpy as np
 import pytest
 import scipy.sparse as sp
-import switch_fd
 from conftest import TOL
 from scipy.optimize import linprog
 from test_replan import JUMP, fd_ratios, new_goals
@@ -22,6 +21,7 @@ from jointtime.baselines import toppra_profile
 from jointtime.qp import QPSolver
 from jointtime.replan import retime_from
 from jointtime.scp import failure, guess, loop
+from oracles import switch_fd
 
 
 @pytest.fixture(scope="module")
