@@ -48,7 +48,7 @@ import jointtime  # noqa: E402
 from jointtime import JointPath, retime  # noqa: E402
 from jointtime.baselines import toppra_profile  # noqa: E402
 from jointtime.replan import replan, replan_path, retime_from, state_path  # noqa: E402
-from oracles.switch_fd import BAR, one_sided_limits, verdict  # noqa: E402
+from oracles.switch_fd import BAR, H0_VELOCITY, one_sided_limits, velocity_jumps, verdict  # noqa: E402
 from oracles.switch_fd import jumps as limit_jumps  # noqa: E402
 
 SWITCHES = ("random", "start ramp", "end ramp", "1 %", "99 %")
@@ -92,9 +92,11 @@ def switch_jumps(traj, ts: float, h: float = FD_STEP) -> np.ndarray:
 def with_jump(traj, ts: float, da: np.ndarray):
     """Positions of ``traj`` plus ``da (t - ts)^2 / 2`` after ``ts``: the same motion with an
     acceleration jump of ``da`` at ``ts`` (the control of the continuity oracle)."""
-    def f(t):
-        x = np.maximum(np.asarray(t, float) - ts, 0.0)
-        return traj(t) + 0.5 * da * x[:, None] ** 2
+    def f(t, order: int = 0):
+        x = np.maximum(np.asarray(t, float) - ts, 0.0)[:, None]
+        if order == 1:  # (its velocities, for switch_fd.velocity_jumps)
+            return traj(t, 1) + da * x
+        return traj(t) + 0.5 * da * x**2
     return f
 
 
@@ -273,6 +275,12 @@ def run_case(c: dict, repeats: int = 3) -> dict:
     row["own_change"] = float((np.abs(own[1] - own[0]) / lim.acceleration).max())
     row["control_jump"] = limit_jumps(with_jump(old, ts, CONTROL_JUMP * lim.acceleration), ts, lim.acceleration,
                                       span=span)
+    # the second reading: the acceleration jump from the sampled velocities (nanosecond
+    # steps), with the same two controls
+    row["velocity_fd"] = velocity_jumps(traj, ts, lim.acceleration, span=(0.0, traj.duration))
+    row["velocity_fd_control"] = velocity_jumps(old, ts, lim.acceleration, span=span)
+    row["velocity_fd_control_jump"] = velocity_jumps(with_jump(old, ts, CONTROL_JUMP * lim.acceleration), ts,
+                                                     lim.acceleration, span=span)
     # how fast the acceleration changes in the first 10 ms after the switch, against the
     # first 10 ms of the old motion's own start from rest (its rest ramp)
     window = min(1e-2, 0.5 * traj.after.duration, 0.5 * old.duration)
@@ -314,6 +322,15 @@ def run_state(c: dict) -> dict:
     limit = {k: (float(d[n].max()), float(lim_e[n].max()), float(lim_h[n, np.argmax(d[n])]))
              for n, k in enumerate(BAR)}
     fine = np.abs(one_sided(traj, 0.0, +1, FD_FINE) - want)
+    # the second reading: the start acceleration from the sampled velocities (switch_fd.velocity_jumps)
+    tol_v = np.array([np.full(lim.dof, BAR["velocity"]), BAR["acceleration"] * lim.acceleration,
+                      np.full(lim.dof, np.inf)])
+    vv, ve, vh = one_sided_limits(lambda t: traj(t, 1), 0.0, +1, tol_v, h0=H0_VELOCITY, span=(0.0, traj.duration))
+    va, vae = np.abs(vv[1] - c["qdd"]) / lim.acceleration, ve[1] / lim.acceleration
+    j = int(np.argmax(va))
+    velocity_fd = {"acceleration": (float(va[j]), float(vae.max()), float(vh[1, j])),
+                   "consistent": bool((np.abs(vv[0] - c["qd"]) <= ve[0] + BAR["velocity"]).all()),
+                   "mismatch": (float(np.abs(vv[0] - c["qd"]).max()), float(ve[0].max()))}
     sp = traj.info.details["state_path"]
     top = toppra_duration(sp, lim)
     return {**row, "ok": True, "jet": sp.start.kind, "brake": sp.brake, "duration": traj.duration,
@@ -321,7 +338,7 @@ def run_state(c: dict) -> dict:
             "jump_q": float(err[0].max()), "jump_v": float(err[1].max()),
             "jump_a": float((err[2] / lim.acceleration).max()), "fd": fd_limit_ratios(traj, lim),
             "fine_q": float(fine[0].max()), "fine_v": float(fine[1].max()),
-            "fine_a": float((fine[2] / lim.acceleration).max()), "limit": limit,
+            "fine_a": float((fine[2] / lim.acceleration).max()), "limit": limit, "velocity_fd": velocity_fd,
             "jerk_switch": peak_jerk(traj, 0.0, min(1e-2, 0.5 * traj.duration)),
             "own": traj.limit_ratio()}
 
@@ -360,6 +377,36 @@ def figure(c: dict, path: Path) -> None:
     fig.savefig(path, dpi=120)
     plt.close(fig)
     print(f"wrote {path}")
+
+
+def _velocity_summary(ok: list, names: dict) -> list[str]:
+    """The acceleration at the switch read from the sampled velocities (switch_fd.velocity_jumps)."""
+    def verdict_a(j):
+        jump, err, _ = j["acceleration"]
+        bar = BAR["acceleration"]
+        return "over" if jump - err > bar else ("within" if jump + err <= bar else "undecided")
+    vf = [r["velocity_fd"] for r in ok]
+    ver = [verdict_a(j) for j in vf]
+    steps = np.array([j["acceleration"][2] for j in vf])
+    lines = [f"  - the acceleration from the sampled velocities traj(t, 1) (oracles/switch_fd.py velocity_jumps: "
+             f"the same one-sided cubics and Richardson on velocities, steps {H0_VELOCITY:g} s / 2^i, read at "
+             f"{steps.min():.1e}-{steps.max():.1e} s): jump at most {max(j['acceleration'][0] for j in vf):.2e} of "
+             f"the limit (error at most {max(j['acceleration'][1] for j in vf):.1e}); {ver.count('within')} within "
+             f"1e-4 of the limit, {ver.count('undecided')} undecided, {ver.count('over')} over"
+             + ("" if ver.count("within") == len(ver) else
+                ": " + ", ".join(names[r["index"]] for r, v in zip(ok, ver) if v != "within"))]
+    lines.append(f"    - the velocity samples are the positions' derivative there (one-sided velocity of each side by "
+                 f"both readings, within their errors + 1e-6 rad/s): {sum(j['consistent'] for j in vf)} of {len(vf)}; "
+                 f"largest difference {max(j['mismatch'][0] for j in vf):.1e} rad/s")
+    if "velocity_fd_control" in ok[0]:
+        cv = [verdict_a(r["velocity_fd_control"]) for r in ok]
+        kj = [r["velocity_fd_control_jump"]["acceleration"] for r in ok]
+        lines.append(f"    - controls: on the old motion at the switch time, no switch: {cv.count('within')} within, "
+                     f"{cv.count('undecided')} undecided, {cv.count('over')} over; with an added acceleration jump of "
+                     f"{CONTROL_JUMP:g} of the limit: reported {min(j for j, _, _ in kj):.3e}-"
+                     f"{max(j for j, _, _ in kj):.3e}, within the error in "
+                     f"{sum(abs(j - CONTROL_JUMP) <= e for j, e, _ in kj)} of {len(kj)}")
+    return lines
 
 
 def _summary(rows: list, label: str, key_t: str | None) -> list[str]:
@@ -409,6 +456,8 @@ def _summary(rows: list, label: str, key_t: str | None) -> list[str]:
         lines.append(f"  - its control with an added acceleration jump of {CONTROL_JUMP:g} of the limit at the switch "
                      f"time: reported {min(j for j, _, _ in kj):.3e}-{max(j for j, _, _ in kj):.3e}; the added jump "
                      f"within the error in {sum(abs(j - CONTROL_JUMP) <= e for j, e, _ in kj)} of {len(kj)}")
+    if "velocity_fd" in ok[0]:
+        lines.extend(_velocity_summary(ok, names))
     if "floor_v" in ok[0]:
         lines.append(f"  - the same stencils on the old motion without a switch: velocity "
                      f"{max(r['floor_v'] for r in ok):.2e} rad/s, acceleration {max(r['floor_a'] for r in ok):.2e} "
@@ -459,6 +508,7 @@ def main(argv=None) -> int:
               *([f"jumps {r['jump_q']:.1e} {r['jump_v']:.1e} {r['jump_a']:.1e}",
                  f"fd {max(r['fd'].values()):.6f}", f"/toppra {r['ratio_toppra']:.4f}",
                  f"limit {verdict(r['limit'])} a {r['limit']['acceleration'][0]:.1e}+-{r['limit']['acceleration'][1]:.1e}",
+                 f"from velocities a {r['velocity_fd']['acceleration'][0]:.1e}+-{r['velocity_fd']['acceleration'][1]:.1e}",
                  f"control a {r['control']['acceleration'][0]:.1e} jump {r['control_jump']['acceleration'][0]:.2e}",
                  f"jerk {r['jerk_switch']:.3g}/{r['jerk_rest']:.3g}",
                  f"wall {r['wall'] * 1e3:.0f}/{r['wall_rest'] * 1e3:.0f} ms"] if r["ok"] else []), flush=True)
@@ -470,6 +520,7 @@ def main(argv=None) -> int:
         print("state", i, r["robot"], r["kind"], "ok" if r["ok"] else r["error"][:200],
               *([r["jet"], f"jumps {r['jump_q']:.1e} {r['jump_v']:.1e} {r['jump_a']:.1e}",
                  f"limit {verdict(r['limit'])} a {r['limit']['acceleration'][0]:.1e}+-{r['limit']['acceleration'][1]:.1e}",
+                 f"from velocities a {r['velocity_fd']['acceleration'][0]:.1e}+-{r['velocity_fd']['acceleration'][1]:.1e}",
                  f"fd {max(r['fd'].values()):.6f}", f"/toppra {r['ratio_toppra']:.4f}"] if r["ok"] else []),
               flush=True)
     if subset:

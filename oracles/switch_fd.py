@@ -160,3 +160,44 @@ def verdict(jump: dict) -> str:
     if any(j - e > BAR[k] for k, (j, e, _) in jump.items()):
         return "over"
     return "within" if all(j + e <= BAR[k] for k, (j, e, _) in jump.items()) else "undecided"
+
+
+#: Largest step [s] of :func:`velocity_jumps`: one-sided stencils of sampled velocities
+#: resolve the acceleration at steps where positions would be lost in their rounding.
+H0_VELOCITY = 1e-5
+
+
+def velocity_jumps(traj, t0: float, acceleration: np.ndarray, span=(-np.inf, np.inf)) -> dict:
+    """The acceleration jump at ``t0`` from the motion's sampled velocities ``traj(t, 1)``, with
+    the check that those velocities are the positions' derivative there.
+
+    A second reading, beside :func:`jumps`: the one-sided limits of :func:`one_sided_limits`
+    applied to ``traj(t, 1)``, whose first derivative is the acceleration.  A velocity's
+    rounding enters a stencil's acceleration as ``eps / h``, not ``eps / h^2``, so the
+    steps go down to nanoseconds (:data:`H0_VELOCITY` halved :data:`LEVELS` times) and
+    the stencils stay inside a cell of the time law however short.  It reads the motion's
+    velocities, not its accelerations; that they belong to its positions is checked on each
+    side: the one-sided velocity limit of the velocity samples against that of the
+    positions (:func:`one_sided_limits` on ``traj(t)``), within their two error estimates.
+
+    Returns ``{"acceleration": (jump, error, step), "consistent": bool, "mismatch": (rad/s,
+    error)}``, the acceleration relative to ``acceleration`` (e.g. the limits).
+    """
+    scale = np.asarray(acceleration, float)
+    tol_v = np.array([np.full_like(scale, BAR["velocity"]), BAR["acceleration"] * scale, np.full_like(scale, np.inf)])
+    tol_q = np.array([np.full_like(scale, BAR["position"]), np.full_like(scale, BAR["velocity"]),
+                      BAR["acceleration"] * scale])
+    acc, mismatch = {}, []
+    for side in (-1, 1):
+        v, e, h = one_sided_limits(lambda t: traj(t, 1), t0, side, tol_v, h0=H0_VELOCITY, span=span)
+        qv, qe, _ = one_sided_limits(traj, t0, side, tol_q, span=span)
+        acc[side] = (v[1], e[1], h[1])
+        mismatch.append((np.abs(v[0] - qv[1]), e[0] + qe[1]))
+    d = np.abs(acc[1][0] - acc[-1][0]) / scale
+    err = (acc[1][1] + acc[-1][1]) / scale
+    j = int(np.argmax(d))
+    gap = np.maximum(mismatch[0][0], mismatch[1][0])
+    gap_err = np.maximum(mismatch[0][1], mismatch[1][1])
+    return {"acceleration": (float(d[j]), float(err.max()), float(max(acc[1][2][j], acc[-1][2][j]))),
+            "consistent": bool((gap <= gap_err + BAR["velocity"]).all()),
+            "mismatch": (float(gap.max()), float(gap_err.max()))}

@@ -4,7 +4,8 @@ Each motion is a smooth one plus pieces whose jerk jumps at instants 0.2-1.2 ms 
 test time (as an SCP motion's does at its grid nodes), with and without a jump of velocity
 or acceleration at the test time itself; and one whose acceleration moves within 2 us,
 faster than the positions resolve, which the oracle reports as the jump it is at its
-time scale.
+time scale.  The second reading (``velocity_jumps``, from sampled velocities) on the same
+motions, and on velocities that are not the positions' derivative.
 """
 
 import numpy as np
@@ -85,3 +86,44 @@ def test_a_change_faster_than_the_positions_resolve_counts_as_a_jump():
     j, err, step = got["acceleration"]
     assert switch_fd.verdict(got) == "over"
     assert abs(j - 1e-3) <= 0.1 * 1e-3 + err and step > 2e-6
+
+
+class _Motion:
+    """``kinked`` with optional jumps at ``T0``, as a trajectory: ``f(t)`` and its exact
+    velocities ``f(t, 1)``, the latter optionally wrong by ``dv_bad`` after ``T0``."""
+
+    def __init__(self, da=0.0 * ACC, dv_bad=0.0 * ACC):
+        self.da, self.dv_bad = da, dv_bad
+
+    def __call__(self, t, order=0):
+        t = np.asarray(t, float)
+        x = np.maximum(t - T0, 0.0)[:, None]
+        if order == 0:
+            return kinked(t) + 0.5 * self.da * x**2
+        base = np.stack([0.6 * np.cos(2 * t), t, -1.2 * np.sin(3 * t) + 0.2], axis=1)
+        for at, jerk in ((2e-4, 3000.0), (5e-4, -2000.0), (1.2e-3, 800.0), (-3e-4, 1500.0), (-1e-3, -500.0)):
+            base += (jerk * np.maximum(t - T0 - at, 0.0) ** 2 / 2.0)[:, None] * np.array([1.0, -0.5, 0.7])
+        return base + self.da * x + self.dv_bad * (x > 0)
+
+
+def test_velocity_reading_sees_no_jump_and_resolves_it_finely():
+    got = switch_fd.velocity_jumps(_Motion(), T0, ACC)
+    j, err, step = got["acceleration"]
+    # a quarter of the bar, read inside 1e-8 s of T0: within any cell of the time law
+    assert got["consistent"] and j + err <= 0.25 * switch_fd.BAR["acceleration"]
+    assert step < 1e-8
+
+
+@pytest.mark.parametrize("rel", [1e-4, 1e-3])
+def test_velocity_reading_reports_an_acceleration_jump(rel):
+    da = rel * ACC * np.array([0.5, -1.0, 1.0])
+    got = switch_fd.velocity_jumps(_Motion(da=da), T0, ACC)
+    j, err, _ = got["acceleration"]
+    assert got["consistent"] and abs(j - rel) <= err <= 0.25 * switch_fd.BAR["acceleration"]
+
+
+def test_velocity_reading_checks_the_velocities_against_the_positions():
+    """Velocities that are not the positions' derivative (off by 1e-5 rad/s after T0) are
+    flagged, whatever they say about the acceleration."""
+    got = switch_fd.velocity_jumps(_Motion(dv_bad=np.array([0.0, 1e-5, 0.0])), T0, ACC)
+    assert not got["consistent"] and got["mismatch"][0] == pytest.approx(1e-5, rel=0.05)
