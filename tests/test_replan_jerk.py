@@ -19,7 +19,7 @@ import jointtime
 from jointtime import JointPath, retime
 from jointtime.baselines import toppra_profile
 from jointtime.qp import QPSolver
-from jointtime.replan import retime_from
+from jointtime.replan import replan_path, retime_from
 from jointtime.scp import failure, guess, loop
 from oracles import switch_fd
 
@@ -93,6 +93,28 @@ def test_replan_from_a_joint_inside_the_moving_ends_headroom(robots, lim, fracti
     traj = jointtime.replan(old, ts, new_goals(panda, 13, 1), lim)
     check_switch(traj, ts, lim)
     assert traj.after.duration <= 1.1 * toppra_duration(traj, lim)
+
+
+def test_replan_that_no_motion_can_leave_names_the_limit_the_state_rides(robots, lim):
+    """At 0.46 T of the same motion (a joint at 0.99997 of its acceleration limit) the new
+    path admits no motion from the switch state, by TOPP-RA (no jerk limits, so a superset of
+    the motions) on it from the same start speed; the InfeasibleError names the joint whose
+    acceleration, by central differences of the old motion's positions, is nearest its limit."""
+    panda = robots["panda"]
+    rng = np.random.default_rng(2702)
+    old = retime(JointPath.from_waypoints(panda.random_waypoints(3, rng, margin=0.2)), lim)
+    ts, h = 0.46 * old.duration, 1e-4
+    acc = (old(ts + h)[0] - 2 * old(ts)[0] + old(ts - h)[0]) / h**2
+    ratio = np.abs(acc) / lim.acceleration
+    joint = int(np.argmax(ratio))
+    assert ratio[joint] > 0.999
+    W = new_goals(panda, 13, 1)
+    sp = replan_path(old, ts, W, lim)
+    with pytest.raises(jointtime.InfeasibleError):
+        toppra_profile(sp.path, lim.without_jerk(), 2000, sp.start.speed)
+    with pytest.raises(jointtime.InfeasibleError, match=f"start state uses 0.999[0-9]+ of the joint {joint} "
+                                                        "acceleration limit"):
+        jointtime.replan(old, ts, W, lim)
 
 
 def test_retime_from_nearly_at_rest_along_a_slow_jet(lim):

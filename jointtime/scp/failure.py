@@ -113,6 +113,26 @@ def verdict_profile(path, limits, boundary):
     return law
 
 
+#: Share of a limit from which a moving boundary state is said to ride it (:func:`nearest_limits`).
+RIDES_LIMIT = 0.9
+
+
+def nearest_limits(path, limits, boundary) -> str:
+    """What an infeasible moving end's state is nearest to: for each moving end whose state
+    uses at least :data:`RIDES_LIMIT` of a limit (orders 1 and 2), that limit and its share,
+    as a clause for an error message ("" if none)."""
+    moving = (boundary[0] > 0, boundary[2] > 0)
+    best = [(0.0, ""), (0.0, "")]
+    for lim, _, _, r in _boundary_values(limits, path, boundary):
+        for e in (0, 1):
+            j = int(np.argmax(r[e]))
+            if moving[e] and r[e, j] > best[e][0]:
+                best[e] = (float(r[e, j]), cons.subject(lim, j))
+    parts = [f"the {where} state uses {ratio:.5f} of the {subject} limit"
+             for where, (ratio, subject) in zip(("start", "end"), best) if ratio >= RIDES_LIMIT]
+    return "; ".join(["", *parts]) if parts else ""
+
+
 def no_motion(path, limits, boundary, what: str):
     """Raise the right error when the SCP finds no valid profile.
 
@@ -127,7 +147,7 @@ def no_motion(path, limits, boundary, what: str):
     except InfeasibleError as e:
         raise InfeasibleError(
             "no velocity profile meets the limits and the boundary states (confirmed by "
-            f"TOPP-RA's reachability analysis: {e}); {what}"
+            f"TOPP-RA's reachability analysis: {e}){nearest_limits(path, limits, boundary)}; {what}"
         ) from None
     raise SolverError(
         f"no valid profile found although TOPP-RA finds a motion for the boundary speeds: {what}; "
