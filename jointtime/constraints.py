@@ -305,6 +305,18 @@ class JointJerk:
         return Coefficients(a, path(u, 2), _zeros(a.shape), *_box(self.jmax, len(u)), e=path(u, 3))
 
 
+#: The joint kinematic limits: each value is ``udot`` times a polynomial in the path's
+#: derivatives, ``k`` and ``k'`` with no part at rest (``c = 0``), homogeneous of degree
+#: ``order`` in ``(udot, uddot, udddot)``: 0 at rest, and ``s^order`` times its value when the
+#: motion is slowed down by ``s`` (``udot -> s udot``).
+JOINT_KINEMATIC = (JointVelocity, JointAcceleration, JointJerk)
+
+
+def joint_kinematic(limits) -> bool:
+    """Every limit is one of :data:`JOINT_KINEMATIC`."""
+    return all(type(lim) in JOINT_KINEMATIC for lim in limits)
+
+
 class JointTorque:
     """``|tau_j| <= tau_max_j`` [N m] with ``tau = M(q) qddot + C(q, qdot) qdot + g(q)``: order 2.
 

@@ -15,7 +15,7 @@ from typing import Sequence
 
 import numpy as np
 
-from .constraints import JointAcceleration, JointJerk, JointVelocity, Limit, _ratios_of, row_max, values
+from .constraints import Limit, _ratios_of, joint_kinematic, row_max, values
 
 #: Samples per piece (between consecutive waypoints / time-law nodes) of the final check
 #: (:meth:`jointtime.Trajectory.dense_check`, retime's gate).
@@ -71,12 +71,12 @@ class LimitCheck:
 
 
 def slows_down_exactly(limits: Sequence[Limit]) -> bool:
-    """Every limit is a joint velocity, acceleration or jerk limit, each name once: their values
-    have no part at rest and scale as ``s^order`` under ``udot -> s udot``, so that a check of a
-    law serves for the law slowed down (:meth:`LimitCheck.slowed_down`)."""
+    """Every limit is a joint velocity, acceleration or jerk limit
+    (:data:`jointtime.constraints.JOINT_KINEMATIC`: each scales as ``s^order`` under ``udot ->
+    s udot``), each name once, so that a check of a law serves for the law slowed down
+    (:meth:`LimitCheck.slowed_down`)."""
     names = [lim.name for lim in limits]
-    return len(set(names)) == len(names) and all(
-        type(lim) in (JointVelocity, JointAcceleration, JointJerk) for lim in limits)
+    return len(set(names)) == len(names) and joint_kinematic(limits)
 
 
 class SamePoints:

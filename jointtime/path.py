@@ -805,28 +805,24 @@ class JointPath(_PathBase):
 
     def __call__(self, u, order: int = 0) -> np.ndarray:
         """Evaluate ``d^order q / du^order`` at ``u``; returns shape (len(u), dof)."""
-        interval = self.interval
-        u, at_start, at_end = _path_points(u, order, interval)
-        out = self._derivs[order](u).reshape(u.size, self.dof)
-        if at_start:  # the ends exactly (see _piecewise_polynomials)
-            out[u <= interval[0]] = self._ends[order, 0]
+        u, at_start, at_end = _path_points(u, order, self.interval)
+        return self._pin_ends(self._derivs[order](u).reshape(u.size, self.dof), order, u, at_start, at_end)
+
+    def _pin_ends(self, q: np.ndarray, order: int, u: np.ndarray, at_start: bool, at_end: bool) -> np.ndarray:
+        """``q`` (derivative ``order`` at ``u``) with the ends' values exactly (see
+        :func:`_piecewise_polynomials`) where ``u`` is at them."""
+        if at_start:
+            q[u <= self.interval[0]] = self._ends[order, 0]
         if at_end:
-            out[u >= interval[1]] = self._ends[order, 1]
-        return out
+            q[u >= self.interval[1]] = self._ends[order, 1]
+        return q
 
     def velocity_acceleration(self, u) -> tuple[np.ndarray, np.ndarray]:
         """``(self(u, 1), self(u, 2))``, the same numbers from one pass over the pieces (the
         acceleration limits and the checks ask for both at every set of samples)."""
-        interval = self.interval
-        u, at_start, at_end = _path_points(u, 1, interval)
+        u, at_start, at_end = _path_points(u, 1, self.interval)
         both = self._pair(u).reshape(u.size, 2, self.dof)
-        out = both[:, 0].copy(), both[:, 1].copy()
-        for order, q in ((1, out[0]), (2, out[1])):
-            if at_start:
-                q[u <= interval[0]] = self._ends[order, 0]
-            if at_end:
-                q[u >= interval[1]] = self._ends[order, 1]
-        return out
+        return tuple(self._pin_ends(both[:, i].copy(), i + 1, u, at_start, at_end) for i in (0, 1))
 
 
 def _first_invalid_per_corner(path: JointPath, spans: np.ndarray, is_valid, step: float) -> dict:

@@ -168,11 +168,9 @@ def _check_moving_joints(path: JointPath, limits) -> None:
 
 def _at_rest_within_joint_limits(limits, bc) -> bool:
     """Both ends at rest (``bc`` all zero) under joint velocity, acceleration and jerk limits
-    alone: each such limit's value is ``udot`` times a polynomial of the path's derivatives
-    and ``k`` (no part at rest), so at rest it is 0 and no boundary state can break it;
-    :func:`scp.check_boundary` has nothing to find."""
-    return not any(bc) and all(type(lim) in (cons.JointVelocity, cons.JointAcceleration, cons.JointJerk)
-                               for lim in limits)
+    alone (:data:`jointtime.constraints.JOINT_KINEMATIC`: their values are 0 at rest), so no
+    boundary state can break them and :func:`scp.check_boundary` has nothing to find."""
+    return not any(bc) and cons.joint_kinematic(limits)
 
 
 def _check_boundary_direction(path: JointPath, limits, bc) -> None:

@@ -41,8 +41,8 @@ def end_headroom(path, limits, boundary, headroom: float) -> np.ndarray:
     The cells at a moving end keep their bounds ``headroom`` inside the limits
     (:class:`jointtime.scp.problem.Problem`: no uniform slow-down can take back an
     excess there).  A state nearer its limit than that (a replanning switch from a joint
-    riding its velocity or acceleration limit) must leave its ratio before the first sample points,
-    nanoseconds away in the first cells; with jerk limits the ratio can fall only at the
+    riding its velocity or acceleration limit) must leave its ratio before the first sample
+    points, very close to the end; with jerk limits the ratio can fall only at the
     rate they allow, and the first QP has no point (``docs/decisions.md``, "A boundary
     state inside the moving end's headroom").  ``boundary`` and ``path`` in the same
     units; orders 1 and 2, the limits the state fixes; shape (2,): start, end."""
@@ -75,8 +75,9 @@ def cell_margins(u: np.ndarray, headroom: float, path, limits, boundary, ramps, 
     margin = np.full(len(u) - 1, 1.0 - headroom)
     room = end_headroom(path, limits, boundary, headroom)
     reach = np.maximum(ramps, shed_distance(boundary, path_jerk, headroom))
+    moving = Boundary(*boundary).moving
     for near, end in ((u[:-1] < reach[0], 0), (u[1:] > 1.0 - reach[1], 1)):
-        if Boundary(*boundary).moving[end]:
+        if moving[end]:
             margin[near] = np.maximum(margin[near], 1.0 - room[end])
     return margin
 

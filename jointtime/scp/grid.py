@@ -207,9 +207,8 @@ FREE_STATE = 0.5
 #: :func:`plan_ends`): a controller's period (1 kHz).  Within one cell ``l`` is one quadratic
 #: in ``u`` (eq. 10), so the motion is smooth there; at a node its path jerk ``udot^3 (k' +
 #: 2 k^2)`` steps with ``k'``.  Cells of microseconds at a slow moving end step the jerk
-#: every few microseconds, and the acceleration then moves by up to 1e-2 of its limit within
-#: tens of microseconds: what positions sampled at a controller's rate, or resolved in double
-#: precision (steps of about 8 us at 1e-4 of the limit), cannot tell from a jump
+#: every few microseconds, and the acceleration then changes faster than positions sampled at
+#: a controller's rate, or resolved in double precision, can tell from a jump
 #: (``docs/decisions.md``, "A slow moving start's first cell in time").
 FIRST_CELL_TIME = 1e-3
 

@@ -39,7 +39,7 @@ import scipy.sparse as sp
 from .. import _allocator
 from ..dense import DENSE_POINTS, slows_down_exactly
 from ..qp import SOLVED, QPSolver
-from ..rows import Rows
+from ..rows import Rows, matvec
 from .failure import no_motion
 from .grid import UnitPath, to_path_units
 from .options import Boundary, Options, ScpInfo, Solution
@@ -111,8 +111,8 @@ def solve_elastic(qp: QPSolver, P, c, A, b, G, h):
     minimiser, but PIQP does not scale the cost (its ``preconditioner_scale_cost`` is
     off), and against a slack priced at ``W`` an objective of order one (the time's
     Newton model is relative) leaves its interior-point iterations crawling along the
-    slack: hundreds, past its iteration limit, where the scaled QP takes tens
-    (``docs/decisions.md``, "The elastic QP's cost in the slack's units").
+    slack, past its iteration limit (``docs/decisions.md``, "The elastic QP's cost in the
+    slack's units").
     """
     m, nx = G.shape
     Pe = sp.block_diag([P / ELASTIC_WEIGHT, sp.csr_matrix((1, 1))], format="csc")
@@ -470,7 +470,7 @@ def solve(path, limits, method: str, opts: Options, boundary, band: bool = True)
         accept(st, prob, x_qp)  # 3. accept
         if it == 0 and poor_start(st, prob, t_guess):
             warm_up(st)
-        step = float(np.abs(prob.pts.L @ (st.x - x_lin)).max(initial=0.0))
+        step = float(np.abs(matvec(prob.pts.L, st.x - x_lin)).max(initial=0.0))
         d = decide(st, opts, gate_points, step, prob.jerk)  # 5. decide (what to check)
         if st.feasible and d.settled and st.refinements < d.budget \
                 and refine(st, prob, refine_above, d.points, d.converged):
