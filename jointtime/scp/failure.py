@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 from .. import constraints as cons
@@ -101,16 +103,70 @@ def verdict_grid(path) -> int:
     return int(min(max(VERDICT_GRID, np.ceil(4.0 * path.length / rho)), VERDICT_GRID_MAX))
 
 
-def verdict_profile(path, limits, boundary):
-    """TOPP-RA's time law on ``path`` under the order-1 and -2 ``limits`` for the boundary
-    speeds ``boundary[0]``, ``boundary[2]``, on :func:`verdict_grid` points; raises
-    :class:`InfeasibleError` if it finds none.  It holds neither jerk limits nor boundary
-    accelerations: no motion that holds them too is faster, and its "no motion" proves
-    there is none."""
-    from ..baselines import toppra_profile
+class Verdict(NamedTuple):
+    """Why :func:`verdict` found no motion: ``decided`` (both discretisations agree) and the text."""
 
-    law, _ = toppra_profile(path, [lim for lim in limits if lim.order <= 2], verdict_grid(path),
-                            boundary[0], boundary[2])
+    decided: bool
+    why: str
+
+
+def verdict(path, limits, boundary):
+    """TOPP-RA's verdict on whether any motion along ``path`` meets the order-1 and -2
+    ``limits`` from and to the boundary speeds ``boundary[0]``, ``boundary[2]``; returns
+    ``(law, why)``: TOPP-RA's time law, or None and why there is none.
+
+    It holds neither jerk limits nor boundary accelerations: no motion that holds them too
+    is faster, and where TOPP-RA finds no motion there is none.  Its answer is a grid's
+    (:func:`verdict_grid` points), and near the fastest feasible boundary speeds the two
+    discretisations of its constraints disagree (:func:`jointtime.baselines.toppra_profile`):
+    "interpolation" (the limits at both ends of every interval) errs towards no motion,
+    "collocation" (at one end) towards one.  So interpolation gives the motion, and "no
+    motion" needs both: where only interpolation finds none, the grid is refined four times
+    over, up to :data:`VERDICT_GRID_MAX` points, until it finds one; if it never does, the
+    verdict is undecided (``why`` says so and gives the bracket of the fastest feasible start
+    speed where the start moves), and :func:`no_motion` does not call the problem infeasible.
+    """
+    from ..baselines import toppra_fastest_start, toppra_profile
+
+    order12 = [lim for lim in limits if lim.order <= 2]
+    sd0, sdf = float(boundary[0]), float(boundary[2])
+    n = verdict_grid(path)
+    try:
+        return toppra_profile(path, order12, n, sd0, sdf)[0], None
+    except InfeasibleError as e:
+        first = str(e)
+    try:
+        toppra_profile(path, order12, n, sd0, sdf, discretization="collocation")
+    except InfeasibleError:
+        why = f"{first} on {n} grid points, with the limits held at both ends of every interval and at one end"
+        outer = toppra_fastest_start(path, order12, n, sdf, discretization="collocation") if sd0 > 0.0 else 0.0
+        if sd0 > outer:
+            why += (f"; the start path speed {sd0:.6g} is above the fastest feasible one, about "
+                    f"{toppra_fastest_start(path, order12, n, sdf):.6g}-{outer:.6g}")
+        return None, Verdict(True, why)
+    grid = n
+    while grid < VERDICT_GRID_MAX:
+        grid = min(4 * grid, VERDICT_GRID_MAX)
+        try:
+            return toppra_profile(path, order12, grid, sd0, sdf)[0], None
+        except InfeasibleError:
+            continue
+    why = (f"TOPP-RA finds no motion with the limits held at both ends of every grid interval "
+           f"(up to {grid} points) but finds one with them held at one end ({n} points)")
+    if sd0 > 0.0:
+        inner = toppra_fastest_start(path, order12, grid, sdf)
+        outer = toppra_fastest_start(path, order12, n, sdf, discretization="collocation")
+        why += (f": the start path speed {sd0:.6g} lies within the grids' error of the fastest "
+                f"feasible one, between {inner:.6g} and {outer:.6g}")
+    return None, Verdict(False, why)
+
+
+def verdict_profile(path, limits, boundary):
+    """TOPP-RA's time law of :func:`verdict`; raises :class:`InfeasibleError` if it finds none
+    (decided or not: the callers use it as a reference duration)."""
+    law, why = verdict(path, limits, boundary)
+    if law is None:
+        raise InfeasibleError(why.why)
     return law
 
 
@@ -138,18 +194,25 @@ def no_motion(path, limits, boundary, what: str):
     """Raise the right error when the SCP finds no valid profile.
 
     The SCP's failure alone proves nothing (its rows are inner approximations
-    on a finite grid), so TOPP-RA's reachability analysis decides: if it finds
-    no motion either the problem is infeasible (:class:`InfeasibleError`); if it
-    does, our solver failed (:class:`SolverError`, naming what was tried)
-    (:func:`verdict_profile`).
+    on a finite grid), so TOPP-RA's reachability analysis decides (:func:`verdict`): if it
+    finds no motion either, under both of its discretisations, the problem is infeasible
+    (:class:`InfeasibleError`); if it finds one, our solver failed (:class:`SolverError`,
+    naming what was tried); if its discretisations disagree on every grid it tries, the
+    boundary speeds are within its grids' error of the fastest feasible ones, and that is
+    a :class:`SolverError` too, which says so.
     """
-    try:
-        verdict_profile(path, limits, boundary)
-    except InfeasibleError as e:
+    law, why = verdict(path, limits, boundary)
+    if why is not None and why.decided:
         raise InfeasibleError(
             "no velocity profile meets the limits and the boundary states (confirmed by "
-            f"TOPP-RA's reachability analysis: {e}){nearest_limits(path, limits, boundary)}; {what}"
+            f"TOPP-RA's reachability analysis: {why.why}){nearest_limits(path, limits, boundary)}; {what}"
         ) from None
+    if why is not None:
+        raise SolverError(
+            f"no valid profile found, and TOPP-RA cannot tell whether one exists: {why.why}"
+            f"{nearest_limits(path, limits, boundary)}; {what}; a slightly slower boundary state "
+            "(or a finer grid, option segments) may help"
+        )
     raise SolverError(
         f"no valid profile found although TOPP-RA finds a motion for the boundary speeds: {what}; "
         "a finer grid (option segments) or a smaller boundary acceleration may help"
