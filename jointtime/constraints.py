@@ -113,6 +113,12 @@ class Coefficients:
         return _is_row(self.lo) and _is_row(self.hi) and bool(np.array_equal(self.lo[:1], -self.hi[:1]))
 
     @cached_property
+    def same_sides(self) -> bool:
+        """``up`` and ``down`` are one row broadcast over the points, the same bit for bit
+        (``lo = -hi`` and ``c = 0``: the joint limits' boxes)."""
+        return _is_row(self.up) and _is_row(self.down) and bool(np.array_equal(self.up[:1], self.down[:1]))
+
+    @cached_property
     def speed_ratio(self) -> np.ndarray:
         """Order 1 with ``c = 0`` and ``lo = -hi``: ``max_j |a_j| / hi_j`` per point, so that the
         worst ratio at speed ``udot`` is ``udot`` times it (no (P, m) pass per profile: the
@@ -612,57 +618,60 @@ def _rows_order2(pts: Points, cf: Coefficients, lin: "Linearisation", slack=None
     limit, such as a first guess, is linearised at the speed it has).  Where
     ``k`` is pinned ``J = |g|`` makes the row exact.  ``slack`` (a scalar or one
     value per component) replaces ``|g|`` as the paper's initial ``J^0``.
+
+    Rows come at the entries that can give one (a point whose ``l`` or ``k`` is free, a
+    component that depends on ``udot``, a finite bound, ``J > 0``): those of sign +1
+    first, then those of -1, each in the order of their points and components.  Every
+    entry is computed on the (points, components) arrays as they are, the dropped ones
+    too; where the two shifted bounds are the same row (:attr:`Coefficients.same_sides`:
+    the joint limits' boxes) their terms are computed once for both signs.
     """
     P, m = cf.a.shape
     if slack is not None:
         slack = np.broadcast_to(np.asarray(slack, dtype=float), (2, P, m))
-    with np.errstate(over="ignore"):
+    sides = ((1.0, cf.up), (-1.0, cf.down))
+    same = cf.same_sides
+    col = lambda x: x[:, None]  # noqa: E731  (a per-point array against the components)
+    out = ([[], [], [], []], [[], [], [], []])  # per sign: point, beta, h and score of each chunk
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         cap_scale, speed2 = np.exp(-2.0 * lin.l), np.exp(2.0 * lin.l)
-    floor_scale = np.exp(-2.0 * pts.l_cap)
-    free, pinned, lc2 = pts.free, pts.pinned, 2.0 * pts.lc
-    # at most one row per entry and sign: the rows of sign +1 fill the first half, those
-    # of -1 the second (moved down behind them at the end); untouched pages cost no memory
-    n = P * m
-    point = np.empty(2 * n, np.int32)
-    beta, h, score = np.empty(2 * n), np.empty(2 * n), np.empty(2 * n)
-    end = [0, n]
-    # in chunks of points, and only at the entries that can give a row (a point whose l
-    # or k is free, a component that depends on udot): a (2, P, m) array of a refined
-    # 10,000-waypoint path is 10 MB; every entry is computed as on the whole arrays
-    for start in range(0, P, _CHUNK):
-        chunk = slice(start, start + _CHUNK)
-        a, b = cf.a[chunk], cf.b[chunk]
-        p, j = np.nonzero(free[chunk, None] & ((np.abs(a) + np.abs(b)) > _TINY))
-        a, b = a[p, j], b[p, j]
-        p += start
-        margin = pts.margin[p]
-        g = b + a * lin.k[p]
-        g0 = b + a * pts.kc[p]  # g = a (K x) + g0
-        with np.errstate(over="ignore", invalid="ignore"):
-            value = g * speed2[p]
-        for i, (sign, bound) in enumerate(((1.0, cf.up), (-1.0, cf.down))):
-            bound = bound[0][j] if _is_row(bound) else bound[p, j]  # (the joint limits: one row)
-            with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-                bounds = bound * margin
-                cap = bounds * cap_scale[p]  # (inf * 0: an unbounded component, dropped below)
-                floor = bounds * floor_scale[p]
-                J = np.minimum(sign * g, cap) if slack is None else slack[i][p, j]
-                J = np.where(pinned[p], np.abs(g), np.maximum(J, floor))
-                keep = np.isfinite(bounds) & (J > 0)
-                bounds, J, pk = bounds[keep], J[keep], p[keep]
-                rows = slice(end[i], end[i] + len(J))
-                end[i] += len(J)
-                point[rows] = pk
-                beta[rows] = sign * a[keep] / J
-                h[rows] = 1.0 + np.log(bounds / J) - lc2[pk] - sign * g0[keep] / J
-                score[rows] = (value[keep] if sign > 0 else -value[keep]) / bound[keep]
-    n_up, n_down = end[0], end[1] - n
-    if n_up < n:
-        for x in (point, beta, h, score):
-            x[n_up:n_up + n_down] = x[n:end[1]]
-    rows = slice(0, n_up + n_down)
-    alpha = np.full(n_up + n_down, 2.0, np.float32)
-    return Rows(point[rows], alpha, beta[rows], h[rows], score[rows])
+        floor_scale = np.exp(-2.0 * pts.l_cap)
+        lc2 = 2.0 * pts.lc
+        # in chunks of points: the (P, m) temporaries of a refined 10,000-waypoint path
+        # would be 10 MB each
+        for start in range(0, P, _CHUNK):
+            chunk = slice(start, start + _CHUNK)
+            a, b = cf.a[chunk], cf.b[chunk]
+            n = len(a)
+            rows = col(pts.free[chunk]) & ((np.abs(a) + np.abs(b)) > _TINY)
+            margin, pinned = col(pts.margin[chunk]), col(pts.pinned[chunk])
+            g = b + a * col(lin.k[chunk])
+            g0 = b + a * col(pts.kc[chunk])  # g = a (K x) + g0
+            value = g * col(speed2[chunk])
+            abs_g = np.abs(g)
+            point = np.repeat(np.arange(start, start + n, dtype=np.int32), m)
+            for i, (sign, side) in enumerate(sides):
+                if i == 0 or not same:
+                    bound = side[:1] if _is_row(side) else side[chunk]  # (the joint limits: one row)
+                    bounds = bound * margin
+                    cap = bounds * col(cap_scale[chunk])  # (inf * 0: an unbounded component, dropped)
+                    floor = bounds * col(floor_scale[chunk])
+                    finite = rows & np.isfinite(bounds)
+                s_g, s_a, s_g0, s_value = (g, a, g0, value) if sign > 0 else (-g, -a, -g0, -value)
+                J = np.minimum(s_g, cap) if slack is None else slack[i][chunk]
+                J = np.where(pinned, abs_g, np.maximum(J, floor))
+                keep = (finite & (J > 0)).ravel()
+                take = np.ravel if keep.all() else (lambda x: x.ravel()[keep])  # noqa: E731  (usually all)
+                for f, x in zip(out[i], (point, s_a / J, 1.0 + np.log(bounds / J) - col(lc2[chunk]) - s_g0 / J,
+                                         s_value / bound)):
+                    f.append(take(x))
+    if P == 0:
+        return Rows(np.zeros(0, np.int32), np.zeros(0, np.float32), np.zeros(0), np.zeros(0), np.zeros(0))
+    fields = []
+    for up, down in zip(*out):  # (field by field, each field's chunks let go once joined)
+        fields.append(np.concatenate(up + down))
+        up.clear(), down.clear()
+    return Rows(fields[0], np.full(len(fields[0]), 2.0, np.float32), *fields[1:])
 
 
 #: Largest share of the room an order-3 limit leaves for ``F`` at the iterate's speed

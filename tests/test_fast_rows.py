@@ -1,0 +1,92 @@
+"""The SCP's per-iteration passes against plain reference implementations written here: the
+order-2 rows of eq. (30), bit for bit, on joint-limit boxes and on bounds of every other kind."""
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from jointtime import constraints as cons
+
+
+def _reference_rows_order2(pts, cf, lin, slack=None):
+    """Eq. (30) entry by entry: per point, component and sign one row (sign +1 first, then -1,
+    each in point-major order), where the point is free, the component depends on ``udot``,
+    the bound is finite and ``J > 0``."""
+    P, m = cf.a.shape
+    up, down = np.broadcast_to(cf.up, (P, m)), np.broadcast_to(cf.down, (P, m))
+    out = {1.0: [], -1.0: []}
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        for sign, side in ((1.0, up), (-1.0, down)):
+            for p in range(P):
+                if not pts.free[p]:
+                    continue
+                l, k = lin.l[p], lin.k[p]
+                for j in range(m):
+                    a, b = cf.a[p, j], cf.b[p, j]
+                    if not abs(a) + abs(b) > cons._TINY:
+                        continue
+                    g, g0 = b + a * k, b + a * pts.kc[p]
+                    value = g * np.exp(2.0 * l)
+                    bounds = side[p, j] * pts.margin[p]
+                    cap = bounds * np.exp(-2.0 * l)
+                    floor = bounds * np.exp(-2.0 * pts.l_cap[p])
+                    J = min(sign * g, cap) if slack is None else np.broadcast_to(slack, (2, P, m))[0 if sign > 0 else 1, p, j]
+                    J = abs(g) if pts.pinned[p] else max(J, floor)
+                    if not (np.isfinite(bounds) and J > 0):
+                        continue
+                    out[sign].append((p, sign * a / J, 1.0 + np.log(bounds / J) - 2.0 * pts.lc[p] - sign * g0 / J,
+                                      sign * value / side[p, j]))
+    rows = out[1.0] + out[-1.0]
+    return [np.array([r[i] for r in rows], dtype=float) for i in range(4)]
+
+
+def _problem(rng, P, m, kind):
+    """Points and coefficients of one limit: ``kind`` "box" (lo = -hi, c = 0, one row over the
+    points), "asymmetric" (one row, lo != -hi), "torque" (a value at rest, per-point bounds)."""
+    a = rng.normal(size=(P, m))
+    b = rng.normal(size=(P, m))
+    a[rng.random((P, m)) < 0.1] = 0.0  # components that do not depend on udot at some points
+    b[a == 0.0] = 0.0
+    hi = rng.uniform(1.0, 5.0, m)
+    if kind == "box":
+        hi[-1] = np.inf  # an unbounded component
+        lo, hi, c = cons._box(hi, P) + (cons._zeros((P, m)),)
+    elif kind == "asymmetric":
+        lo, hi, c = cons._rows_of(-0.5 * hi, P), cons._rows_of(hi, P), cons._zeros((P, m))
+    else:
+        c = rng.uniform(-0.5, 0.5, (P, m))
+        lo, hi = -hi * rng.uniform(1.0, 2.0, (P, m)), hi * rng.uniform(1.0, 2.0, (P, m))
+    cf = cons.Coefficients(a, b, c, lo, hi)
+    pinned = rng.random(P) < 0.2
+    pts = SimpleNamespace(free=~pinned | (rng.random(P) < 0.5), pinned=pinned, margin=rng.uniform(0.98, 1.0, P),
+                          kc=rng.normal(size=P), lc=rng.normal(size=P), l_cap=rng.uniform(1.0, 2.0, P))
+    lin = cons.Linearisation(rng.normal(size=P), rng.normal(size=P), np.zeros(P), np.zeros(P))
+    return pts, cf, lin
+
+
+@pytest.mark.parametrize("kind", ["box", "asymmetric", "torque"])
+@pytest.mark.parametrize("slack", [None, 0.5, "per component"])
+@pytest.mark.parametrize("chunk", [None, 7])
+def test_order2_rows_are_eq30_bit_for_bit(kind, slack, chunk, monkeypatch):
+    rng = np.random.default_rng([11, len(kind), chunk or 0])
+    P, m = 40, 5
+    pts, cf, lin = _problem(rng, P, m, kind)
+    if slack == "per component":
+        slack = rng.uniform(0.1, 2.0, m)
+    if chunk:
+        monkeypatch.setattr(cons, "_CHUNK", chunk)
+    assert cf.same_sides == (kind == "box")
+    rows = cons._rows_order2(pts, cf, lin, slack)
+    point, beta, h, score = _reference_rows_order2(pts, cf, lin, slack)
+    assert len(rows) == len(point) > 0
+    assert rows.point.dtype.kind == "i" and np.array_equal(rows.point, point.astype(int))
+    assert np.array_equal(rows.alpha, np.full(len(point), 2.0))
+    for got, want in ((rows.beta, beta), (rows.h, h), (rows.score, score)):
+        assert got.dtype == np.float64 and got.tobytes() == want.tobytes()
+
+
+def test_order2_rows_of_no_points():
+    pts, cf, lin = _problem(np.random.default_rng(2), 0, 3, "box")
+    rows = cons._rows_order2(pts, cf, lin)
+    assert len(rows) == 0 and rows.beta.shape == (0,)
