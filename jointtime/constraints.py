@@ -105,18 +105,18 @@ class Coefficients:
     @cached_property
     def c_zero(self) -> bool:
         """No value at rest (``c = 0``): everything but gravity torque."""
-        return not np.any(self.c[:1] if _is_row(self.c) else self.c)
+        return not (self.c[:1] if _is_row(self.c) else self.c).any()
 
     @cached_property
     def symmetric(self) -> bool:
         """``lo = -hi``, one row broadcast over the points (the joint limits' boxes)."""
-        return _is_row(self.lo) and _is_row(self.hi) and bool(np.array_equal(self.lo[:1], -self.hi[:1]))
+        return _is_row(self.lo) and _is_row(self.hi) and bool((self.lo[:1] == -self.hi[:1]).all())
 
     @cached_property
     def same_sides(self) -> bool:
         """``up`` and ``down`` are one row broadcast over the points, the same bit for bit
         (``lo = -hi`` and ``c = 0``: the joint limits' boxes)."""
-        return _is_row(self.up) and _is_row(self.down) and bool(np.array_equal(self.up[:1], self.down[:1]))
+        return _is_row(self.up) and _is_row(self.down) and self.up[:1].tobytes() == self.down[:1].tobytes()
 
     @cached_property
     def speed_ratio(self) -> np.ndarray:
@@ -174,16 +174,33 @@ def _concat(arrays: Sequence[np.ndarray]) -> np.ndarray:
 def _rowwise(op, x: np.ndarray, y: np.ndarray) -> np.ndarray:
     """``op(x, y)``, computed once per component when both are one row broadcast over the points."""
     if _is_row(x) and _is_row(y) and x.shape == y.shape:
-        return _rows_of(op(x[:1], y[:1]), len(x))
+        return _of_rows(op, len(x), _row_key(x), _row_key(y))
     return op(x, y)
+
+
+def _inverse(x: np.ndarray) -> np.ndarray:
+    with np.errstate(divide="ignore"):
+        return 1.0 / x
 
 
 def _reciprocal(x: np.ndarray) -> np.ndarray:
     """``1 / x``, computed once per component when ``x`` is one row broadcast over the points."""
-    with np.errstate(divide="ignore"):
-        if _is_row(x):
-            return _rows_of(1.0 / x[:1], len(x))
-        return 1.0 / x
+    if _is_row(x):
+        return _of_rows(_inverse, len(x), _row_key(x))
+    return _inverse(x)
+
+
+def _row_key(x: np.ndarray) -> tuple:
+    """One row broadcast over the points, as a key of :func:`_of_rows`: its type and bytes."""
+    return x.dtype.str, x[:1].tobytes()
+
+
+@functools.lru_cache(maxsize=256)
+def _of_rows(op, P: int, *rows: tuple) -> np.ndarray:
+    """``op`` of rows broadcast over the points (given by :func:`_row_key`), as such a row over
+    ``P`` points.  Kept: every limit's coefficients at a new set of points (the SCP's after each
+    refinement, every dense check's) ask for the same box's shifted bounds and reciprocals."""
+    return _rows_of(op(*(np.frombuffer(b, dtype=d)[None, :] for d, b in rows)), P)
 
 
 class Limit(Protocol):
@@ -436,7 +453,11 @@ class Order1:
     def speed_cap(cf: Coefficients) -> np.ndarray:
         """``log`` of the largest ``udot`` the limit allows at each point (eq. 20); +inf if none."""
         with np.errstate(divide="ignore", invalid="ignore"):
-            s = np.where(cf.a > _TINY, cf.up / cf.a, np.where(cf.a < -_TINY, cf.down / -cf.a, np.inf))
+            if cf.same_sides:  # up = down: both ``up / a`` and ``down / -a`` are ``up / |a|``
+                abs_a = np.abs(cf.a)
+                s = np.where(abs_a > _TINY, cf.up / abs_a, np.inf)
+            else:
+                s = np.where(cf.a > _TINY, cf.up / cf.a, np.where(cf.a < -_TINY, cf.down / -cf.a, np.inf))
         return _log_cap(row_min(s))
 
     rate_cap = None  # no path derivative is bounded from rest

@@ -90,3 +90,43 @@ def test_order2_rows_of_no_points():
     pts, cf, lin = _problem(np.random.default_rng(2), 0, 3, "box")
     rows = cons._rows_order2(pts, cf, lin)
     assert len(rows) == 0 and rows.beta.shape == (0,)
+
+
+def _full(x, shape):
+    return np.array(np.broadcast_to(x, shape))
+
+
+@pytest.mark.parametrize("kind", ["box", "asymmetric", "torque"])
+def test_shifted_bounds_and_reciprocals_bit_for_bit(kind):
+    """The kept one-row shifted bounds and reciprocals are those of numpy's operators on the full
+    (points, components) arrays, for a fresh set of coefficients of the same box too."""
+    for P in (30, 9, 30):
+        _, cf, _ = _problem(np.random.default_rng([8, len(kind)]), P, 4, kind)
+        lo, hi, c = (_full(getattr(cf, f), cf.a.shape) for f in ("lo", "hi", "c"))
+        with np.errstate(divide="ignore"):
+            want = {"up": hi - c, "down": c - lo, "inv_hi": 1.0 / hi, "inv_lo": 1.0 / lo,
+                    "inv_up": 1.0 / (hi - c), "neg_inv_down": -(1.0 / (c - lo))}
+        sc = cf.scales
+        got = {"up": cf.up, "down": cf.down, "inv_hi": sc.inv_hi, "inv_lo": sc.inv_lo, "inv_up": sc.inv_up,
+               "neg_inv_down": sc.neg_inv_down}
+        for name, x in got.items():
+            assert x.shape == cf.a.shape and _full(x, x.shape).tobytes() == want[name].tobytes(), name
+            assert kind == "torque" or not x.flags.writeable  # (a row over the points: shared)
+        assert cf.c_zero == (not c.any()) == (kind != "torque")
+        assert cf.symmetric == (kind == "box") == cf.same_sides
+        assert sc.c_zero == cf.c_zero
+
+
+@pytest.mark.parametrize("kind", ["box", "asymmetric", "torque"])
+def test_order1_speed_cap_bit_for_bit(kind):
+    _, cf, _ = _problem(np.random.default_rng([5, len(kind)]), 30, 4, kind)
+    P, m = cf.a.shape
+    up, down = _full(cf.up, (P, m)), _full(cf.down, (P, m))
+    want = np.full(P, np.inf)
+    with np.errstate(divide="ignore"):
+        for p in range(P):  # eq. (20) entry by entry: the bound on the side a_j points to
+            caps = [up[p, j] / cf.a[p, j] if cf.a[p, j] > cons._TINY else down[p, j] / -cf.a[p, j]
+                    for j in range(m) if abs(cf.a[p, j]) > cons._TINY]
+            if caps:
+                want[p] = np.log(max(min(caps), 0.0))
+    assert cons.Order1.speed_cap(cf).tobytes() == want.tobytes()
