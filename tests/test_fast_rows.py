@@ -130,3 +130,64 @@ def test_order1_speed_cap_bit_for_bit(kind):
             if caps:
                 want[p] = np.log(max(min(caps), 0.0))
     assert cons.Order1.speed_cap(cf).tobytes() == want.tobytes()
+
+
+@pytest.mark.parametrize("jerk", [False, True])
+def test_point_ratios_are_the_joint_ratios_at_the_points(jerk):
+    """Problem.point_ratios: the worst joint velocity, acceleration (and jerk) ratio at each
+    sample point, against the joint motion from the unit path's own derivatives, and bit for bit
+    the largest of the limits' own ratios (``constraints.ratios``) at the points."""
+    import jointtime
+    from jointtime.scp import Options, Problem, UnitPath
+
+    robot = jointtime.load_robot("panda")
+    rng = np.random.default_rng(12)
+    unit = UnitPath(jointtime.JointPath.from_waypoints(robot.random_waypoints(4, rng)))
+    v, acc, j = robot.limits.velocity, robot.limits.acceleration, 0.1 * np.array([7500.0, 3750.0, 5000.0, 6250.0,
+                                                                                7500.0, 10000.0, 10000.0])
+    limits = jointtime.Limits(v, acc, jerk=j if jerk else None)
+    prob = Problem(unit, limits.constraints, "continuous", Options(), (0.0, 0.0, 0.0, 0.0))
+    x0 = prob.initial_x()
+    u = prob.pts.u
+    d1, d2, d3 = unit(u, 1), unit(u, 2), unit(u, 3)
+    for _ in range(3):
+        x = x0 + rng.normal(scale=0.1, size=x0.size)
+        got = prob.point_ratios(x)
+        l, k, kd = prob.lk(x)
+        sd = np.exp(l)
+        sdd = k * sd**2
+        sddd = sd**3 * (kd + 2.0 * k**2)
+        want = np.maximum(np.abs(d1 * sd[:, None]) / v, np.abs(d1 * sdd[:, None] + d2 * (sd**2)[:, None]) / acc)
+        if jerk:
+            want = np.maximum(want, np.abs(d1 * sddd[:, None] + 3.0 * d2 * (sd * sdd)[:, None]
+                                           + d3 * (sd**3)[:, None]) / j)
+        np.testing.assert_allclose(got, want.max(axis=1), rtol=1e-12, atol=0)
+        per_limit = [cons.row_max(cons.ratios(lim.order, cf, sd, sdd, shifted=True, sddd=sddd if jerk else None))
+                     for lim, cf in zip(prob.limits, prob.pts.coeffs)]
+        assert got.tobytes() == np.max(per_limit, axis=0).tobytes()
+
+
+@pytest.mark.parametrize("jerk", [False, True])
+def test_recorded_times_are_those_of_the_accepted_iterates(jerk, monkeypatch):
+    """The SCP records each accepted iterate's traversal time (the line search's, reused) and
+    objective: bit for bit ``Problem.time`` and ``Problem.objective_value`` of that iterate."""
+    import jointtime
+    from jointtime.scp import loop
+
+    robot = jointtime.load_robot("panda")
+    rng = np.random.default_rng(4)
+    path = jointtime.JointPath.from_waypoints(robot.random_waypoints(5, rng))
+    limits = jointtime.Limits(robot.limits.velocity, robot.limits.acceleration,
+                              jerk=0.1 * np.array([7500.0, 3750.0, 5000.0, 6250.0, 7500.0, 10000.0, 10000.0])
+                              if jerk else None)
+    plain, seen = loop.accept, []
+
+    def accept(st, prob, x_qp):
+        plain(st, prob, x_qp)
+        assert st.durations[-1] == prob.time(st.x)
+        assert st.history[-1] == prob.objective_value(st.x, st.phase)
+        seen.append(st.phase)
+
+    monkeypatch.setattr(loop, "accept", accept)
+    jointtime.retime(path, limits)
+    assert len(seen) >= 2 and "time" in seen

@@ -218,11 +218,13 @@ def accept(st: State, prob: Problem, x_qp: np.ndarray) -> None:
     and back towards a feasible iterate if the step left the limits at the points."""
     x_new = x_qp
     alpha = 1.0
+    timed = None  # (x, its traversal time) of the line search's last trial
     if st.feasible and st.phase == "time":
-        T_old = prob.time(st.x)
+        T_old = st.durations[-1]  # (st.x is the iterate accepted last)
         for alpha in (1.0, 0.5, 0.25, 0.125, 0.0):
             x_new = st.x + alpha * (x_qp - st.x)
-            if prob.time(x_new) <= T_old:
+            timed = x_new, prob.time(x_new)
+            if timed[1] <= T_old:
                 break
     refused = alpha == 0.0 and not np.array_equal(x_qp, st.x)
     feasible = not st.elastic and prob.ratio_at_points(x_new) <= 1 + 1e-6
@@ -243,8 +245,9 @@ def accept(st: State, prob: Problem, x_qp: np.ndarray) -> None:
     # after a zero step, is the tight one
     st.rejected = st.rejected + 1 if refused else 0
     st.x = x_new
-    st.history.append(prob.objective_value(x_new, st.phase))
-    st.durations.append(prob.time(x_new))
+    T_new = timed[1] if timed is not None and timed[0] is x_new else prob.time(x_new)
+    st.history.append(T_new if st.phase == "time" else prob.objective_value(x_new, st.phase))
+    st.durations.append(T_new)
     st.phases.append(st.phase)
     st.feasible = feasible
     st.refined = False
@@ -258,7 +261,7 @@ def poor_start(st: State, prob: Problem, t_guess: float) -> bool:
     below the optimum, where the time objective's Newton model (trusted to
     about one e-fold per step) would crawl back up.
     """
-    return st.phase == "time" and prob.time(st.x) > np.e * t_guess
+    return st.phase == "time" and st.durations[-1] > np.e * t_guess  # (the time of st.x, accepted last)
 
 
 def checked(st: State, prob: Problem, points: int, zoom: bool = True) -> CellCheck:

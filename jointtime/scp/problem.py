@@ -193,13 +193,19 @@ class Problem:
 
     def point_ratios(self, x) -> np.ndarray:
         """Worst limit ratio (shifted bounds) at each sample point for the unknowns ``x``."""
-        l, k, kd = self.lk(x)
+        p = self.pts
+        l, k = matvec(p.L, x) + p.lc, matvec(p.K, x) + p.kc  # (k' only for the path jerk)
         # (a QP solution far out, before the line search, can overflow: its ratios are inf)
         with np.errstate(over="ignore", invalid="ignore"):
             sd = np.exp(l)
-            sddd = sd**3 * (kd + 2.0 * k**2) if self.jerk else None  # d^3u/dt^3 = udot^3 (k' + 2 k^2)
-            return np.max([cons.row_max(cons.ratios(lim.order, cf, sd, k * sd**2, shifted=True, sddd=sddd))
-                           for lim, cf in zip(self.limits, self.pts.coeffs)], axis=0)
+            sdd = k * sd**2
+            # d^3u/dt^3 = udot^3 (k' + 2 k^2)
+            sddd = sd**3 * ((matvec(p.D, x) + p.dc) + 2.0 * k**2) if self.jerk else None
+            worst = None
+            for lim, cf in zip(self.limits, p.coeffs):
+                r = cons.row_max(cons.ratios(lim.order, cf, sd, sdd, shifted=True, sddd=sddd))
+                worst = r if worst is None else np.maximum(worst, r)
+            return worst
 
     def ratio_at_points(self, x) -> float:
         return float(self.point_ratios(x).max())
