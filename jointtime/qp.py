@@ -75,10 +75,13 @@ class QPSolver:
         # row maxima straight from the CSR arrays (scipy's max(axis=1) and a diagonal
         # product cost more than the QP's own set-up at 100 grid nodes)
         nnz = np.diff(M.indptr)
-        norm = np.zeros(M.shape[0])
         has = nnz > 0
-        if has.any():
-            norm[has] = np.maximum.reduceat(np.abs(M.data), M.indptr[:-1][has])
+        if has.all():  # (the SCP's rows: every one has an unknown)
+            norm = np.maximum.reduceat(np.abs(M.data), M.indptr[:-1])
+        else:
+            norm = np.zeros(M.shape[0])
+            if has.any():
+                norm[has] = np.maximum.reduceat(np.abs(M.data), M.indptr[:-1][has])
         norm[norm == 0] = 1.0
         scale = np.repeat(1.0 / norm, nnz)
         M = csr(M.data * scale, M.indices, M.indptr, M.shape)
@@ -93,7 +96,7 @@ class QPSolver:
         else:
             A_in, b_in = A, b
             A, b = self._normalise_rows(A, np.asarray(b, dtype=float))
-            A = sp.csc_matrix(A)
+            A = to_csc(A)
             A.sort_indices()
             self._equalities = (A_in, b_in, A, b)
         G, h = self._normalise_rows(G, np.asarray(h, dtype=float))

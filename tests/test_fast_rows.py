@@ -191,3 +191,28 @@ def test_recorded_times_are_those_of_the_accepted_iterates(jerk, monkeypatch):
     monkeypatch.setattr(loop, "accept", accept)
     jointtime.retime(path, limits)
     assert len(seen) >= 2 and "time" in seen
+
+
+@pytest.mark.parametrize("empty_rows", [False, True])
+def test_qp_rows_normalised_as_scipy_scales_them(empty_rows):
+    """QPSolver._normalise_rows: each row times the reciprocal of its largest magnitude (scipy's
+    own row maxima, bit for bit), an empty row left as it is."""
+    import scipy.sparse as sp
+
+    from jointtime.qp import QPSolver
+
+    rng = np.random.default_rng([9, empty_rows])
+    M = sp.random(60, 25, 0.15, format="csr", random_state=rng) * 1e3
+    M = sp.csr_matrix(M + sp.csr_matrix((np.ones(60), (np.arange(60), np.arange(60) % 25)), shape=(60, 25)))
+    # (every row has an entry ...)
+    if empty_rows:
+        M = sp.csr_matrix(sp.diags((np.arange(60) % 7 != 0).astype(float)) @ M)  # (... or not)
+        M.eliminate_zeros()
+    assert (np.diff(M.indptr) == 0).any() == empty_rows
+    rhs = rng.normal(size=60)
+    norm = np.asarray(abs(M).max(axis=1).todense()).ravel()
+    norm[norm == 0] = 1.0
+    want = M.toarray() * (1.0 / norm)[:, None]
+    got, got_rhs = QPSolver._normalise_rows(M, rhs)  # (shares M's index arrays: after scipy's own)
+    assert got.toarray().tobytes() == want.tobytes()
+    assert got_rhs.tobytes() == (rhs / norm).tobytes()
