@@ -371,10 +371,10 @@ class Rows:
         for r in _row_blocks(len(self)):
             p = self.point[r]
             out = v[r]
-            np.multiply(self.alpha[r], Lx[p], out=out)
-            out += self.beta[r] * Kx[p]
+            np.multiply(self.alpha[r], Lx.take(p), out=out)
+            out += self.beta[r] * Kx.take(p)
             if Dx is not None:
-                out += self.gamma[r] * Dx[p]
+                out += self.gamma[r] * Dx.take(p)
         return v
 
     def redundant(self, pts: Points, reach: float = 1e6) -> np.ndarray:
@@ -388,9 +388,9 @@ class Rows:
         out = np.empty(len(self), bool)
         for r in _row_blocks(len(self)):
             p = self.point[r]
-            norm = np.abs(self.alpha[r]) * nl[p] + np.abs(self.beta[r]) * nk[p]
+            norm = np.abs(self.alpha[r]) * nl.take(p) + np.abs(self.beta[r]) * nk.take(p)
             if self.gamma is not None:
-                norm += np.abs(self.gamma[r]) * nd[p]
+                norm += np.abs(self.gamma[r]) * nd.take(p)
             with np.errstate(invalid="ignore"):
                 np.greater(self.h[r], reach * norm, out=out[r])
         return out
@@ -399,9 +399,11 @@ class Rows:
         """CSR matrix of the rows ``select`` (index or boolean mask)."""
         cols, Lv, Kv, Dv, nnz = pts.pattern
         p = self.point[select]
-        data = self.alpha[select][:, None] * Lv[p] + self.beta[select][:, None] * Kv[p]
+        # (``take``: numpy's fancy indexing gathers rows of a few entries several times slower)
+        data = self.alpha[select][:, None] * Lv.take(p, axis=0) + self.beta[select][:, None] * Kv.take(p, axis=0)
         if self.gamma is not None:
-            data += self.gamma[select][:, None] * Dv[p]
-        valid = np.arange(cols.shape[1])[None, :] < nnz[p][:, None]
-        indptr = np.concatenate(([0], np.cumsum(nnz[p]))).astype(np.int32)
-        return csr(data[valid], cols[p][valid], indptr, (len(p), nx))
+            data += self.gamma[select][:, None] * Dv.take(p, axis=0)
+        nnz_p = nnz.take(p)
+        valid = np.arange(cols.shape[1])[None, :] < nnz_p[:, None]
+        indptr = np.concatenate(([0], np.cumsum(nnz_p))).astype(np.int32)
+        return csr(data[valid], cols.take(p, axis=0)[valid], indptr, (len(p), nx))

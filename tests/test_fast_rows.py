@@ -216,3 +216,40 @@ def test_qp_rows_normalised_as_scipy_scales_them(empty_rows):
     got, got_rhs = QPSolver._normalise_rows(M, rhs)  # (shares M's index arrays: after scipy's own)
     assert got.toarray().tobytes() == want.tobytes()
     assert got_rhs.tobytes() == (rhs / norm).tobytes()
+
+
+@pytest.mark.parametrize("jerk", [False, True])
+def test_row_matrix_values_and_redundant_rows_from_the_dense_maps(jerk):
+    """Rows.matrix, Rows.values and Rows.redundant against the rows written out from the dense
+    maps: row i is ``alpha_i L[p_i] + beta_i K[p_i] + gamma_i D[p_i]``, the matrix holds every
+    column of the point's maps, ``values`` is its product with x, and a row is redundant where its
+    bound exceeds 1e6 times its 1-norm."""
+    import jointtime
+    from jointtime.rows import Rows
+    from jointtime.scp import Options, Problem, UnitPath
+
+    robot = jointtime.load_robot("panda")
+    rng = np.random.default_rng(7)
+    unit = UnitPath(jointtime.JointPath.from_waypoints(robot.random_waypoints(3, rng)))
+    limits = jointtime.Limits(robot.limits.velocity, robot.limits.acceleration,
+                              jerk=np.full(7, 500.0) if jerk else None)
+    prob = Problem(unit, limits.constraints, "continuous", Options(), (0.0, 0.0, 0.0, 0.0))
+    pts, nx = prob.pts, prob.param.nx
+    n = 3000
+    point = rng.integers(0, len(pts), n).astype(np.int32)
+    alpha = rng.integers(0, 4, n).astype(np.float32)
+    rows = Rows(point, alpha, rng.normal(size=n), np.where(rng.random(n) < 0.1, 1e12, rng.normal(size=n)),
+                rng.random(n).astype(np.float32), rng.normal(size=n) if jerk else None)
+    L, K, D = (M.toarray() for M in (pts.L, pts.K, pts.D))
+    gamma = rows.gamma if jerk else np.zeros(n)
+    dense = alpha[:, None] * L[point] + rows.beta[:, None] * K[point] + gamma[:, None] * D[point]
+    select = rng.random(n) < 0.4
+    G = rows.matrix(pts, select, nx)
+    assert np.array_equal(G.toarray(), dense[select])
+    union = (L != 0) | (K != 0) | (D != 0)
+    assert np.array_equal(np.diff(G.indptr), union[point[select]].sum(axis=1))
+    x = rng.normal(size=nx)
+    np.testing.assert_allclose(rows.values(pts, x), dense @ x, rtol=1e-12, atol=1e-12)
+    norm = np.abs(alpha) * np.abs(L).sum(axis=1)[point] + np.abs(rows.beta) * np.abs(K).sum(axis=1)[point] \
+        + np.abs(gamma) * np.abs(D).sum(axis=1)[point]
+    assert np.array_equal(rows.redundant(pts), rows.h > 1e6 * norm)
