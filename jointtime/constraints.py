@@ -652,7 +652,6 @@ def _rows_order2(pts: Points, cf: Coefficients, lin: "Linearisation", slack=None
         slack = np.broadcast_to(np.asarray(slack, dtype=float), (2, P, m))
     sides = ((1.0, cf.up), (-1.0, cf.down))
     same = cf.same_sides
-    col = lambda x: x[:, None]  # noqa: E731  (a per-point array against the components)
     out = ([[], [], [], []], [[], [], [], []])  # per sign: point, beta, h and score of each chunk
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         cap_scale, speed2 = np.exp(-2.0 * lin.l), np.exp(2.0 * lin.l)
@@ -664,28 +663,28 @@ def _rows_order2(pts: Points, cf: Coefficients, lin: "Linearisation", slack=None
             chunk = slice(start, start + _CHUNK)
             a, b = cf.a[chunk], cf.b[chunk]
             n = len(a)
-            rows = col(pts.free[chunk]) & ((np.abs(a) + np.abs(b)) > _TINY)
-            margin, pinned = col(pts.margin[chunk]), col(pts.pinned[chunk])
-            g = b + a * col(lin.k[chunk])
-            g0 = b + a * col(pts.kc[chunk])  # g = a (K x) + g0
-            value = g * col(speed2[chunk])
+            rows = pts.free[chunk][:, None] & ((np.abs(a) + np.abs(b)) > _TINY)
+            margin, pinned = pts.margin[chunk][:, None], pts.pinned[chunk][:, None]
+            g = b + a * lin.k[chunk][:, None]
+            g0 = b + a * pts.kc[chunk][:, None]  # g = a (K x) + g0
+            value = g * speed2[chunk][:, None]
             abs_g = np.abs(g)
             point = np.repeat(np.arange(start, start + n, dtype=np.int32), m)
             for i, (sign, side) in enumerate(sides):
                 if i == 0 or not same:
                     bound = side[:1] if _is_row(side) else side[chunk]  # (the joint limits: one row)
                     bounds = bound * margin
-                    cap = bounds * col(cap_scale[chunk])  # (inf * 0: an unbounded component, dropped)
-                    floor = bounds * col(floor_scale[chunk])
+                    cap = bounds * cap_scale[chunk][:, None]  # (inf * 0: an unbounded component, dropped)
+                    floor = bounds * floor_scale[chunk][:, None]
                     finite = rows & np.isfinite(bounds)
                 s_g, s_a, s_g0, s_value = (g, a, g0, value) if sign > 0 else (-g, -a, -g0, -value)
                 J = np.minimum(s_g, cap) if slack is None else slack[i][chunk]
                 J = np.where(pinned, abs_g, np.maximum(J, floor))
                 keep = (finite & (J > 0)).ravel()
-                take = np.ravel if keep.all() else (lambda x: x.ravel()[keep])  # noqa: E731  (usually all)
-                for f, x in zip(out[i], (point, s_a / J, 1.0 + np.log(bounds / J) - col(lc2[chunk]) - s_g0 / J,
+                every = keep.all()  # (the usual case: no entry dropped)
+                for f, x in zip(out[i], (point, s_a / J, 1.0 + np.log(bounds / J) - lc2[chunk][:, None] - s_g0 / J,
                                          s_value / bound)):
-                    f.append(take(x))
+                    f.append(x.ravel() if every else x.ravel()[keep])
     if P == 0:
         return Rows(np.zeros(0, np.int32), np.zeros(0, np.float32), np.zeros(0), np.zeros(0), np.zeros(0))
     fields = []
