@@ -105,12 +105,18 @@ class Coefficients:
     @cached_property
     def c_zero(self) -> bool:
         """No value at rest (``c = 0``): everything but gravity torque."""
-        return not np.any(self.c[:1] if _is_row(self.c) else self.c)
+        return not (self.c[:1] if _is_row(self.c) else self.c).any()
 
     @cached_property
     def symmetric(self) -> bool:
         """``lo = -hi``, one row broadcast over the points (the joint limits' boxes)."""
-        return _is_row(self.lo) and _is_row(self.hi) and bool(np.array_equal(self.lo[:1], -self.hi[:1]))
+        return _is_row(self.lo) and _is_row(self.hi) and bool((self.lo[:1] == -self.hi[:1]).all())
+
+    @cached_property
+    def same_sides(self) -> bool:
+        """``up`` and ``down`` are one row broadcast over the points, the same bit for bit
+        (``lo = -hi`` and ``c = 0``: the joint limits' boxes)."""
+        return _is_row(self.up) and _is_row(self.down) and self.up[:1].tobytes() == self.down[:1].tobytes()
 
     @cached_property
     def speed_ratio(self) -> np.ndarray:
@@ -168,16 +174,33 @@ def _concat(arrays: Sequence[np.ndarray]) -> np.ndarray:
 def _rowwise(op, x: np.ndarray, y: np.ndarray) -> np.ndarray:
     """``op(x, y)``, computed once per component when both are one row broadcast over the points."""
     if _is_row(x) and _is_row(y) and x.shape == y.shape:
-        return _rows_of(op(x[:1], y[:1]), len(x))
+        return _of_rows(op, len(x), _row_key(x), _row_key(y))
     return op(x, y)
+
+
+def _inverse(x: np.ndarray) -> np.ndarray:
+    with np.errstate(divide="ignore"):
+        return 1.0 / x
 
 
 def _reciprocal(x: np.ndarray) -> np.ndarray:
     """``1 / x``, computed once per component when ``x`` is one row broadcast over the points."""
-    with np.errstate(divide="ignore"):
-        if _is_row(x):
-            return _rows_of(1.0 / x[:1], len(x))
-        return 1.0 / x
+    if _is_row(x):
+        return _of_rows(_inverse, len(x), _row_key(x))
+    return _inverse(x)
+
+
+def _row_key(x: np.ndarray) -> tuple:
+    """One row broadcast over the points, as a key of :func:`_of_rows`: its type and bytes."""
+    return x.dtype.str, x[:1].tobytes()
+
+
+@functools.lru_cache(maxsize=256)
+def _of_rows(op, P: int, *rows: tuple) -> np.ndarray:
+    """``op`` of rows broadcast over the points (given by :func:`_row_key`), as such a row over
+    ``P`` points.  Kept: every limit's coefficients at a new set of points (the SCP's after each
+    refinement, every dense check's) ask for the same box's shifted bounds and reciprocals."""
+    return _rows_of(op(*(np.frombuffer(b, dtype=d)[None, :] for d, b in rows)), P)
 
 
 class Limit(Protocol):
@@ -430,7 +453,11 @@ class Order1:
     def speed_cap(cf: Coefficients) -> np.ndarray:
         """``log`` of the largest ``udot`` the limit allows at each point (eq. 20); +inf if none."""
         with np.errstate(divide="ignore", invalid="ignore"):
-            s = np.where(cf.a > _TINY, cf.up / cf.a, np.where(cf.a < -_TINY, cf.down / -cf.a, np.inf))
+            if cf.same_sides:  # up = down: both ``up / a`` and ``down / -a`` are ``up / |a|``
+                abs_a = np.abs(cf.a)
+                s = np.where(abs_a > _TINY, cf.up / abs_a, np.inf)
+            else:
+                s = np.where(cf.a > _TINY, cf.up / cf.a, np.where(cf.a < -_TINY, cf.down / -cf.a, np.inf))
         return _log_cap(row_min(s))
 
     rate_cap = None  # no path derivative is bounded from rest
@@ -612,57 +639,59 @@ def _rows_order2(pts: Points, cf: Coefficients, lin: "Linearisation", slack=None
     limit, such as a first guess, is linearised at the speed it has).  Where
     ``k`` is pinned ``J = |g|`` makes the row exact.  ``slack`` (a scalar or one
     value per component) replaces ``|g|`` as the paper's initial ``J^0``.
+
+    Rows come at the entries that can give one (a point whose ``l`` or ``k`` is free, a
+    component that depends on ``udot``, a finite bound, ``J > 0``): those of sign +1
+    first, then those of -1, each in the order of their points and components.  Every
+    entry is computed on the (points, components) arrays as they are, the dropped ones
+    too; where the two shifted bounds are the same row (:attr:`Coefficients.same_sides`:
+    the joint limits' boxes) their terms are computed once for both signs.
     """
     P, m = cf.a.shape
     if slack is not None:
         slack = np.broadcast_to(np.asarray(slack, dtype=float), (2, P, m))
-    with np.errstate(over="ignore"):
+    sides = ((1.0, cf.up), (-1.0, cf.down))
+    same = cf.same_sides
+    out = ([[], [], [], []], [[], [], [], []])  # per sign: point, beta, h and score of each chunk
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         cap_scale, speed2 = np.exp(-2.0 * lin.l), np.exp(2.0 * lin.l)
-    floor_scale = np.exp(-2.0 * pts.l_cap)
-    free, pinned, lc2 = pts.free, pts.pinned, 2.0 * pts.lc
-    # at most one row per entry and sign: the rows of sign +1 fill the first half, those
-    # of -1 the second (moved down behind them at the end); untouched pages cost no memory
-    n = P * m
-    point = np.empty(2 * n, np.int32)
-    beta, h, score = np.empty(2 * n), np.empty(2 * n), np.empty(2 * n)
-    end = [0, n]
-    # in chunks of points, and only at the entries that can give a row (a point whose l
-    # or k is free, a component that depends on udot): a (2, P, m) array of a refined
-    # 10,000-waypoint path is 10 MB; every entry is computed as on the whole arrays
-    for start in range(0, P, _CHUNK):
-        chunk = slice(start, start + _CHUNK)
-        a, b = cf.a[chunk], cf.b[chunk]
-        p, j = np.nonzero(free[chunk, None] & ((np.abs(a) + np.abs(b)) > _TINY))
-        a, b = a[p, j], b[p, j]
-        p += start
-        margin = pts.margin[p]
-        g = b + a * lin.k[p]
-        g0 = b + a * pts.kc[p]  # g = a (K x) + g0
-        with np.errstate(over="ignore", invalid="ignore"):
-            value = g * speed2[p]
-        for i, (sign, bound) in enumerate(((1.0, cf.up), (-1.0, cf.down))):
-            bound = bound[0][j] if _is_row(bound) else bound[p, j]  # (the joint limits: one row)
-            with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
-                bounds = bound * margin
-                cap = bounds * cap_scale[p]  # (inf * 0: an unbounded component, dropped below)
-                floor = bounds * floor_scale[p]
-                J = np.minimum(sign * g, cap) if slack is None else slack[i][p, j]
-                J = np.where(pinned[p], np.abs(g), np.maximum(J, floor))
-                keep = np.isfinite(bounds) & (J > 0)
-                bounds, J, pk = bounds[keep], J[keep], p[keep]
-                rows = slice(end[i], end[i] + len(J))
-                end[i] += len(J)
-                point[rows] = pk
-                beta[rows] = sign * a[keep] / J
-                h[rows] = 1.0 + np.log(bounds / J) - lc2[pk] - sign * g0[keep] / J
-                score[rows] = (value[keep] if sign > 0 else -value[keep]) / bound[keep]
-    n_up, n_down = end[0], end[1] - n
-    if n_up < n:
-        for x in (point, beta, h, score):
-            x[n_up:n_up + n_down] = x[n:end[1]]
-    rows = slice(0, n_up + n_down)
-    alpha = np.full(n_up + n_down, 2.0, np.float32)
-    return Rows(point[rows], alpha, beta[rows], h[rows], score[rows])
+        floor_scale = np.exp(-2.0 * pts.l_cap)
+        lc2 = 2.0 * pts.lc
+        # in chunks of points: the (P, m) temporaries of a refined 10,000-waypoint path
+        # would be 10 MB each
+        for start in range(0, P, _CHUNK):
+            chunk = slice(start, start + _CHUNK)
+            a, b = cf.a[chunk], cf.b[chunk]
+            n = len(a)
+            rows = pts.free[chunk][:, None] & ((np.abs(a) + np.abs(b)) > _TINY)
+            margin, pinned = pts.margin[chunk][:, None], pts.pinned[chunk][:, None]
+            g = b + a * lin.k[chunk][:, None]
+            g0 = b + a * pts.kc[chunk][:, None]  # g = a (K x) + g0
+            value = g * speed2[chunk][:, None]
+            abs_g = np.abs(g)
+            point = np.repeat(np.arange(start, start + n, dtype=np.int32), m)
+            for i, (sign, side) in enumerate(sides):
+                if i == 0 or not same:
+                    bound = side[:1] if _is_row(side) else side[chunk]  # (the joint limits: one row)
+                    bounds = bound * margin
+                    cap = bounds * cap_scale[chunk][:, None]  # (inf * 0: an unbounded component, dropped)
+                    floor = bounds * floor_scale[chunk][:, None]
+                    finite = rows & np.isfinite(bounds)
+                s_g, s_a, s_g0, s_value = (g, a, g0, value) if sign > 0 else (-g, -a, -g0, -value)
+                J = np.minimum(s_g, cap) if slack is None else slack[i][chunk]
+                J = np.where(pinned, abs_g, np.maximum(J, floor))
+                keep = (finite & (J > 0)).ravel()
+                every = keep.all()  # (the usual case: no entry dropped)
+                for f, x in zip(out[i], (point, s_a / J, 1.0 + np.log(bounds / J) - lc2[chunk][:, None] - s_g0 / J,
+                                         s_value / bound)):
+                    f.append(x.ravel() if every else x.ravel()[keep])
+    if P == 0:
+        return Rows(np.zeros(0, np.int32), np.zeros(0, np.float32), np.zeros(0), np.zeros(0), np.zeros(0))
+    fields = []
+    for up, down in zip(*out):  # (field by field, each field's chunks let go once joined)
+        fields.append(np.concatenate(up + down))
+        up.clear(), down.clear()
+    return Rows(fields[0], np.full(len(fields[0]), 2.0, np.float32), *fields[1:])
 
 
 #: Largest share of the room an order-3 limit leaves for ``F`` at the iterate's speed
