@@ -12,6 +12,7 @@ small cache shared by every problem on one grid (:func:`grid_data`).
 from __future__ import annotations
 
 import collections
+import functools
 import threading
 from dataclasses import dataclass
 from typing import NamedTuple
@@ -290,6 +291,27 @@ def leave_length(sd: float, sdd: float, T: float) -> float:
     return sd * T + 0.5 * sdd * T**2
 
 
+REST_GRID_CACHE_SIZE = 16  # rest-to-rest grids kept (:func:`rest_grid`)
+
+
+@functools.lru_cache(maxsize=REST_GRID_CACHE_SIZE)
+def _rest_grid(segments, ramp_fraction, grading, types) -> np.ndarray:
+    ramps = np.full(2, ramp_fraction)  # (make_grid's arguments as plan_ends passes them)
+    grid = make_grid(0.0, 1.0, segments, (ramps[0], ramps[1]), grading, ramp=ramp_fraction, after_ramp=(None, None))
+    grid.flags.writeable = False
+    return grid
+
+
+def rest_grid(segments: int, ramp_fraction: float, grading: float) -> np.ndarray:
+    """The grid of a motion from rest to rest without jerk limits (read-only), from a small cache.
+
+    There :func:`plan_ends` asks :func:`jointtime.scaling.make_grid` for the rest ramp's
+    ``ramp_fraction`` at both ends and nothing else of the path or the limits, so the grid
+    is a function of these three options; the cache's key is their values and their types
+    (``make_grid`` computes with the types it is given)."""
+    return _rest_grid(segments, ramp_fraction, grading, (type(segments), type(ramp_fraction), type(grading)))
+
+
 def plan_ends(path, limits, method: str, opts: Options, boundary: Boundary, jerk: bool,
               band: bool = True) -> Ends:
     """The ends' ramps and path jerks, and the grid (see :class:`Ends`).
@@ -302,12 +324,16 @@ def plan_ends(path, limits, method: str, opts: Options, boundary: Boundary, jerk
     (:func:`jointtime.scp.shape.leave_like_rest_rows`), the first guess too.
     """
     sd0, sdd0, sdf, sddf = boundary
+    moving = boundary.moving
+    if not (jerk or moving.any()):  # from rest to rest without jerk limits: the options alone
+        ramps = np.full(2, opts.ramp_fraction)
+        grid = rest_grid(opts.segments, opts.ramp_fraction, opts.grading)
+        return Ends(ramps, np.full(2, np.inf), np.full(2, np.inf), grid, np.full(2, np.inf), ramps.copy())
     ends = np.array([0.0, 1.0])
     cfs_ends = [lim.coefficients(path, ends) for lim in limits]
     alpha_ends = cons.smallest(limits, cfs_ends, "rate_cap", orders=(2,))
     speed_ends = np.exp(cons.smallest(limits, cfs_ends, "speed_cap", orders=(1,)))
     ramps, path_jerk = ramp_lengths(limits, cfs_ends, opts, jerk, alpha_ends, speed_ends)
-    moving = boundary.moving
     shape_jerk = np.full(2, np.inf)
     band_jerk, band_reach = np.full(2, np.inf), ramps.copy()
     if method == "continuous" and moving.any():
