@@ -67,3 +67,43 @@ def test_rest_grid_cache_is_make_grid_and_keys_every_input():
         info = gridmod._rest_grid.cache_info()
         assert info.currsize == len(inputs) and info.hits == rounds * len(inputs)
     gridmod._rest_grid.cache_clear()
+
+
+def _same(x, y) -> bool:
+    return x.shape == y.shape and np.asarray(x).tobytes() == np.asarray(y).tobytes()
+
+
+@pytest.mark.parametrize("kind", ["joint", "jerk", "torque", "moving"])
+def test_nodes_and_first_points_in_one_evaluation(kind):
+    """The Problem's coefficients at the nodes and the first sample points, and the caps the
+    first guess starts from, are bit for bit those of separate evaluations at each set."""
+    from jointtime.dense import SamePoints
+    from jointtime.scp.problem import Problem
+
+    panda = jointtime.load_robot("panda")
+    limits = {"joint": panda.limits.without_jerk().constraints, "jerk": panda.limits.constraints,
+              "torque": panda.limits.without_jerk().constraints + (cons.JointTorque(0.8 * panda.effort, panda.model),),
+              "moving": panda.limits.without_jerk().constraints}[kind]
+    boundary = (0.3, 0.2, 0.1, -0.05) if kind == "moving" else (0.0, 0.0, 0.0, 0.0)
+    rng = np.random.default_rng(5)
+    for n in (2, 4):
+        unit = gridmod.UnitPath(jointtime.JointPath.from_waypoints(panda.random_waypoints(n, rng)))
+        prob = Problem(unit, limits, "continuous", Options(), boundary)
+        u_nodes, pts = prob.param.u, prob.pts
+        u_first = prob.param.u[pts.seg] + pts.tau
+        nodes = [lim.coefficients(SamePoints(unit), u_nodes) for lim in limits]
+        first = [lim.coefficients(SamePoints(unit), u_first) for lim in limits]
+        for got, ref in zip(prob.node_coeffs + list(pts.coeffs), nodes + first):
+            for f in ("a", "b", "c", "lo", "hi", "e"):
+                if getattr(ref, f) is None:
+                    assert getattr(got, f) is None
+                else:
+                    assert _same(getattr(got, f), getattr(ref, f)), f
+        speed1 = cons.smallest(limits, first, "speed_cap", orders=(1,))
+        assert _same(pts.l_cap, np.minimum(speed1, prob.l_reach))
+        caps = prob.first_caps
+        assert _same(caps.speed, cons.smallest(limits, nodes, "speed_cap", orders=(1,)))
+        assert _same(caps.curvature, cons.smallest(limits, nodes, "speed_cap", orders=(2, 3)))
+        assert _same(caps.rate, cons.smallest(limits, nodes, "rate_cap", orders=(2,)))
+        assert _same(caps.seg, pts.seg)
+        assert _same(caps.point, np.minimum(pts.l_cap, cons.smallest(limits, first, "speed_cap", orders=(2, 3))))

@@ -269,13 +269,11 @@ def first_iterate(prob) -> np.ndarray:
     """
     p = prob.param
     u = p.u
-    limits, cfs, pts = prob.limits, prob.node_coeffs, prob.pts
-    l0 = np.minimum(cons.smallest(limits, cfs, "speed_cap", orders=(1,)), prob.l_reach)
-    l_curv = cons.smallest(limits, cfs, "speed_cap", orders=(2, 3))
-    alpha = cons.smallest(limits, cfs, "rate_cap", orders=(2,))
+    limits, cfs, caps = prob.limits, prob.node_coeffs, prob.first_caps
+    l0 = np.minimum(caps.speed, prob.l_reach)
+    alpha = caps.rate
     sd0, sdd0, sdf, sddf = prob.boundary
-    point_caps = np.minimum(pts.l_cap, cons.smallest(limits, pts.coeffs, "speed_cap", orders=(2, 3)))
-    cap = below_cell_caps(np.minimum(l0, l_curv), pts.seg, point_caps)
+    cap = below_cell_caps(np.minimum(l0, caps.curvature), caps.seg, caps.point)
     sq = bang_bang(limits, cfs, u, cap, sd0, sdf, p.beta)
     if prob.jerk:
         sq = jerk_filtered(limits, u, sq, cap, alpha, cfs, prob.moving)

@@ -34,6 +34,25 @@ WINDOW_FRACTION = 0.1
 WINDOW_MIN_CELLS = 1000
 
 
+def _rows(cf: cons.Coefficients, rows: slice) -> cons.Coefficients:
+    """``cf`` at the points ``rows`` (views)."""
+    return cons.Coefficients(cf.a[rows], cf.b[rows], cf.c[rows], cf.lo[rows], cf.hi[rows],
+                             None if cf.e is None else cf.e[rows])
+
+
+class FirstCaps(NamedTuple):
+    """The caps the first guess starts from (:func:`jointtime.scp.guess.first_iterate`): at the
+    grid nodes the order-1 speed caps ``speed``, the order-2 and -3 ones ``curvature`` (log) and
+    the order-2 path acceleration from rest ``rate``; at the first sample points (cells ``seg``)
+    the smallest speed cap of all orders, within the reachable speed (``point``)."""
+
+    speed: np.ndarray
+    curvature: np.ndarray
+    rate: np.ndarray
+    seg: np.ndarray
+    point: np.ndarray
+
+
 class CellCheck(NamedTuple):
     """:meth:`Problem.dense_check` per grid cell: ``per_limit`` (n_limits, N), the worst
     shifted ratio of each limit; ``worst`` (N,), of all; ``tau`` (N,), where the worst sits
@@ -75,7 +94,16 @@ class Problem:
         g = gridmod.grid_data(ends.grid, method, boundary, opts.interior_points, self.jerk)
         self.param, self.A, self.b = g.param, g.A, g.b
         self.Lq, self.lcq, self.wq, self._gram = g.Lq, g.lcq, g.wq, g.gram
-        self.l_reach = self._reachable_speed()
+        # the limits' coefficients at the nodes and at the first sample points in one evaluation
+        # (a limit's coefficients at a point are those of that point alone), their caps in one pass
+        n = self.param.N + 1
+        u_first = self.param.u[g.seg] + g.tau
+        both = [lim.coefficients(path, np.concatenate((self.param.u, u_first))) for lim in limits]
+        self.node_coeffs = [_rows(cf, slice(None, n)) for cf in both]
+        speed = cons.smallest(limits, both, "speed_cap", orders=(1,))
+        curvature = cons.smallest(limits, both, "speed_cap", orders=(2, 3))
+        rate = cons.smallest(limits, self.node_coeffs, "rate_cap", orders=(2,))
+        self.l_reach = self._reachable_speed(rate, speed[:n])
         self.dense_samples = SampleCache()  # the dense checks' cache, shared with retime's gate
         # every cell's bounds relative to the limits (refinement lowers them).  With a moving
         # end no uniform slow-down can take back an excess between the sample points, so
@@ -87,40 +115,43 @@ class Problem:
         if self.moving:  # a state inside the headroom keeps half its own room near its end
             self.cell_margin = cell_margins(self.param.u, self.headroom, path, limits, boundary, self.ramps,
                                             self.path_jerk)
-        self.pts = self._points(g.seg, g.tau, self.cell_margin[g.seg], maps=g.maps)
+        self.pts = self._points(g.seg, g.tau, self.cell_margin[g.seg], maps=g.maps,
+                                first=(u_first, [_rows(cf, slice(n, None)) for cf in both], speed[n:]))
+        self.first_caps = FirstCaps(speed[:n], curvature[:n], rate, g.seg, np.minimum(self.pts.l_cap, curvature[n:]))
 
-    @functools.cached_property
-    def node_coeffs(self) -> list:
-        """Every limit's coefficients at the grid nodes (the reachable speed and the first
-        guess both read them; torque's are an RNEA pass over the nodes)."""
-        return [lim.coefficients(self.path, self.param.u) for lim in self.limits]
-
-    def _reachable_speed(self) -> float:
+    def _reachable_speed(self, alpha: np.ndarray, l1: np.ndarray) -> float:
         """``log`` of a path speed the motion cannot exceed, times e (a finite cap where the
         order-1 limits leave ``udot`` unbounded): ``udot^2 <= udot_0^2 + udot_f^2 + 2 alpha L``
-        with ``alpha`` the largest path acceleration the order-2 limits allow anywhere on the grid."""
-        cfs = self.node_coeffs
-        alpha = cons.smallest(self.limits, cfs, "rate_cap", orders=(2,))
+        with ``alpha`` the largest path acceleration the order-2 limits allow anywhere on the grid
+        (``alpha``, ``l1``: the order-2 rate caps and the order-1 speed caps at the nodes)."""
         alpha = alpha[np.isfinite(alpha)]
         sd0, _, sdf, _ = self.boundary
         if alpha.size:
             return 0.5 * float(np.log(sd0**2 + sdf**2 + 2.0 * alpha.max())) + 1.0
-        l1 = cons.smallest(self.limits, cfs, "speed_cap", orders=(1,))
         finite = l1[np.isfinite(l1)]
         return float(finite.max()) + 1.0 if finite.size else 20.0
 
-    def _points(self, seg, tau, margin, old: Points | None = None, maps=None) -> Points:
+    def _points(self, seg, tau, margin, old: Points | None = None, maps=None, first=None) -> Points:
         """Sample points ``(seg, tau)``; the first ``len(old)`` are ``old``'s (maps and coefficients
-        reused); ``maps``: :func:`jointtime.scp.grid.sample_maps` of all of them, if known."""
-        u = self.param.u[seg] + tau
+        reused); ``maps``: :func:`jointtime.scp.grid.sample_maps` of all of them, if known;
+        ``first``: the points' ``u``, every limit's coefficients there and their order-1 speed
+        caps, if known (the first points, see :meth:`__init__`)."""
         n_old = 0 if old is None else len(old)
         if maps is None:
             maps = gridmod.sample_maps(self.param, seg[n_old:], tau[n_old:], self.jerk)
-        u_new = u[n_old:]  # one array object for all limits (shared path evaluations)
-        coeffs = [lim.coefficients(self.path, u_new) for lim in self.limits]
+        if first is None:
+            u = self.param.u[seg] + tau
+            u_new = u[n_old:]  # one array object for all limits (shared path evaluations)
+            coeffs = [lim.coefficients(self.path, u_new) for lim in self.limits]
+            speed = None
+        else:
+            u, coeffs, speed = first
+            u_new = u
         for lim, cf in zip(self.limits, coeffs):
             cons.check_statically_feasible(lim, cf, u_new, self.path.L, self.path.u0)
-        l_cap = np.minimum(cons.smallest(self.limits, coeffs, "speed_cap", orders=(1,)), self.l_reach)
+        if speed is None:
+            speed = cons.smallest(self.limits, coeffs, "speed_cap", orders=(1,))
+        l_cap = np.minimum(speed, self.l_reach)
         if old is None:
             return Points.at(seg, tau, u, maps, coeffs, l_cap, margin)
         return old.extended(seg, tau, u, maps, coeffs, l_cap, margin)
