@@ -66,17 +66,27 @@ def bang_bang(limits, coeffs, u, l_cap, sd0: float, sdf: float, beta: float = 0.
     cfs = [cf for lim, cf in zip(limits, coeffs) if lim.order == 2]
     if not cfs:
         return xcap
-    a, b = np.hstack([cf.a for cf in cfs]), np.hstack([cf.b for cf in cfs])
-    up, down = np.hstack([cf.up for cf in cfs]), np.hstack([cf.down for cf in cfs])
+    a, b, up, down = (np.hstack([getattr(cf, f) for cf in cfs]) if len(cfs) > 1 else getattr(cfs[0], f)
+                      for f in ("a", "b", "up", "down"))
     flat = np.abs(a) <= cons._TINY
     with np.errstate(divide="ignore", invalid="ignore"):
         top = np.where(flat, np.inf, np.where(a > 0, up, -down) / a)  # uddot <= top - slope x
         bottom = np.where(flat, -np.inf, np.where(a > 0, -down, up) / a)  # uddot >= bottom - slope x
         slope = np.where(flat, 0.0, b / a)
+        # where one line lies below the others over a node's whole range of x (forward), or
+        # above them (backward), the recurrence evaluates that line alone
+        sx = slope * xcap[:, None]
+        n = len(u)
+        pick = lowest_line(np.concatenate((top, -bottom)), np.concatenate((top - sx, sx - bottom)),
+                           np.concatenate((xcap, xcap)))
+        lowest, highest = pick[:n], pick[n:]
     # the recurrence on Python floats: a handful of components per node, for which
     # numpy's per-call overhead would dominate (same IEEE operations)
+    nodes = np.arange(n)
+    top1, slope_top = top[nodes, lowest].tolist(), slope[nodes, lowest].tolist()
+    bottom1, slope_bottom = bottom[nodes, highest].tolist(), slope[nodes, highest].tolist()
+    lowest, highest = (lowest >= 0).tolist(), (highest >= 0).tolist()
     h, cap = np.diff(u).tolist(), xcap.tolist()
-    top, bottom, slope = top.tolist(), bottom.tolist(), slope.tolist()
     N = len(h)
     # the first step from a resting end: the rest ramp's law (2 in a bang-bang step)
     g0 = 1.0 / beta if sd0 == 0 else 2.0
@@ -84,15 +94,49 @@ def bang_bang(limits, coeffs, u, l_cap, sd0: float, sdf: float, beta: float = 0.
     fwd = [min(sd0**2, cap[0])]
     for i in range(N):
         f = fwd[i]
-        acc = min([t - s * f for t, s in zip(top[i], slope[i])])
+        if lowest[i]:
+            acc = top1[i] - slope_top[i] * f
+        else:
+            acc = min([t - s * f for t, s in zip(top[i].tolist(), slope[i].tolist())])
         fwd.append(min(cap[i + 1], max(f + (g0 if i == 0 else 2.0) * h[i] * acc, 0.0)))
     x = [0.0] * (N + 1)
     x[N] = min(sdf**2, fwd[N])
     for i in range(N - 1, -1, -1):
         xn = x[i + 1]
-        dec = -max([t - s * xn for t, s in zip(bottom[i + 1], slope[i + 1])])
+        if highest[i + 1]:
+            dec = -(bottom1[i + 1] - slope_bottom[i + 1] * xn)
+        else:
+            dec = -max([t - s * xn for t, s in zip(bottom[i + 1].tolist(), slope[i + 1].tolist())])
         x[i] = min(fwd[i], max(xn + (gf if i == N - 1 else 2.0) * h[i] * dec, 0.0))
     return np.array(x)
+
+
+#: Margin (relative to the lines' magnitudes over the range) by which :func:`lowest_line`'s
+#: line lies below the others: far above the rounding of ``t - s x`` (two operations).
+LINE_MARGIN = 1e-12
+
+
+def lowest_line(at_0: np.ndarray, at_cap: np.ndarray, cap: np.ndarray) -> np.ndarray:
+    """Per node (row), the component (column) whose line ``t - s x`` is the lowest over the
+    whole range ``0 <= x <= cap`` by more than rounding, or -1; ``at_0``, ``at_cap``: every
+    line's value at both ends (``t`` and ``t - s cap``).
+
+    A line below every other at both ends of the range is below it all along (the
+    difference of two lines is linear in ``x``).  Beyond :data:`LINE_MARGIN` times the
+    lines' magnitudes there, the rounding of ``t - s x`` (at most a few units in the last
+    place of ``|t| + 2 |s x|``) cannot reorder them, so the smallest of all the
+    components' values, computed as in :func:`bang_bang`, is that line's value bit for
+    bit; a line at ``+inf`` at both ends (a component that does not bound the node) is above
+    any finite one.  Non-finite lowest lines and ranges give -1 (the full minimum decides)."""
+    rows = np.arange(len(at_0))
+    first = at_0.argmin(axis=1)
+    low_0, low_cap = at_0[rows, first][:, None], at_cap[rows, first][:, None]
+    with np.errstate(invalid="ignore", over="ignore"):
+        margin = LINE_MARGIN * (np.abs(at_0) + np.abs(low_0) + 2.0 * (np.abs(at_0 - at_cap) + np.abs(low_0 - low_cap)))
+        below = ((at_0 - low_0 > margin) & (at_cap - low_cap > margin)) | ((at_0 == np.inf) & (at_cap == np.inf))
+    below[rows, first] = True
+    one = below.all(axis=1) & np.isfinite(low_0[:, 0]) & np.isfinite(low_cap[:, 0]) & np.isfinite(cap)
+    return np.where(one, first, -1)
 
 
 def _law_position(t: np.ndarray, tn: np.ndarray, un: np.ndarray, vn: np.ndarray) -> np.ndarray:
