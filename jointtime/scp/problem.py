@@ -34,10 +34,18 @@ WINDOW_FRACTION = 0.1
 WINDOW_MIN_CELLS = 1000
 
 
-def _rows(cf: cons.Coefficients, rows: slice) -> cons.Coefficients:
-    """``cf`` at the points ``rows`` (views)."""
-    return cons.Coefficients(cf.a[rows], cf.b[rows], cf.c[rows], cf.lo[rows], cf.hi[rows],
-                             None if cf.e is None else cf.e[rows])
+def _rows(cf: cons.Coefficients, rows: slice, copy: bool = False) -> cons.Coefficients:
+    """``cf`` at the points ``rows``: views, or with ``copy`` read-only copies (that do not keep
+    the other points' arrays alive) of all but the rows broadcast over the points."""
+    def take(x):
+        if x is None:
+            return None
+        if not copy or x.strides[0] == 0:
+            return x[rows]
+        y = x[rows].copy()
+        y.flags.writeable = False
+        return y
+    return cons.Coefficients(take(cf.a), take(cf.b), take(cf.c), take(cf.lo), take(cf.hi), take(cf.e))
 
 
 class FirstCaps(NamedTuple):
@@ -99,7 +107,7 @@ class Problem:
         n = self.param.N + 1
         u_first = self.param.u[g.seg] + g.tau
         both = [lim.coefficients(path, np.concatenate((self.param.u, u_first))) for lim in limits]
-        self.node_coeffs = [_rows(cf, slice(None, n)) for cf in both]
+        self.node_coeffs = [_rows(cf, slice(None, n), copy=True) for cf in both]  # (kept with the problem)
         speed = cons.smallest(limits, both, "speed_cap", orders=(1,))
         curvature = cons.smallest(limits, both, "speed_cap", orders=(2, 3))
         rate = cons.smallest(limits, self.node_coeffs, "rate_cap", orders=(2,))
@@ -117,7 +125,8 @@ class Problem:
                                             self.path_jerk)
         self.pts = self._points(g.seg, g.tau, self.cell_margin[g.seg], maps=g.maps,
                                 first=(u_first, [_rows(cf, slice(n, None)) for cf in both], speed[n:]))
-        self.first_caps = FirstCaps(speed[:n], curvature[:n], rate, g.seg, np.minimum(self.pts.l_cap, curvature[n:]))
+        self.first_caps = FirstCaps(speed[:n].copy(), curvature[:n].copy(), rate, g.seg,
+                                    np.minimum(self.pts.l_cap, curvature[n:]))
 
     def _reachable_speed(self, alpha: np.ndarray, l1: np.ndarray) -> float:
         """``log`` of a path speed the motion cannot exceed, times e (a finite cap where the
