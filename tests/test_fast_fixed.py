@@ -54,7 +54,7 @@ def test_rest_to_rest_ends_are_the_general_ones(method):
 def test_rest_grid_cache_is_make_grid_and_keys_every_input():
     """Each distinct (segments, ramp_fraction, grading), values or types, gets its own entry,
     and every entry, first computed or served from the cache, is make_grid's grid bit for bit."""
-    gridmod._rest_grid.cache_clear()
+    gridmod._cached_rest_grid.cache_clear()
     inputs = [(60, 2e-4, 1.25), (61, 2e-4, 1.25), (60, 2.0001e-4, 1.25), (60, 2e-4, 1.2500001),
               (np.int64(60), 2e-4, 1.25), (60, np.float64(2e-4), 1.25), (60, 2e-4, np.float64(1.25)),
               (20, 2e-4, 1.25), (4, 0.2, 4.0)]
@@ -64,9 +64,13 @@ def test_rest_grid_cache_is_make_grid_and_keys_every_input():
             ref = make_grid(0.0, 1.0, seg, (np.float64(rf), np.float64(rf)), gr, ramp=rf)
             got = gridmod.rest_grid(seg, rf, gr)
             assert got.tobytes() == ref.tobytes() and not got.flags.writeable
-        info = gridmod._rest_grid.cache_info()
+        info = gridmod._cached_rest_grid.cache_info()
         assert info.currsize == len(inputs) and info.hits == rounds * len(inputs)
-    gridmod._rest_grid.cache_clear()
+    big = gridmod.GRID_CACHE_CELLS + 1  # not kept, the same grid
+    ref = make_grid(0.0, 1.0, big, (np.float64(2e-4), np.float64(2e-4)), 1.25, ramp=2e-4)
+    assert gridmod.rest_grid(big, 2e-4, 1.25).tobytes() == ref.tobytes()
+    assert gridmod._cached_rest_grid.cache_info().currsize == len(inputs)
+    gridmod._cached_rest_grid.cache_clear()
 
 
 def _same(x, y) -> bool:

@@ -291,15 +291,19 @@ def leave_length(sd: float, sdd: float, T: float) -> float:
     return sd * T + 0.5 * sdd * T**2
 
 
-REST_GRID_CACHE_SIZE = 16  # rest-to-rest grids kept (:func:`rest_grid`)
+REST_GRID_CACHE_SIZE = 16  # rest-to-rest grids kept (:func:`rest_grid`), of at most GRID_CACHE_CELLS cells
 
 
-@functools.lru_cache(maxsize=REST_GRID_CACHE_SIZE)
-def _rest_grid(segments, ramp_fraction, grading, types) -> np.ndarray:
+def _rest_grid(segments, ramp_fraction, grading) -> np.ndarray:
     ramps = np.full(2, ramp_fraction)  # (make_grid's arguments as plan_ends passes them)
     grid = make_grid(0.0, 1.0, segments, (ramps[0], ramps[1]), grading, ramp=ramp_fraction, after_ramp=(None, None))
     grid.flags.writeable = False
     return grid
+
+
+@functools.lru_cache(maxsize=REST_GRID_CACHE_SIZE)
+def _cached_rest_grid(segments, ramp_fraction, grading, types) -> np.ndarray:
+    return _rest_grid(segments, ramp_fraction, grading)
 
 
 def rest_grid(segments: int, ramp_fraction: float, grading: float) -> np.ndarray:
@@ -308,8 +312,11 @@ def rest_grid(segments: int, ramp_fraction: float, grading: float) -> np.ndarray
     There :func:`plan_ends` asks :func:`jointtime.scaling.make_grid` for the rest ramp's
     ``ramp_fraction`` at both ends and nothing else of the path or the limits, so the grid
     is a function of these three options; the cache's key is their values and their types
-    (``make_grid`` computes with the types it is given)."""
-    return _rest_grid(segments, ramp_fraction, grading, (type(segments), type(ramp_fraction), type(grading)))
+    (``make_grid`` computes with the types it is given).  Grids of more than
+    :data:`GRID_CACHE_CELLS` uniform cells are not kept (as in :func:`grid_data`)."""
+    if segments > GRID_CACHE_CELLS:
+        return _rest_grid(segments, ramp_fraction, grading)
+    return _cached_rest_grid(segments, ramp_fraction, grading, (type(segments), type(ramp_fraction), type(grading)))
 
 
 def plan_ends(path, limits, method: str, opts: Options, boundary: Boundary, jerk: bool,
