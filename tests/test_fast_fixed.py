@@ -1,5 +1,6 @@
-"""Fast paths of a call's fixed costs (the grid, the first guess, the problem's set-up) against
-plain references: the cached rest-to-rest grid against make_grid and the general end planning."""
+"""Fast paths of a call's fixed costs against plain references: the cached rest-to-rest grid
+against make_grid and the general end planning, the nodes' and first points' one evaluation
+against separate ones, the first guess's one-line recurrence against the full minimum."""
 
 import numpy as np
 import pytest
