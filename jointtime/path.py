@@ -34,6 +34,7 @@ the waypoints.
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable
 
@@ -114,10 +115,20 @@ def _path_points(u, order: int, interval: tuple[float, float]) -> tuple[np.ndarr
     return u, at_start, at_end
 
 
-def _piecewise_polynomials(spline: BSpline, end_points: np.ndarray) -> tuple[list, np.ndarray]:
-    """``spline`` and its first three derivatives as ``scipy.interpolate.PPoly`` (Taylor
-    coefficients at each piece's left end, all joints at once), and ``q, q', q'', q'''``
-    at the two ends, shape (4, 2, dof).
+def _derivative_splines(spline: BSpline) -> list:
+    """``[spline, spline', ..., spline^(k)]`` as B-splines, each the derivative of the one
+    before: the numbers ``spline.derivative(m)`` gives, which repeats the same recurrence
+    ``m`` times from ``spline``."""
+    derivs = [spline]
+    for _ in range(spline.k):
+        derivs.append(derivs[-1].derivative())
+    return derivs
+
+
+def _piecewise_polynomials(derivs: list, end_points: np.ndarray) -> tuple[list, np.ndarray]:
+    """The spline ``derivs[0]`` and its first three derivatives as ``scipy.interpolate.PPoly``
+    (Taylor coefficients at each piece's left end, all joints at once), and ``q, q', q'', q'''``
+    at the two ends, shape (4, 2, dof).  ``derivs``: :func:`_derivative_splines` of the spline.
 
     The same polynomials as the B-spline's, evaluated in half the time at a thousand
     samples (Horner's rule per sample instead of de Boor's recursion; the dense checks
@@ -130,11 +141,11 @@ def _piecewise_polynomials(spline: BSpline, end_points: np.ndarray) -> tuple[lis
     (on fuzz paths it left 2e-16 where the B-spline gave an exact 0, and end states that
     the exact 0 allowed were refused).
     """
+    spline = derivs[0]
     k = spline.k
     x = np.unique(spline.t[k:len(spline.t) - k])  # the pieces' ends
     # each derivative from the derivative spline's own coefficients: a joint that does not
     # move has exactly zero ones there, so its velocity and acceleration stay exactly 0
-    derivs = [spline] + [spline.derivative(m) for m in range(1, k + 1)]
     coef = np.stack([derivs[m](x[:-1]) / math.factorial(m) for m in range(k, -1, -1)])  # (k + 1, pieces, dof)
     pp = PPoly(coef, x)
     ends = np.stack([end_points] + [derivs[m](x[[0, -1]]) for m in range(1, 4)])  # (degree >= 3)
@@ -304,6 +315,7 @@ def _knots_per_corner(degree: int) -> int:
     return 3 * degree - 1
 
 
+@functools.cache
 def _corner_shape(degree: int) -> float:
     """``a`` of the unit corner (knots :func:`_corner_pattern` around 0).
 
@@ -373,24 +385,44 @@ def _curved_spans(c: _Corners, t: np.ndarray, xi: np.ndarray, d: int) -> np.ndar
     return spans[spans[:, 1] > spans[:, 0]]
 
 
-def _bernstein(spline: BSpline, a: np.ndarray, b: np.ndarray, d: int) -> np.ndarray:
-    """Bezier control points of the polynomial pieces on ``[a_p, b_p]``, shape (P, d + 1, dof).
+@functools.cache
+def _bezier_terms(d: int) -> tuple:
+    """The map of :func:`_bernstein` from Taylor coefficients ``c_j`` to Bezier points
+    ``b_i = sum_k B_ik sum_j S_kj c_j`` as its nonzero terms ``(j, w)``, ``w[i] = B_ik S_kj``,
+    in the order of ``(k, j)``: ``S`` shifts the expansion point from the middle of the
+    interval to its start, ``S_kj = C(j, k) (-1/2)^(j - k)`` for ``j >= k``, ``B`` maps to the
+    Bernstein basis, ``B_ik = C(i, k) / C(d, k)`` for ``k <= i``."""
+    from math import comb
+
+    terms = []
+    for k in range(d + 1):
+        to_bern = np.array([comb(i, k) / comb(d, k) if k <= i else 0.0 for i in range(d + 1)])
+        for j in range(k, d + 1):
+            w = to_bern * (comb(j, k) * (-0.5) ** (j - k))
+            w.flags.writeable = False
+            terms.append((j, w[None, :, None]))
+    return tuple(terms)
+
+
+def _bernstein(derivs: list, a: np.ndarray, b: np.ndarray, d: int) -> np.ndarray:
+    """Bezier control points of the polynomial pieces on ``[a_p, b_p]``, shape (P, d + 1, dof),
+    of the spline ``derivs[0]`` (``derivs``: :func:`_derivative_splines`).
 
     Each interval lies inside one knot span.  Taylor coefficients at the midpoint
     (exact for a polynomial of degree ``d``) are shifted to the interval's start
-    and mapped to the Bernstein basis, ``b_i = sum_{k <= i} C(i, k) / C(d, k) a_k``.
+    and mapped to the Bernstein basis, ``b_i = sum_{k <= i} C(i, k) / C(d, k) a_k``
+    (:func:`_bezier_terms`, summed term by term).
     """
-    from math import comb, factorial
+    from math import factorial
 
     h, m = b - a, 0.5 * (a + b)
     # Taylor coefficients c_k h^k in tau - 1/2, tau in [0, 1]: (P, d + 1, dof)
-    c = np.stack([spline.derivative(k)(m) / factorial(k) * (h**k)[:, None] if k else spline(m)
+    c = np.stack([derivs[k](m) / factorial(k) * (h**k)[:, None] if k else derivs[0](m)
                   for k in range(d + 1)], axis=1)
-    shift = np.array([[comb(k, j) * (-0.5) ** (k - j) if k >= j else 0.0 for k in range(d + 1)]
-                      for j in range(d + 1)])
-    to_bern = np.array([[comb(i, k) / comb(d, k) if k <= i else 0.0 for k in range(d + 1)]
-                        for i in range(d + 1)])
-    return np.einsum("ik,kj,pjn->pin", to_bern, shift, c)
+    out = np.zeros_like(c)
+    for j, w in _bezier_terms(d):
+        out += w * c[:, None, j, :]
+    return out
 
 
 def _segment_distance(P: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -405,8 +437,9 @@ def _segment_distance(P: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray
 BOUND_PIECES = 4
 
 
-def _deviation_bounds(c: _Corners, spline: BSpline, spans: np.ndarray, d: int) -> np.ndarray:
-    """Proven upper bound, per interior waypoint, of the blend's distance to the polyline.
+def _deviation_bounds(c: _Corners, derivs: list, spans: np.ndarray, d: int) -> np.ndarray:
+    """Proven upper bound, per interior waypoint, of the blend's distance to the polyline
+    (the spline ``derivs[0]``; ``derivs``: :func:`_derivative_splines`).
 
     Each curved span is cut into ``BOUND_PIECES`` intervals and written in
     Bezier form; each piece lies in the hull of its ``d + 1`` Bezier points (H).
@@ -421,7 +454,7 @@ def _deviation_bounds(c: _Corners, spline: BSpline, spans: np.ndarray, d: int) -
     lo = (spans[:, :1] + (spans[:, 1:2] - spans[:, :1]) * f[:-1]).ravel()
     hi = (spans[:, :1] + (spans[:, 1:2] - spans[:, :1]) * f[1:]).ravel()
     corner = np.repeat(spans[:, 2].astype(int), BOUND_PIECES)
-    B = _bernstein(spline, lo, hi, d)  # (P, d + 1, dof)
+    B = _bernstein(derivs, lo, hi, d)  # (P, d + 1, dof)
     w = c.w
     seg_in = _segment_distance(B, w[corner][:, None], w[corner + 1][:, None]).max(axis=1)
     seg_out = _segment_distance(B, w[corner + 1][:, None], w[corner + 2][:, None]).max(axis=1)
@@ -489,6 +522,9 @@ class JointPath(_PathBase):
         Corner blend only: a proven upper bound of the distance [rad] from any
         point of the path to the polyline through the given waypoints (those
         merged away included).
+    derivatives : list, optional
+        ``[spline, spline', ..., spline^(k)]`` as B-splines, if already at hand
+        (the corner blend's bound needs them); computed from ``spline`` if not given.
 
     Attributes
     ----------
@@ -501,9 +537,11 @@ class JointPath(_PathBase):
     """
 
     def __init__(self, spline: BSpline, waypoints: np.ndarray, knots_u: np.ndarray, *,
-                 corner_radii: np.ndarray | None = None, deviation_bound: float | None = None):
+                 corner_radii: np.ndarray | None = None, deviation_bound: float | None = None,
+                 derivatives: list | None = None):
         self._spline = spline
-        self._derivs, self._ends = _piecewise_polynomials(spline, waypoints[[0, -1]])
+        derivatives = _derivative_splines(spline) if derivatives is None else derivatives
+        self._derivs, self._ends = _piecewise_polynomials(derivatives, waypoints[[0, -1]])
         self._pair = _velocity_acceleration(self._derivs)
         self.waypoints = waypoints
         self.knots_u = knots_u
@@ -520,7 +558,7 @@ class JointPath(_PathBase):
         sp = self._spline
         spline = BSpline(np.array(sp.t, dtype=float), np.array(sp.c, dtype=float), sp.k)
         self._spline = spline
-        self._derivs, self._ends = _piecewise_polynomials(spline, self.waypoints[[0, -1]])
+        self._derivs, self._ends = _piecewise_polynomials(_derivative_splines(spline), self.waypoints[[0, -1]])
         self._pair = _velocity_acceleration(self._derivs)
 
     @classmethod
@@ -724,8 +762,9 @@ class JointPath(_PathBase):
                 # box; clipping only removes rounding of the last bit
                 spline.c[:] = np.clip(spline.c, box[0], box[1])
             spans = _curved_spans(corners, t, xi, d)
+            derivs = _derivative_splines(spline)
             # margin for the rounding of the Bezier conversion (~1e-15 rad)
-            bound = _deviation_bounds(corners, spline, spans, d) + 1e-12
+            bound = _deviation_bounds(corners, derivs, spans, d) + 1e-12
             # the distance at which the path passes each interior waypoint, exactly
             # (de Boor evaluation, no sampling)
             passing = np.linalg.norm(spline(interior) - corners.w[1:-1], axis=1) if len(interior) else bound
@@ -752,7 +791,7 @@ class JointPath(_PathBase):
         cuts = (interior[bending, None] + rho[bending, None] * inner).ravel()
         knots = np.unique(np.r_[corners.s[0], cuts, interior, corners.s[-1]])
         path = cls(spline, corners.w, knots, corner_radii=rho.copy(),
-                   deviation_bound=float(bound.max(initial=0.0)))
+                   deviation_bound=float(bound.max(initial=0.0)), derivatives=derivs)
         return path, spans
 
     def _merged(self, merged: int, distance: float) -> "JointPath":
