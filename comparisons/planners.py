@@ -21,6 +21,19 @@ polyline.  The default spline (``JointPath.from_waypoints(W)`` and ``retime``)
 is shown for its deviation and collisions.
 
     python comparisons/planners.py [--quick] [--out DIR]
+
+Two measurements of ``generate`` alone on the RRT paths (CPU time of the calling thread,
+``time.thread_time``, so that other jobs on the machine do not count; printed, nothing written):
+
+    python comparisons/planners.py --split [--baseline DIR] [--repeat 3]
+        its parts (with ``--baseline``, those of the checkout ``DIR`` too, alternating): the corner blend without its collision checks, the checks
+        (``scene.hasCollisions`` through the plugin's ``is_valid``), ``retime``, the time
+        law at the output's times, the path there, and the rest (input, conversion into
+        roboplan's ``JointTrajectory``); and roboplan's TOPP-RA (Adaptive) beside it
+    python comparisons/planners.py --baseline DIR [--repeat 5]
+        this plugin against the one of the checkout ``DIR`` (imported as
+        ``jointtime_baseline``, as ``cost_model.py --baseline`` does) and roboplan's
+        TOPP-RA (Adaptive), alternating on each path; outputs compared bit for bit
 """
 
 from __future__ import annotations
@@ -35,6 +48,7 @@ from jointtime import JointPath, retime
 from jointtime.metrics import polyline_distance
 
 DELTA = 0.05
+CLOCK = time.thread_time
 
 
 def panda_case(seed: int, robot) -> np.ndarray:
@@ -165,6 +179,148 @@ def part2(n: int):
     return rows
 
 
+def _rrt_paths(n: int):
+    from roboplan_scene import example_scene, plan_rrt
+
+    scene, group = example_scene()
+    return scene, group, [plan_rrt(scene, group, seed) for seed in range(n)]
+
+
+def _options(dt: float = 1e-3, mode=None):
+    from roboplan.toppra import TOPPRAOptions
+
+    o = TOPPRAOptions()
+    o.dt = dt
+    if mode is not None:
+        o.mode = mode
+    return o
+
+
+def split(n: int, repeat: int, directory: str | None = None) -> None:
+    """Print the CPU time of ``generate``'s parts on ``n`` RRT paths (module docstring); with
+    ``directory``, also those of that checkout's plugin, the two alternating on each path."""
+    import importlib
+
+    from roboplan.toppra import PathParameterizerTOPPRA, SplineFittingMode
+
+    names = {"this": "jointtime"}
+    if directory is not None:
+        from cost_model import load_baseline
+
+        load_baseline(directory)
+        names[directory] = "jointtime_baseline"
+    scene, group, paths = _rrt_paths(n)
+    toppra = PathParameterizerTOPPRA(scene, group)
+    saved, active = [], set()
+    sides = {}
+    for side, package in names.items():
+        mod = {m: importlib.import_module(f"{package}.{m}") for m in ("contrib.roboplan", "path", "scaling", "trajectory")}
+        parts = dict.fromkeys(("path", "checks", "retime", "time law", "states", "generate"), 0.0)
+        calls = dict.fromkeys(parts, 0)
+
+        def timed(owner, name, part, within=None, parts=parts, calls=calls):
+            """owner.name's CPU time added to parts[part] (only inside the part `within`)"""
+            f = owner.__dict__[name]
+            fn = f.__func__ if isinstance(f, classmethod) else f
+
+            def g(*a, **k):
+                if within is not None and within not in active:
+                    return fn(*a, **k)
+                active.add(part)
+                t0 = CLOCK()
+                try:
+                    return fn(*a, **k)
+                finally:
+                    parts[part] += CLOCK() - t0
+                    calls[part] += 1
+                    active.discard(part)
+            saved.append((owner, name, f))
+            setattr(owner, name, classmethod(g) if isinstance(f, classmethod) else g)
+
+        plugin = mod["contrib.roboplan"]
+        timed(plugin.PathParameterizerJointtime, "_is_valid", "checks")
+        timed(mod["path"].JointPath, "from_waypoints", "path")
+        timed(plugin, "retime", "retime")
+        timed(mod["scaling"].ExponentialProfile, "state", "time law", within="states")
+        timed(mod["trajectory"].Trajectory, "states", "states")
+        timed(plugin.PathParameterizerJointtime, "generate", "generate")
+        sides[side] = (plugin.PathParameterizerJointtime(scene, group), parts, calls)
+    top, ratios = 0.0, {side: [] for side in sides}
+    try:
+        for r in range(repeat):
+            for i, p in enumerate(paths):
+                order = list(sides) if (i + r) % 2 == 0 else list(sides)[::-1]
+                took = {}
+                for side in order:
+                    before = sides[side][1]["generate"]
+                    sides[side][0].generate(p, _options())
+                    took[side] = sides[side][1]["generate"] - before
+                t0 = CLOCK()
+                toppra.generate(p, _options(mode=SplineFittingMode.Adaptive))
+                t = CLOCK() - t0
+                top += t
+                for side in sides:
+                    ratios[side].append(took[side] / t)
+    finally:
+        for owner, name, f in saved[::-1]:
+            setattr(owner, name, f)
+    k = repeat * len(paths)
+    print(f"generate on {len(paths)} RRT paths, {repeat} runs; roboplan TOPP-RA (Adaptive) {1e3 * top / k:.2f} ms "
+          "CPU per call (mean)")
+    for side, (_, parts, calls) in sides.items():
+        # exclusive parts: the checks run inside the path's construction, the time law inside states
+        shown = {"corner blend without the checks": parts["path"] - parts["checks"],
+                 "collision checks": parts["checks"], "retime": parts["retime"],
+                 "time law at the output's times": parts["time law"],
+                 "path at the output's times": parts["states"] - parts["time law"]}
+        total = parts["generate"]
+        shown["the rest (input, conversion)"] = total - sum(shown.values())
+        print(f"{side}: {1e3 * total / k:.2f} ms CPU per call (mean), median per-call ratio to TOPP-RA "
+              f"{np.median(ratios[side]):.2f}; {calls['checks'] / k:.1f} collision checks per call")
+        for name, v in shown.items():
+            print(f"  {name:34s} {1e3 * v / k:6.2f} ms  {100 * v / total:5.1f} %")
+
+
+def ab_baseline(directory: str, n: int, repeat: int) -> None:
+    """Print ``generate`` of this checkout against ``directory``'s (module docstring)."""
+    import importlib
+
+    from cost_model import load_baseline
+    from roboplan.toppra import PathParameterizerTOPPRA, SplineFittingMode
+
+    from jointtime.contrib.roboplan import PathParameterizerJointtime
+
+    load_baseline(directory)
+    base = importlib.import_module("jointtime_baseline.contrib.roboplan")
+    scene, group, paths = _rrt_paths(n)
+    gens = {"base": base.PathParameterizerJointtime(scene, group).generate,
+            "this": PathParameterizerJointtime(scene, group).generate,
+            "toppra": lambda p, o: toppra.generate(p, _options(mode=SplineFittingMode.Adaptive))}
+    toppra = PathParameterizerTOPPRA(scene, group)
+    for g in gens.values():
+        g(paths[0], _options())
+    rows, identical = [], 0
+    for i, p in enumerate(paths):
+        times, out = {m: [] for m in gens}, {}
+        for r in range(repeat):
+            for m in (list(gens) if (i + r) % 2 == 0 else list(gens)[::-1]):
+                t0 = CLOCK()
+                out[m] = gens[m](p, _options())
+                times[m].append(CLOCK() - t0)
+        same = all(np.array_equal(np.array(getattr(out["base"], f)), np.array(getattr(out["this"], f)))
+                   for f in ("times", "positions", "velocities", "accelerations"))
+        identical += same
+        t = {m: np.median(v) for m, v in times.items()}
+        rows.append((t["this"] / t["base"], t["this"] / t["toppra"], t["base"] / t["toppra"]))
+        print(f"rrt {i}: this / base {rows[-1][0]:.3f}, this / TOPP-RA {rows[-1][1]:.2f}, base / TOPP-RA "
+              f"{rows[-1][2]:.2f} ({1e3 * t['this']:.1f} / {1e3 * t['base']:.1f} / {1e3 * t['toppra']:.1f} ms), "
+              f"output {'identical' if same else 'DIFFERENT'}", flush=True)
+    R = np.array(rows)
+    print(f"median per path: this / {directory} {np.median(R[:, 0]):.3f}; this / TOPP-RA (Adaptive) "
+          f"{np.median(R[:, 1]):.2f}, baseline / TOPP-RA {np.median(R[:, 2]):.2f}; outputs bit-identical on "
+          f"{identical} of {len(paths)} paths")
+
+
 def report(p1, p2, argv) -> str:
     ok = [r for r in p1 if r["blend_error"] is None]
     both = [r for r in ok if r["spline_error"] is None]
@@ -232,8 +388,21 @@ def report(p1, p2, argv) -> str:
     return "\n".join(lines)
 
 
+def _extra(p) -> None:
+    p.add_argument("--split", action="store_true", help="print generate's parts on the RRT paths (CPU time)")
+    p.add_argument("--baseline", default=None, help="print generate against the checkout in this folder")
+    p.add_argument("--repeat", type=int, default=None, help="--split (default 3), --baseline (default 5)")
+
+
 def main(argv=None) -> int:
-    args = common.parse_args(__doc__.splitlines()[0], argv)
+    args = common.parse_args(__doc__.splitlines()[0], argv, extra=_extra)
+    if args.split or args.baseline:
+        n = 2 if args.quick else 10
+        if args.split:
+            split(n, args.repeat or 3, args.baseline)
+        else:
+            ab_baseline(args.baseline, n, args.repeat or 5)
+        return 0
     p1 = part1(10 if args.quick else 100)
     try:
         import roboplan  # noqa: F401
