@@ -847,9 +847,9 @@ class JointPath(_PathBase):
         u, at_start, at_end = _path_points(u, order, self.interval)
         return self._pin_ends(self._derivs[order](u).reshape(u.size, self.dof), order, u, at_start, at_end)
 
-    def _pin_ends(self, q: np.ndarray, order: int, u: np.ndarray, at_start: bool, at_end: bool) -> np.ndarray:
-        """``q`` (derivative ``order`` at ``u``) with the ends' values exactly (see
-        :func:`_piecewise_polynomials`) where ``u`` is at them."""
+    def _pin_ends(self, q: np.ndarray, order, u: np.ndarray, at_start: bool, at_end: bool) -> np.ndarray:
+        """``q`` (derivative ``order`` at ``u``, or the derivatives of a slice of orders) with the
+        ends' values exactly (see :func:`_piecewise_polynomials`) where ``u`` is at them."""
         if at_start:
             q[u <= self.interval[0]] = self._ends[order, 0]
         if at_end:
@@ -860,8 +860,8 @@ class JointPath(_PathBase):
         """``(self(u, 1), self(u, 2))``, the same numbers from one pass over the pieces (the
         acceleration limits and the checks ask for both at every set of samples)."""
         u, at_start, at_end = _path_points(u, 1, self.interval)
-        both = self._pair(u).reshape(u.size, 2, self.dof)
-        return tuple(self._pin_ends(both[:, i].copy(), i + 1, u, at_start, at_end) for i in (0, 1))
+        both = self._pin_ends(self._pair(u).reshape(u.size, 2, self.dof), slice(1, 3), u, at_start, at_end)
+        return both[:, 0].copy(), both[:, 1].copy()
 
 
 def _first_invalid_per_corner(path: JointPath, spans: np.ndarray, is_valid, step: float) -> dict:
