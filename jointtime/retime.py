@@ -11,7 +11,7 @@ import numpy as np
 from . import scp
 from .errors import ConvergenceWarning, InfeasibleError, InvalidInputError, SolverError
 from .limits import Limits
-from .path import JointPath, as_path, narrowest_blend
+from .path import JointPath, as_path
 from . import constraints as cons
 from .dense import SamePoints
 from .trajectory import DENSE_POINTS, Trajectory, TrajectoryInfo, as_constraints
@@ -42,9 +42,9 @@ CRUISE = 4.0
 def default_segments(path, constraints=(), moving: bool = False) -> int:
     """``segments`` when the caller gives none.
 
-    The larger of ``Options.segments``, two cells per waypoint gap, so that long
-    waypoint lists get a grid that resolves them, and (without jerk limits) two cells in
-    the narrowest corner blend (:func:`_blend_segments`); for a straight line (one gap) from rest
+    The larger of ``Options.segments`` and two cells per waypoint gap, so that long
+    waypoint lists get a grid that resolves them (corner blends narrower than a cell get
+    cells of their own, :func:`jointtime.scaling.make_grid`); for a straight line (one gap) from rest
     to rest (``moving``: an end moves) under joint velocity and acceleration limits alone,
     fewer.  Along a line those limits bound the path speed and acceleration by constants
     ``v`` and ``a`` (the binding joints'), and the grid has only the rest ramps (refined
@@ -56,8 +56,7 @@ def default_segments(path, constraints=(), moving: bool = False) -> int:
     straight = isinstance(path, JointPath) and len(path.waypoints) == 2  # from_waypoints' line
     if not straight or moving or not constraints or not all(
             type(lim) in (cons.JointVelocity, cons.JointAcceleration) for lim in constraints):
-        jerk = any(lim.order == 3 for lim in constraints)
-        return max(scp.Options().segments, 2 * gaps, 0 if jerk else _blend_segments(path))
+        return max(scp.Options().segments, 2 * gaps)
     mid = np.array([0.5 * (path.interval[0] + path.interval[1])])
     same = SamePoints(path)  # (q' once for both limits)
     coeffs = [lim.coefficients(same, mid) for lim in constraints]
@@ -255,25 +254,6 @@ SLOWDOWN_LIMIT = 2.0
 #: ... the solve is repeated once on a grid this many times finer, if that has at most
 #: ``MAX_RETRY_SEGMENTS`` cells.
 RETRY_REFINE, MAX_RETRY_SEGMENTS = 4, 20_000
-
-
-#: Most uniform cells :func:`_blend_segments` asks for.
-MAX_BLEND_SEGMENTS = 20_000
-
-
-def _blend_segments(path) -> int:
-    """Uniform cells that put two in the narrowest corner blend of a corner-blend path
-    (``path.length / min(corner_radii)``, at most ``MAX_BLEND_SEGMENTS``); 0 otherwise.
-
-    The SCP's rows are sampled on a uniform grid: a blend narrower than a cell is a
-    sharp corner between sample points, which the dense check then slows the whole
-    cell down for (figures: ``docs/decisions.md``, "The retimer's grid must resolve the
-    narrowest corner blend").  Not used with
-    jerk limits: they slow the motion down over far more than a blend, and the
-    jerk-limited SCP takes longer on a finer grid rather than getting faster motions.
-    """
-    rho = narrowest_blend(path)
-    return 0 if rho == np.inf else int(min(np.ceil(path.length / rho), MAX_BLEND_SEGMENTS))
 
 
 def _toppra_duration(path, constraints, bc: tuple) -> float:

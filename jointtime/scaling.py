@@ -56,7 +56,7 @@ _GL_X, _GL_W = _gauss_legendre(16)
 
 
 def make_grid(u0: float, uf: float, segments: int, end_cells: tuple, grading: float = 2.0,
-              ramp: float = 0.0, after_ramp: tuple = (None, None)) -> np.ndarray:
+              ramp: float = 0.0, after_ramp: tuple = (None, None), blends: tuple = ()) -> np.ndarray:
     """Nodes ``u_0 < ... < u_N``: uniform, refined geometrically towards the ends.
 
     The interior has ``segments`` uniform cells.  ``end_cells = (h_start,
@@ -75,6 +75,14 @@ def make_grid(u0: float, uf: float, segments: int, end_cells: tuple, grading: fl
     cell of length ``r`` instead, from ``f r`` up by ``grading`` to the uniform length:
     after a jerk-limited rest ramp (see :func:`jointtime.scp.grid.ramp_lengths`), whose constant
     path jerk the motion keeps beyond it, and reverses, with ``k ~ 1 / distance``.
+
+    ``blends``: ``(centre, half_width)`` pairs, corner blends narrower than a uniform cell
+    (:func:`jointtime.scp.grid.corner_blends`).  Each gets cells of its half-width, two
+    across it, and cells growing by ``grading`` from there on either side up to the
+    uniform length: through a blend the speed dips to what its curvature allows, and on
+    either side it grows like ``udot^2 ~ dist`` as from a standstill, which the cells
+    resolve as the rest grid resolves a resting end.  A blend node closer to a node
+    already there than half its own cell gives way to it, and none falls into an end cell.
     """
     h = (uf - u0) / segments
     nodes = [np.linspace(u0, uf, segments + 1)]
@@ -113,6 +121,18 @@ def make_grid(u0: float, uf: float, segments: int, end_cells: tuple, grading: fl
         if extra:
             nodes = nodes[(dist <= r * (1 + 1e-12)) | (dist >= pos + 0.5 * h)]
             nodes = np.unique(np.r_[nodes, end + sign * np.array(extra)])
+    for c, rho in blends:
+        if not 0.0 < rho < h:
+            continue
+        steps = rho * grading ** np.arange(1, int(np.ceil(np.log(h / rho) / np.log(grading))))
+        far = rho + np.cumsum(steps)
+        fine = np.r_[c - far[::-1], c - rho, c, c + rho, c + far]
+        size = np.r_[steps[::-1], rho, rho, rho, steps]  # the cell each node starts or ends
+        inside = (fine > nodes[1]) & (fine < nodes[-2])
+        fine, size = fine[inside], size[inside]
+        j = np.clip(np.searchsorted(nodes, fine), 1, len(nodes) - 1)
+        gap = np.minimum(fine - nodes[j - 1], nodes[j] - fine)
+        nodes = np.unique(np.r_[nodes, fine[gap >= 0.5 * size]])
     return nodes
 
 

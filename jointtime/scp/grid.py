@@ -26,6 +26,20 @@ from . import shape
 from .options import Boundary, Options
 
 
+def corner_blends(path) -> tuple:
+    """``(centre, half_width)`` in ``path``'s parameter of each of its corner blends
+    (:meth:`jointtime.JointPath.from_waypoints` with ``max_deviation``; straight-on corners,
+    which are not blended, left out); ``()`` for any other path.  A blend is centred on its
+    interior waypoint, which such a path's parameter, the polyline's chord length, places
+    at the lengths of the segments before it."""
+    radii = getattr(path, "corner_radii", None)
+    if radii is None:
+        return ()
+    W = np.asarray(path.waypoints, dtype=float)
+    s = np.r_[0.0, np.cumsum(np.linalg.norm(np.diff(W, axis=0), axis=1))]
+    return tuple((float(c), float(r)) for c, r in zip(s[1:-1], radii) if r > 0)
+
+
 class UnitPath:
     """``path`` reparametrised to ``v = (u - u0) / L`` in [0, 1].
 
@@ -42,6 +56,7 @@ class UnitPath:
         self.u0, self.L = path.interval[0], path.length
         self.dof = path.dof
         self.knots_u = (np.asarray(path.knots_u, dtype=float) - self.u0) / self.L
+        self.blends = tuple(((c - self.u0) / self.L, r / self.L) for c, r in corner_blends(path))
 
     def __call__(self, v, order: int = 0) -> np.ndarray:
         return self.base(self.u0 + self.L * np.asarray(v, dtype=float), order) * self.L**order
@@ -386,7 +401,8 @@ def plan_ends(path, limits, method: str, opts: Options, boundary: Boundary, jerk
                   for sd, r in ((sd0, ramps[0]), (sdf, ramps[1])))
     grid = make_grid(0.0, 1.0, opts.segments, (end_cell(0, sd0, sdd0, alpha_ends[0], ramps[0]),
                                                end_cell(1, sdf, sddf, alpha_ends[1], ramps[1])),
-                     opts.grading, ramp=opts.ramp_fraction, after_ramp=after)
+                     opts.grading, ramp=opts.ramp_fraction, after_ramp=after,
+                     blends=getattr(path, "blends", ()))
     # the joint snap a moving end leaves with (scp.shape.snap_rows): a shape like the band,
     # imposed with it
     first = (grid[1] - grid[0], grid[-1] - grid[-2])
