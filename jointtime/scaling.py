@@ -55,6 +55,11 @@ def _gauss_legendre(order: int) -> tuple[np.ndarray, np.ndarray]:
 _GL_X, _GL_W = _gauss_legendre(16)
 
 
+#: Cells per half-width across a corner blend narrower than a uniform cell (:func:`make_grid`;
+#: ``docs/decisions.md``, "Corner blends get cells of their own").
+BLEND_CELLS = 4
+
+
 def make_grid(u0: float, uf: float, segments: int, end_cells: tuple, grading: float = 2.0,
               ramp: float = 0.0, after_ramp: tuple = (None, None), blends: tuple = ()) -> np.ndarray:
     """Nodes ``u_0 < ... < u_N``: uniform, refined geometrically towards the ends.
@@ -77,12 +82,13 @@ def make_grid(u0: float, uf: float, segments: int, end_cells: tuple, grading: fl
     path jerk the motion keeps beyond it, and reverses, with ``k ~ 1 / distance``.
 
     ``blends``: ``(centre, half_width)`` pairs, corner blends narrower than a uniform cell
-    (:func:`jointtime.scp.grid.corner_blends`).  Each gets cells of its half-width, two
-    across it, and cells growing by ``grading`` from there on either side up to the
-    uniform length: through a blend the speed dips to what its curvature allows, and on
-    either side it grows like ``udot^2 ~ dist`` as from a standstill, which the cells
-    resolve as the rest grid resolves a resting end.  A blend node closer to a node
-    already there than half its own cell gives way to it, and none falls into an end cell.
+    (:func:`jointtime.scp.grid.corner_blends`).  Each gets :data:`BLEND_CELLS` cells per
+    half-width across it, and cells growing by ``grading`` from there on either side up to
+    the uniform length: through a blend the speed dips to what its curvature allows (which
+    varies across the blend, as its curvature ramps up and down), and on either side it
+    grows like ``udot^2 ~ dist`` as from a standstill, which the cells resolve as the rest
+    grid resolves a resting end.  A blend node closer to a node already there than half its
+    own cell gives way to it, and none falls into an end cell.
     """
     h = (uf - u0) / segments
     nodes = [np.linspace(u0, uf, segments + 1)]
@@ -124,10 +130,12 @@ def make_grid(u0: float, uf: float, segments: int, end_cells: tuple, grading: fl
     for c, rho in blends:
         if not 0.0 < rho < h:
             continue
-        steps = rho * grading ** np.arange(1, int(np.ceil(np.log(h / rho) / np.log(grading))))
+        cell = rho / BLEND_CELLS
+        steps = cell * grading ** np.arange(1, int(np.ceil(np.log(h / cell) / np.log(grading))))
         far = rho + np.cumsum(steps)
-        fine = np.r_[c - far[::-1], c - rho, c, c + rho, c + far]
-        size = np.r_[steps[::-1], rho, rho, rho, steps]  # the cell each node starts or ends
+        mid = c + np.arange(-rho, rho + 0.5 * cell, cell)
+        fine = np.r_[c - far[::-1], mid, c + far]
+        size = np.r_[steps[::-1], np.full(len(mid), cell), steps]  # the cell each node starts or ends
         inside = (fine > nodes[1]) & (fine < nodes[-2])
         fine, size = fine[inside], size[inside]
         j = np.clip(np.searchsorted(nodes, fine), 1, len(nodes) - 1)
