@@ -347,6 +347,13 @@ def _blend_spline(c: _Corners, rho: np.ndarray, d: int):
     """
     tau = _corner_pattern(d)
     inner = [c.s[i + 1] + r * tau for i, r in enumerate(rho)]
+    for i, k in enumerate(inner):
+        if not (np.diff(k) > 0).all():  # a blend below the parameter's rounding there
+            rho_min = 16.0 * np.spacing(abs(c.s[i + 1])) / np.diff(tau).min()  # knots 16 roundings apart
+            raise InvalidInputError(
+                f"the corner blend at waypoint {i + 1} would be {rho[i]:.3g} rad wide, below the rounding of "
+                f"the path parameter there (u = {c.s[i + 1]:.6g}): its knots coincide; use a max_deviation "
+                f"at least {rho_min / rho[i]:.1g} times as large")
     t = np.r_[np.full(d + 1, c.s[0]), *inner, np.full(d + 1, c.s[-1])]
     xi = sliding_window_view(t[1:-1], d).mean(axis=1)  # Greville abscissae, (G)
     xi[0], xi[-1] = c.s[0], c.s[-1]  # exactly: clamped ends interpolate W[0] and W[-1]

@@ -87,8 +87,9 @@ def make_grid(u0: float, uf: float, segments: int, end_cells: tuple, grading: fl
     the uniform length: through a blend the speed dips to what its curvature allows (which
     varies across the blend, as its curvature ramps up and down), and on either side it
     grows like ``udot^2 ~ dist`` as from a standstill, which the cells resolve as the rest
-    grid resolves a resting end.  A blend node closer to a node already there than half its
-    own cell gives way to it, and none falls into an end cell.
+    grid resolves a resting end.  The nodes there that are coarser than the blend's cells
+    make way for them, the finer ones (an end's grading, another blend) stay and a blend
+    node closer to one than half its own cell gives way to it; the end cells stay as they are.
     """
     h = (uf - u0) / segments
     nodes = [np.linspace(u0, uf, segments + 1)]
@@ -133,11 +134,21 @@ def make_grid(u0: float, uf: float, segments: int, end_cells: tuple, grading: fl
         cell = rho / BLEND_CELLS
         steps = cell * grading ** np.arange(1, int(np.ceil(np.log(h / cell) / np.log(grading))))
         far = rho + np.cumsum(steps)
-        mid = c + np.arange(-rho, rho + 0.5 * cell, cell)
-        fine = np.r_[c - far[::-1], mid, c + far]
+        mid = np.arange(-rho, rho + 0.5 * cell, cell)
+        offset = np.r_[-far[::-1], mid, far]
         size = np.r_[steps[::-1], np.full(len(mid), cell), steps]  # the cell each node starts or ends
+        # the nodes already there that are coarser than the blend's cells at their place go
+        # (those within half a uniform cell beyond its reach too: no sliver), the end cells stay
+        dist = np.abs(nodes - c)
+        spacing = np.minimum(np.diff(nodes, prepend=-np.inf), np.diff(nodes, append=np.inf))
+        reach = np.abs(offset).max()
+        coarse = (dist < reach + 0.5 * h) & (spacing >= np.interp(dist, far, steps, left=cell))
+        coarse[[0, 1, -2, -1]] = False
+        nodes = nodes[~coarse]
+        fine, size = c + offset, size
         inside = (fine > nodes[1]) & (fine < nodes[-2])
         fine, size = fine[inside], size[inside]
+        # a blend node closer than half its cell to a finer node kept there gives way to it
         j = np.clip(np.searchsorted(nodes, fine), 1, len(nodes) - 1)
         gap = np.minimum(fine - nodes[j - 1], nodes[j] - fine)
         nodes = np.unique(np.r_[nodes, fine[gap >= 0.5 * size]])
