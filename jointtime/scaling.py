@@ -55,8 +55,13 @@ def _gauss_legendre(order: int) -> tuple[np.ndarray, np.ndarray]:
 _GL_X, _GL_W = _gauss_legendre(16)
 
 
+#: Cells per half-width across a corner blend narrower than a uniform cell (:func:`make_grid`;
+#: ``docs/decisions.md``, "Corner blends get cells of their own").
+BLEND_CELLS = 4
+
+
 def make_grid(u0: float, uf: float, segments: int, end_cells: tuple, grading: float = 2.0,
-              ramp: float = 0.0, after_ramp: tuple = (None, None)) -> np.ndarray:
+              ramp: float = 0.0, after_ramp: tuple = (None, None), blends: tuple = ()) -> np.ndarray:
     """Nodes ``u_0 < ... < u_N``: uniform, refined geometrically towards the ends.
 
     The interior has ``segments`` uniform cells.  ``end_cells = (h_start,
@@ -75,6 +80,16 @@ def make_grid(u0: float, uf: float, segments: int, end_cells: tuple, grading: fl
     cell of length ``r`` instead, from ``f r`` up by ``grading`` to the uniform length:
     after a jerk-limited rest ramp (see :func:`jointtime.scp.grid.ramp_lengths`), whose constant
     path jerk the motion keeps beyond it, and reverses, with ``k ~ 1 / distance``.
+
+    ``blends``: ``(centre, half_width)`` pairs, corner blends narrower than a uniform cell
+    (:func:`jointtime.scp.grid.corner_blends`).  Each gets :data:`BLEND_CELLS` cells per
+    half-width across it, and cells growing by ``grading`` from there on either side up to
+    the uniform length: through a blend the speed dips to what its curvature allows (which
+    varies across the blend, as its curvature ramps up and down), and on either side it
+    grows like ``udot^2 ~ dist`` as from a standstill, which the cells resolve as the rest
+    grid resolves a resting end.  The nodes there that are coarser than the blend's cells
+    make way for them, the finer ones (an end's grading, another blend) stay and a blend
+    node closer to one than half its own cell gives way to it; the end cells stay as they are.
     """
     h = (uf - u0) / segments
     nodes = [np.linspace(u0, uf, segments + 1)]
@@ -113,6 +128,30 @@ def make_grid(u0: float, uf: float, segments: int, end_cells: tuple, grading: fl
         if extra:
             nodes = nodes[(dist <= r * (1 + 1e-12)) | (dist >= pos + 0.5 * h)]
             nodes = np.unique(np.r_[nodes, end + sign * np.array(extra)])
+    for c, rho in blends:
+        if not 0.0 < rho < h:
+            continue
+        cell = rho / BLEND_CELLS
+        steps = cell * grading ** np.arange(1, int(np.ceil(np.log(h / cell) / np.log(grading))))
+        far = rho + np.cumsum(steps)
+        mid = np.arange(-rho, rho + 0.5 * cell, cell)
+        offset = np.r_[-far[::-1], mid, far]
+        size = np.r_[steps[::-1], np.full(len(mid), cell), steps]  # the cell each node starts or ends
+        # the nodes already there that are coarser than the blend's cells at their place go
+        # (those within half a uniform cell beyond its reach too: no sliver), the end cells stay
+        dist = np.abs(nodes - c)
+        spacing = np.minimum(np.diff(nodes, prepend=-np.inf), np.diff(nodes, append=np.inf))
+        reach = np.abs(offset).max()
+        coarse = (dist < reach + 0.5 * h) & (spacing >= np.interp(dist, far, steps, left=cell))
+        coarse[[0, 1, -2, -1]] = False
+        nodes = nodes[~coarse]
+        fine, size = c + offset, size
+        inside = (fine > nodes[1]) & (fine < nodes[-2])
+        fine, size = fine[inside], size[inside]
+        # a blend node closer than half its cell to a finer node kept there gives way to it
+        j = np.clip(np.searchsorted(nodes, fine), 1, len(nodes) - 1)
+        gap = np.minimum(fine - nodes[j - 1], nodes[j] - fine)
+        nodes = np.unique(np.r_[nodes, fine[gap >= 0.5 * size]])
     return nodes
 
 
