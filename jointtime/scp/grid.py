@@ -347,9 +347,12 @@ def plan_ends(path, limits, method: str, opts: Options, boundary: Boundary, jerk
     """
     sd0, sdd0, sdf, sddf = boundary
     moving = boundary.moving
-    if not (jerk or moving.any()):  # from rest to rest without jerk limits: the options alone
+    if not (jerk or moving.any()):  # from rest to rest without jerk limits: the options (and blends) alone
         ramps = np.full(2, opts.ramp_fraction)
-        grid = rest_grid(opts.segments, opts.ramp_fraction, opts.grading)
+        blends = getattr(path, "blends", ())
+        grid = (rest_grid(opts.segments, opts.ramp_fraction, opts.grading) if not blends else
+                make_grid(0.0, 1.0, opts.segments, tuple(ramps), opts.grading, ramp=opts.ramp_fraction,
+                          blends=blends))  # (a path's own grid: not kept)
         return Ends(ramps, np.full(2, np.inf), np.full(2, np.inf), grid, np.full(2, np.inf), ramps.copy())
     ends = np.array([0.0, 1.0])
     cfs_ends = [lim.coefficients(path, ends) for lim in limits]
