@@ -10,6 +10,7 @@ returned trajectory once more with it (:meth:`jointtime.Trajectory.dense_check`)
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -167,12 +168,107 @@ ZOOM_NEAR = 1e-2  # a limit whose first-level samples in a piece reach 1 - this 
 
 class SampleCache(dict):
     """What :func:`dense_check` keeps between checks of laws on one grid, for one path and one
-    list of limits: the pieces (they depend on the law's nodes only) and the limits'
-    coefficients at the first-level samples, per chunk.  A law with other nodes empties it.
+    list of limits: the pieces (they depend on the law's nodes only), and per chunk the
+    first-level samples (:class:`_FirstLevel`: where they are, the law's grid part there and
+    the limits' coefficients).  A law on another grid empties it.
 
     One SCP run owns one (:attr:`jointtime.scp.problem.Problem.dense_samples`) and hands
     it to retime's final gate with its result, whose law has the same nodes.
     """
+
+
+@functools.lru_cache(maxsize=16)
+def _fractions(points: int) -> np.ndarray:
+    """``points`` evenly spaced fractions of a piece, both ends included (read-only)."""
+    f = np.linspace(0.0, 1.0, points)
+    f.flags.writeable = False
+    return f
+
+
+def _grid_key(law, nodes: np.ndarray) -> tuple:
+    """What the first-level samples and the law's grid part there depend on: the nodes, the
+    cell lengths and kinds and ``beta`` (bit for bit)."""
+    h, kind = getattr(law, "h", None), getattr(law, "kind", None)
+    return (nodes.tobytes(), None if h is None else np.asarray(h).tobytes(),
+            None if kind is None else np.asarray(kind).tobytes(), getattr(law, "beta", None))
+
+
+class _FirstLevel:
+    """One chunk's first-level samples: ``tau`` (offsets in the pieces' cells), ``seg`` (the
+    cells), ``u``; ``plan``, the law's grid part there (``law.sample_plan``, None for a law
+    without one); ``coeffs``, each limit's coefficients there (None: computed per check), and
+    ``transposed``, per limit, ``(a', b')`` in (m, P) layout for :func:`_box_order2`."""
+
+    def __init__(self, law, nodes, cell, t0, w, pieces, f, jerk):
+        self.tau = (t0[pieces, None] + w[pieces, None] * f).ravel()
+        self.seg = np.repeat(cell[pieces], len(f))
+        self.u = np.minimum(nodes[self.seg] + self.tau, nodes[-1])
+        plan = getattr(law, "sample_plan", None)
+        self.plan = None if plan is None else plan(self.u, self.seg, self.tau, jerk)
+        self.coeffs = self.transposed = None
+
+    def keep(self, path, limits, cached, transpose: bool = True):
+        """Compute the coefficients of the limits ``cached`` marks (and, ``transpose``, the (m, P)
+        copies), to be kept with the samples."""
+        self.coeffs = [lim.coefficients(path, self.u) if c else None for lim, c in zip(limits, cached)]
+        if transpose:
+            self.transposed = [(np.ascontiguousarray(cf.a.T), np.ascontiguousarray(cf.b.T))
+                               if cf is not None and _box_order2(lim, cf) else None
+                               for lim, cf in zip(limits, self.coeffs)]
+
+
+def _box_order2(lim, cf) -> bool:
+    """An order-2 limit with no value at rest and bounds ``-hi <= value <= hi`` with ``hi`` one
+    row for all points (joint acceleration)."""
+    return lim.order == 2 and cf.c_zero and cf.symmetric
+
+
+def _scan(path, law, limits, nodes, best, jerk, tau, seg, u, plan, coeffs, transposed, shape):
+    """Every limit's worst shifted ratio per sample (n_limits, *shape) at the samples ``(seg,
+    tau)`` (at ``u``) of a law, and the worst true ratio of each limit so far in ``best``."""
+    if plan is not None:
+        sd, sdd, sddd = law.derivatives_at(plan, jerk)
+    else:
+        sd, sdd, sddd = law.derivatives(u, seg, tau, jerk=jerk)
+    out = np.empty((len(limits), len(u)))
+    for i, lim in enumerate(limits):
+        cf = coeffs[i] if coeffs[i] is not None else lim.coefficients(path, u)
+        if lim.order == 1 and cf.c_zero and cf.symmetric:
+            # joint velocity: the worst ratio is udot max_j |q'_j| / v_j, with the max
+            # kept on the (cached) coefficients: no (P, m) pass per profile
+            with np.errstate(invalid="ignore", over="ignore"):
+                worst = cf.speed_ratio * sd
+                if not np.isfinite(worst.sum()):
+                    worst[~np.isfinite(worst)] = np.inf
+            p = int(np.argmax(worst))
+            j = int(np.argmax(np.abs(cf.a[p]) * cf.scales.inv_hi[p]))
+            r, v = float(worst[p]), float(cf.a[p, j] * sd[p])
+        elif transposed is not None and transposed[i] is not None:
+            # the same products as values() and _ratios_of(), per component over the points
+            aT, bT = transposed[i]
+            with np.errstate(invalid="ignore", over="ignore"):
+                sd2 = sd**2
+                true = aT * sdd
+                true += bT * sd2
+                np.abs(true, out=true)
+                true *= cf.scales.inv_hi[0][:, None]
+                if not np.isfinite(true.sum()):
+                    true[np.isnan(true) | np.isinf(true)] = np.inf
+                worst = np.maximum.reduce(true, axis=0)
+                p = int(np.argmax(worst))
+                j = int(np.argmax(true[:, p]))
+                r, v = float(true[j, p]), float(cf.a[p, j] * sdd[p] + cf.b[p, j] * sd2[p])
+        else:
+            v_all = values(lim.order, cf, sd, sdd, sddd)
+            true = _ratios_of(v_all, cf, shifted=False)
+            # no value at rest (c = 0): the shifted bounds are the true ones
+            worst = row_max(true if cf.c_zero else _ratios_of(v_all, cf, shifted=True))
+            p, j = np.unravel_index(int(np.argmax(true)), true.shape)
+            r, v = float(true[p, j]), float(v_all[p, j])
+        if r > best[lim.name][0]:
+            best[lim.name] = (r, int(j), float(u[p]), v, float(cf.hi[p, j] if v >= 0 else cf.lo[p, j]))
+        out[i] = worst
+    return out.reshape((len(limits), *shape)), tau.reshape(shape)
 
 
 def dense_check(path, law, limits: Sequence[Limit], points: int, cache: dict | None = None,
@@ -198,17 +294,21 @@ def dense_check(path, law, limits: Sequence[Limit], points: int, cache: dict | N
     one and retime's final gate are zoomed.
 
     ``cache`` (a dict kept by the caller for one path and one list of limits) holds the
-    pieces and the limits' coefficients at the first-level samples, which depend on the
-    time law's nodes only: the SCP checks many profiles on one grid, and retime's final gate the
-    last of them (beyond :data:`CACHE_ALL_SAMPLES` samples, limits whose
-    ``cache_coefficients`` is False, the joint limits, are recomputed instead).  A law
-    with other nodes empties it.  Memory stays flat in chunks of ``chunk`` samples.
+    pieces and, per chunk, the first-level samples with the law's grid part there
+    (``law.sample_plan``) and the limits' coefficients, which depend on the time law's
+    grid only: the SCP checks many profiles on one grid, and retime's final gate the
+    last of them (beyond :data:`CACHE_ALL_SAMPLES` samples only the coefficients of
+    limits whose ``cache_coefficients`` is not False are kept; the joint limits' are
+    recomputed instead).  A law on another grid empties it.  Memory stays flat in chunks
+    of ``chunk`` samples.
     """
     path = path if isinstance(path, SamePoints) else SamePoints(path)
     nodes = np.asarray(law.u, dtype=float)
-    if cache is not None and not np.array_equal(cache.get("nodes"), nodes):
-        cache.clear()  # (any dict serves; a SampleCache says what it holds)
-        cache["nodes"] = nodes.copy()
+    if cache is not None:
+        key = _grid_key(law, nodes)
+        if cache.get("grid") != key:
+            cache.clear()  # (any dict serves; a SampleCache says what it holds)
+            cache["grid"] = key
     if cache is not None and "pieces" in cache:
         cell, t0, w = cache["pieces"]
     else:
@@ -216,102 +316,82 @@ def dense_check(path, law, limits: Sequence[Limit], points: int, cache: dict | N
         if cache is not None:
             cache["pieces"] = cell, t0, w
     n = len(cell)
-    f = np.linspace(0.0, 1.0, points)
+    f = _fractions(points)
     mz = len(ZOOM_OFFSETS)
     n_lim = len(limits)
-    piece_worst = np.zeros((n_lim, n))
-    piece_tau = np.zeros(n)
+    piece_worst = np.empty((n_lim, n))
+    piece_tau = np.empty(n)
     best = {lim.name: (-np.inf, 0, 0.0, 0.0, 0.0) for lim in limits}  # ratio, joint, u, value, bound
     per = max(1, chunk // points)
     samples = n * points
-    # on a small grid every limit's coefficients are kept: recomputing them is then most
-    # of a check's cost and keeping them costs little
+    # on a small grid every limit's coefficients are kept (and the samples' places): recomputing
+    # them is then most of a check's cost and keeping them costs little
     small = n * points <= CACHE_ALL_SAMPLES
     cached = [small or getattr(lim, "cache_coefficients", True) for lim in limits]
     jerk = any(lim.order == 3 for lim in limits)
-
-    def scan(pieces, frac, coeffs):
-        tau = (t0[pieces, None] + w[pieces, None] * frac).ravel()
-        seg = np.repeat(cell[pieces], frac.shape[1])
-        u = np.minimum(nodes[seg] + tau, nodes[-1])
-        sd, sdd, sddd = law.derivatives(u, seg, tau, jerk=jerk)
-        out = np.zeros((n_lim, len(pieces), frac.shape[1]))
-        for i, (lim, cf) in enumerate(zip(limits, coeffs)):
-            if cf is None:
-                cf = lim.coefficients(path, u)
-            if lim.order == 1 and cf.c_zero and cf.symmetric:
-                # joint velocity: the worst ratio is udot max_j |q'_j| / v_j, with the max
-                # kept on the (cached) coefficients: no (P, m) pass per profile
-                with np.errstate(invalid="ignore", over="ignore"):
-                    worst = cf.speed_ratio * sd
-                    if not np.isfinite(worst.sum()):
-                        worst[~np.isfinite(worst)] = np.inf
-                p = int(np.argmax(worst))
-                j = int(np.argmax(np.abs(cf.a[p]) * cf.scales.inv_hi[p]))
-                r, v = float(worst[p]), float(cf.a[p, j] * sd[p])
-            else:
-                v_all = values(lim.order, cf, sd, sdd, sddd)
-                true = _ratios_of(v_all, cf, shifted=False)
-                # no value at rest (c = 0): the shifted bounds are the true ones
-                worst = row_max(true if cf.c_zero else _ratios_of(v_all, cf, shifted=True))
-                p, j = np.unravel_index(int(np.argmax(true)), true.shape)
-                r, v = float(true[p, j]), float(v_all[p, j])
-            if r > best[lim.name][0]:
-                best[lim.name] = (r, int(j), float(u[p]), v, float(cf.hi[p, j] if v >= 0 else cf.lo[p, j]))
-            out[i] = worst.reshape(len(pieces), -1)
-        return out, tau.reshape(len(pieces), -1)
+    no_coeffs = [None] * n_lim
+    lim_index = np.arange(n_lim)[:, None]
 
     for lo in range(0, n, per):
         pieces = np.arange(lo, min(lo + per, n))
-        key = (points, lo, len(pieces))
-        if cache is not None and key in cache:
-            coeffs = cache[key]
-        elif cache is not None and any(cached):
-            seg = np.repeat(cell[pieces], points)
-            uu = np.minimum(nodes[seg] + (t0[pieces, None] + w[pieces, None] * f).ravel(), nodes[-1])
-            coeffs = cache[key] = [lim.coefficients(path, uu) if c else None
-                                   for lim, c in zip(limits, cached)]
-        else:  # computed by scan (at the same samples)
-            coeffs = [None] * n_lim
-        r1, u1 = scan(pieces, np.broadcast_to(f, (len(pieces), points)), coeffs)
+        m = len(pieces)
+        key = (points, lo, m)
+        first = None if cache is None else cache.get(key)
+        if not isinstance(first, _FirstLevel):
+            kept, first = first, _FirstLevel(law, nodes, cell, t0, w, pieces, f, jerk)
+            if kept is not None:  # (a large grid: the coefficients alone)
+                first.coeffs = kept
+            elif cache is not None and any(cached):
+                first.keep(path, limits, cached, transpose=small)
+                cache[key] = first if small else first.coeffs
+        r1, u1 = _scan(path, law, limits, nodes, best, jerk, first.tau, first.seg, first.u, first.plan,
+                       first.coeffs or no_coeffs, first.transposed, (m, points))
         top1 = r1.max(axis=2)  # (n_lim, pieces)
         # a zoom around the piece's worst sample, and one around the worst of each other
         # limit within ZOOM_NEAR of its bound there (a second limit's peak can sit between
         # the samples of a piece whose worst is another limit's)
         owner = top1.argmax(axis=0)
-        near = (top1 >= 1.0 - ZOOM_NEAR) & (np.arange(n_lim)[:, None] != owner[None, :])
+        near = (top1 >= 1.0 - ZOOM_NEAR) & (lim_index != owner)
         other_lim, other = np.nonzero(near)
-        row = np.concatenate((np.arange(len(pieces)), other))  # each zoom's piece (position in `pieces`)
+        row = np.concatenate((pieces - lo, other))  # each zoom's piece (position in `pieces`)
         lim_of = np.concatenate((owner, other_lim))
+        z = len(row)
         if zoom:
-            frac2 = np.clip((_vertex(r1[lim_of, row])[:, None] + ZOOM_OFFSETS[None, :]) / (points - 1), 0.0, 1.0)
-            r2, u2 = scan(pieces[row], frac2, [None] * n_lim)
-            samples += len(row) * mz
+            frac2 = np.clip((_vertex(r1[lim_of, row])[:, None] + ZOOM_OFFSETS) / (points - 1), 0.0, 1.0)
+            pz = pieces[row]
+            tau = (t0[pz, None] + w[pz, None] * frac2).ravel()
+            seg = np.repeat(cell[pz], mz)
+            r2, u2 = _scan(path, law, limits, nodes, best, jerk, tau, seg, np.minimum(nodes[seg] + tau, nodes[-1]),
+                           None, no_coeffs, None, (z, mz))
+            samples += z * mz
+            z_lim = r2.max(axis=2)  # (n_lim, zooms)
+            z_at = u2[np.arange(z), r2.max(axis=0).argmax(axis=1)]
         else:  # each zoom's limit at its vertex, estimated by the parabola (see the docstring)
             at, peak = _vertex(r1[lim_of, row], value=True)
-            r2 = np.full((n_lim, len(row), 1), -np.inf)
-            r2[lim_of, np.arange(len(row)), 0] = peak
-            u2 = (t0[pieces[row]] + w[pieces[row]] * (at / (points - 1)))[:, None]  # (offsets in the cells, as scan's)
+            z_lim = np.full((n_lim, z), -np.inf)
+            z_lim[lim_of, np.arange(z)] = peak
+            z_at = t0[pieces[row]] + w[pieces[row]] * (at / (points - 1))  # (offsets in the cells, as _scan's)
         # each piece's worst over its zooms: the first len(pieces) zooms are the pieces' own
-        # (in order), then each other limit's, at most one per piece per limit; the worst
-        # instant of a piece is its first zoom's that reaches the piece's zoom maximum
-        m = len(pieces)
-        z_lim = r2.max(axis=2)  # (n_lim, zooms)
+        # (in order), then each other limit's, at most one per piece per limit (in the order
+        # of the limits); the worst instant of a piece is its first zoom's that reaches the
+        # piece's zoom maximum
         z_val = z_lim.max(axis=0)
-        z_at = u2[np.arange(len(row)), r2.max(axis=0).argmax(axis=1)]
-        top2, z_best, z_tau = z_lim[:, :m].copy(), z_val[:m].copy(), z_at[:m].copy()
-        for g in np.unique(other_lim):
-            k = m + np.flatnonzero(other_lim == g)
-            pc = row[k]
-            top2[:, pc] = np.maximum(top2[:, pc], z_lim[:, k])
-            better = z_val[k] > z_best[pc]
-            z_best[pc[better]], z_tau[pc[better]] = z_val[k][better], z_at[k][better]
-        piece_worst[:, pieces] = np.maximum(top1, top2)
+        top2, z_best, z_tau = z_lim[:, :m], z_val[:m], z_at[:m]
+        if z > m:
+            top2, z_best, z_tau = top2.copy(), z_best.copy(), z_tau.copy()
+            ends = m + np.cumsum(near.sum(axis=1))
+            for a, b in zip(np.r_[m, ends[:-1]], ends):
+                if b > a:
+                    pc = row[a:b]
+                    top2[:, pc] = np.maximum(top2[:, pc], z_lim[:, a:b])
+                    better = z_val[a:b] > z_best[pc]
+                    z_best[pc[better]], z_tau[pc[better]] = z_val[a:b][better], z_at[a:b][better]
+        piece_worst[:, lo:lo + m] = np.maximum(top1, top2)
         # (a zoom that ties its piece's worst of the first level wins, as the finer location)
         first_level = r1.max(axis=0)
         j1 = first_level.argmax(axis=1)
         at1 = np.arange(m)
-        piece_tau[pieces] = np.where(z_best >= first_level[at1, j1], z_tau, u1[at1, j1])
+        piece_tau[lo:lo + m] = np.where(z_best >= first_level[at1, j1], z_tau, u1[at1, j1])
     kind = max(best, key=lambda k: best[k][0])
     r, j, u_w, v, bnd = best[kind]
     return LimitCheck({k: b[0] for k, b in best.items()}, kind, j, u_w, v, bnd, bool(np.isfinite(r)),

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 import scipy.sparse as sp
@@ -116,6 +117,38 @@ def make_grid(u0: float, uf: float, segments: int, end_cells: tuple, grading: fl
     return nodes
 
 
+def _span(idx: np.ndarray):
+    """``idx`` (sorted positions) as a slice where it is one run, for cheaper writes."""
+    if idx.size and idx[-1] - idx[0] + 1 == idx.size:
+        return slice(int(idx[0]), int(idx[-1]) + 1)
+    return idx
+
+
+class SamplePlan(NamedTuple):
+    """The grid's part of :meth:`ExponentialProfile.derivatives` at ``n`` points
+    (:meth:`ExponentialProfile.sample_plan`).  Points in exponential cells: their positions
+    ``exp`` (a slice or indices), cells, offsets ``tau``, cell lengths ``h``, ``tau^2`` and
+    ``2 h``.  Points in ramps: positions ``ramp``, cells, ``sign beta`` (+ from rest, - to
+    rest), ``(dist / h)^beta``, ``dist^(2 beta - 1)`` and ``h^(2 beta)`` (and the jerk's
+    ``dist^(3 beta - 2)``, ``h^(3 beta)``, or None) with ``dist`` the distance from rest."""
+
+    n: int
+    exp: slice | np.ndarray
+    seg_exp: np.ndarray
+    tau_exp: np.ndarray
+    h_exp: np.ndarray
+    tau2_exp: np.ndarray
+    h2_exp: np.ndarray
+    ramp: slice | np.ndarray
+    seg_ramp: np.ndarray
+    sign_beta: np.ndarray
+    rise: np.ndarray
+    dist_acc: np.ndarray
+    h_acc: np.ndarray
+    dist_jerk: np.ndarray | None
+    h_jerk: np.ndarray | None
+
+
 @dataclass(frozen=True)
 class ExponentialProfile:
     """A piecewise exponential path-velocity profile: the time law ``u(t)``.
@@ -183,35 +216,55 @@ class ExponentialProfile:
         ``u - u[seg]``.  ``jerk=False``: ``udddot`` is not computed (None), for
         callers with no limit of order 3.
         """
+        return self.derivatives_at(self.sample_plan(u, seg, tau, jerk), jerk)
+
+    def sample_plan(self, u: np.ndarray, seg: np.ndarray | None = None, tau: np.ndarray | None = None,
+                    jerk: bool = True) -> "SamplePlan":
+        """What :meth:`derivatives` takes from the grid alone (nodes, cell lengths and kinds,
+        ``beta``) at the points ``u`` (``seg``, ``tau`` as there): any profile on this grid
+        then evaluates them with :meth:`derivatives_at`, as the dense check does for every
+        iterate at its first-level samples."""
         u = np.asarray(u, dtype=float)
         seg = self.segment_of(u) if seg is None else seg
         tau = u - self.u[seg] if tau is None else np.asarray(tau, dtype=float)
         h = self.h[seg]
         kind = self.kind[seg]
-        sd, sdd = np.empty_like(u), np.empty_like(u)  # every entry is an EXP or a ramp one
-        sddd = np.zeros_like(u) if jerk else None
-        e = kind == EXP
-        if e.any():
-            s, ta, hh = seg[e], tau[e], h[e]
-            ka, kb = self.ka[s], self.kb[s]
-            k = ka + (kb - ka) * ta / hh
-            sd_e = np.exp(self._l_exp(s, ta))
-            sd[e] = sd_e
-            sdd[e] = k * sd_e**2  # eq. (17)
+        e = np.flatnonzero(kind == EXP)
+        r = np.flatnonzero(kind != EXP)
+        ta, hh = tau[e], h[e]
+        b = self.beta
+        s, hr = seg[r], h[r]
+        start = kind[r] == RAMP_START
+        dist = np.where(start, tau[r], hr - tau[r]).clip(0.0, None)
+        ramp_jerk = jerk and b * (2 * b - 1) != 0.0
+        return SamplePlan(len(u), _span(e), seg[e], ta, hh, ta**2, 2.0 * hh,
+                          _span(r), s, np.where(start, 1.0, -1.0) * b, (dist / hr) ** b,
+                          dist ** (2 * b - 1), hr ** (2 * b),
+                          dist ** (3 * b - 2) if ramp_jerk else None, hr ** (3 * b) if ramp_jerk else None)
+
+    def derivatives_at(self, plan: "SamplePlan", jerk: bool = True):
+        """:meth:`derivatives` at the points of ``plan`` (:meth:`sample_plan`, of a profile on
+        the same grid): per exponential cell ``udot = exp(l)``, ``uddot = k udot^2`` (eq. 17),
+        ``udddot = udot^3 (k' + 2 k^2)``; per ramp the closed forms of ``d^m u / dt^m`` for
+        ``udot = exp(l_a) (dist / h)^beta``, finite at ``dist = 0``."""
+        sd, sdd = np.empty(plan.n), np.empty(plan.n)  # every entry is an EXP or a ramp one
+        sddd = np.zeros(plan.n) if jerk else None
+        if plan.seg_exp.size:
+            s, ta, hh = plan.seg_exp, plan.tau_exp, plan.h_exp
+            ka, dk = self.ka[s], (self.kb - self.ka)[s]
+            k = ka + dk * ta / hh
+            sd_e = np.exp(self.la[s] + ka * ta + dk * plan.tau2_exp / plan.h2_exp)
+            sd[plan.exp] = sd_e
+            sdd[plan.exp] = k * sd_e**2
             if jerk:
-                sddd[e] = sd_e**3 * ((kb - ka) / hh + 2.0 * k**2)
-        r = ~e
-        if r.any():
-            b = self.beta
-            s, hh = seg[r], h[r]
-            dist = np.where(kind[r] == RAMP_START, tau[r], hh - tau[r]).clip(0.0, None)
-            sign = np.where(kind[r] == RAMP_START, 1.0, -1.0)
-            E = np.exp(self.la[s])
-            # closed forms of d^m/dt^m of u for udot = E (dist/h)^beta, finite at dist = 0
-            sd[r] = E * (dist / hh) ** b
-            sdd[r] = sign * b * E**2 * dist ** (2 * b - 1) / hh ** (2 * b)
-            if jerk and b * (2 * b - 1) != 0.0:
-                sddd[r] = b * (2 * b - 1) * E**3 * dist ** (3 * b - 2) / hh ** (3 * b)
+                sddd[plan.exp] = sd_e**3 * (dk / hh + 2.0 * k**2)
+        if plan.seg_ramp.size:
+            E = np.exp(self.la[plan.seg_ramp])
+            sd[plan.ramp] = E * plan.rise
+            sdd[plan.ramp] = plan.sign_beta * E**2 * plan.dist_acc / plan.h_acc
+            if plan.dist_jerk is not None and jerk:
+                b = self.beta
+                sddd[plan.ramp] = b * (2 * b - 1) * E**3 * plan.dist_jerk / plan.h_jerk
         return sd, sdd, sddd
 
     def state(self, t: np.ndarray):
