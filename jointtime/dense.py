@@ -144,22 +144,25 @@ def _vertex(r: np.ndarray, value: bool = False):
     the three are not concave (flat, or not finite).  ``value``: also that parabola's value
     there (the worst sample's, at least), an estimate of the peak."""
     c = r.argmax(axis=1)
-    i = np.arange(len(r))
-    if r.shape[1] < 3:
-        return (c.astype(float), r[i, c]) if value else c.astype(float)
-    mid = np.clip(c, 1, r.shape[1] - 2)
-    y0, y1, y2 = r[i, mid - 1], r[i, mid], r[i, mid + 1]
-    den = y0 - 2.0 * y1 + y2
+    n = r.shape[1]
+    flat = r.reshape(-1)
+    row = np.arange(0, flat.size, n)
+    top = flat[row + c]
+    if n < 3:
+        return (c.astype(float), top) if value else c.astype(float)
+    mid = np.minimum(np.maximum(c, 1), n - 2)
+    at_mid = row + mid
+    y0, y1, y2 = flat[at_mid - 1], flat[at_mid], flat[at_mid + 1]
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):
+        den = y0 - 2.0 * y1 + y2
         d = 0.5 * (y0 - y2) / den
-    ok = (den < 0) & np.isfinite(d)
-    at = np.clip(np.where(ok, mid + d, c), np.maximum(c - 1, 0), np.minimum(c + 1, r.shape[1] - 1))
-    if not value:
-        return at
-    t = at - mid
-    with np.errstate(invalid="ignore", over="ignore"):
-        peak = np.where(ok, y1 + 0.5 * (y2 - y0) * t + 0.5 * den * t * t, r[i, c])
-    return at, np.maximum(peak, r[i, c])
+        ok = (den < 0) & np.isfinite(d)
+        at = np.minimum(np.maximum(np.where(ok, mid + d, c), np.maximum(c - 1, 0)), np.minimum(c + 1, n - 1))
+        if not value:
+            return at
+        t = at - mid
+        peak = np.where(ok, y1 + 0.5 * (y2 - y0) * t + 0.5 * den * t * t, top)
+    return at, np.maximum(peak, top)
 
 
 CACHE_ALL_SAMPLES = 20_000  # first-level samples up to which dense_check's cache keeps every limit
@@ -197,7 +200,8 @@ class _FirstLevel:
     """One chunk's first-level samples: ``tau`` (offsets in the pieces' cells), ``seg`` (the
     cells), ``u``; ``plan``, the law's grid part there (``law.sample_plan``, None for a law
     without one); ``coeffs``, each limit's coefficients there (None: computed per check), and
-    ``transposed``, per limit, ``(a', b')`` in (m, P) layout for :func:`_box_order2`."""
+    ``transposed``, per limit, ``(a', b')`` in (m, P) layout for :func:`_box_order2` (None: made
+    per check)."""
 
     def __init__(self, law, nodes, cell, t0, w, pieces, f, jerk):
         self.tau = (t0[pieces, None] + w[pieces, None] * f).ravel()
@@ -243,9 +247,10 @@ def _scan(path, law, limits, nodes, best, jerk, tau, seg, u, plan, coeffs, trans
             p = int(np.argmax(worst))
             j = int(np.argmax(np.abs(cf.a[p]) * cf.scales.inv_hi[p]))
             r, v = float(worst[p]), float(cf.a[p, j] * sd[p])
-        elif transposed is not None and transposed[i] is not None:
+        elif _box_order2(lim, cf):
             # the same products as values() and _ratios_of(), per component over the points
-            aT, bT = transposed[i]
+            kept = None if transposed is None else transposed[i]
+            aT, bT = kept if kept is not None else (np.ascontiguousarray(cf.a.T), np.ascontiguousarray(cf.b.T))
             with np.errstate(invalid="ignore", over="ignore"):
                 sd2 = sd**2
                 true = aT * sdd
@@ -357,7 +362,7 @@ def dense_check(path, law, limits: Sequence[Limit], points: int, cache: dict | N
         lim_of = np.concatenate((owner, other_lim))
         z = len(row)
         if zoom:
-            frac2 = np.clip((_vertex(r1[lim_of, row])[:, None] + ZOOM_OFFSETS) / (points - 1), 0.0, 1.0)
+            frac2 = np.minimum(np.maximum((_vertex(r1[lim_of, row])[:, None] + ZOOM_OFFSETS) / (points - 1), 0.0), 1.0)
             pz = pieces[row]
             tau = (t0[pz, None] + w[pz, None] * frac2).ravel()
             seg = np.repeat(cell[pz], mz)

@@ -469,40 +469,66 @@ class Parametrization:
         P = len(seg)
         h = self.h[seg]
         kind = self.kind[seg]
-        rows = np.arange(P)
         lc, kc = np.zeros(P), np.zeros(P)
-        Lr, Lc, Lv, Kr, Kc, Kv = [], [], [], [], [], []
         e = kind == EXP
-        re, s, t, hh = rows[e], seg[e], tau[e], h[e]
+        s, t, hh = seg[e], tau[e], h[e]
+        # per point its entries in increasing columns: an EXP point's two nodes' l and k
+        # (eq. 17 integrated: l = l_i + k_i tau - ..., k linear), a ramp point's anchor
         if self.continuous:
-            wa, wb = t - t**2 / (2 * hh), t**2 / (2 * hh)
-            Lr += [re, re, re]
-            Lc += [self.il(s), self.ik(s), self.ik(s + 1)]
-            Lv += [np.ones_like(t), wa, wb]
-            Kr += [re, re]
-            Kc += [self.ik(s), self.ik(s + 1)]
-            Kv += [1 - t / hh, t / hh]
+            Lc = (self.il(s), self.ik(s), self.ik(s + 1))
+            Lv = (np.ones_like(t), t - t**2 / (2 * hh), t**2 / (2 * hh))
+            Kc, Kv = Lc[1:], (1 - t / hh, t / hh)
         else:
-            Lr += [re, re]
-            Lc += [self.il(s), self.il(s + 1)]
-            Lv += [1 - t / hh, t / hh]
-            Kr += [re, re]
-            Kc += [self.il(s), self.il(s + 1)]
-            Kv += [-1 / hh, 1 / hh]
+            Lc = Kc = (self.il(s), self.il(s + 1))
+            Lv, Kv = (1 - t / hh, t / hh), (-1 / hh, 1 / hh)
+        L_cols, L_vals, L_has = self._point_rows(e, Lc, Lv, P)
+        K_cols, K_vals, K_has = self._point_rows(e, Kc, Kv, P)
         r = ~e
         if r.any():
-            rr, s = rows[r], seg[r]
+            s = seg[r]
             start = kind[r] == RAMP_START
             dist = np.where(start, tau[r], h[r] - tau[r])
-            Lr.append(rr)
-            Lc.append(self.anchor(s))
-            Lv.append(np.ones(len(rr)))
+            L_cols[r, 0], L_vals[r, 0], L_has[r, 0] = self.anchor(s), 1.0, True
             lc[r] = self.beta * np.log(dist / h[r])
             kc[r] = np.where(start, 1.0, -1.0) * self.beta / dist
-
-        L, lc = self._fold_triplets(Lr, Lc, Lv, P, lc)
-        K, kc = self._fold_triplets(Kr, Kc, Kv, P, kc)
+        L, lc = self._fold_rows(L_cols, L_vals, L_has, lc)
+        K, kc = self._fold_rows(K_cols, K_vals, K_has, kc)
         return L, lc, K, kc
+
+    @functools.cached_property
+    def _is_fixed(self) -> np.ndarray:
+        """The unknowns the equalities fix by themselves (a mask, see :meth:`_fixed_unknowns`)."""
+        return ~np.isnan(self.fixed)
+
+    @staticmethod
+    def _point_rows(e: np.ndarray, cols: tuple, vals: tuple, P: int):
+        """(P, w) columns, values and presence of each point's entries, those of the points ``e``
+        (a mask) given per entry (``cols[i]``, ``vals[i]`` over the points of ``e``)."""
+        w = len(cols)
+        C, V, has = np.zeros((P, w), dtype=np.int64), np.zeros((P, w)), np.zeros((P, w), dtype=bool)
+        at = slice(None) if e.all() else e
+        for j in range(w):
+            C[at, j], V[at, j] = cols[j], vals[j]
+        has[at] = True
+        return C, V, has
+
+    def _fold_rows(self, cols: np.ndarray, vals: np.ndarray, has: np.ndarray, const: np.ndarray):
+        """:meth:`_fold_triplets` of entries given per point (row): ``cols``, ``vals``, ``has`` of
+        shape (P, w), each row's columns increasing and distinct, so that the rows in order are
+        the CSR layout; the fixed unknowns' part moves into ``const``, summed per row in the
+        order of the entries."""
+        fx = has & self._is_fixed[cols]
+        if fx.any():
+            part = np.where(fx, vals * self.fixed[cols], 0.0)
+            total = np.zeros(len(const))
+            for j in range(part.shape[1]):
+                total += part[:, j]
+            const = const + total
+        v = vals * self.col_scale[cols]
+        keep = has & ~fx & (v != 0)
+        indptr = np.zeros(len(const) + 1, dtype=np.int32)
+        np.cumsum(keep.sum(axis=1), out=indptr[1:])
+        return csr(v[keep], cols[keep].astype(np.int32), indptr, (len(const), self.nx)), const
 
     def slope_map(self, seg: np.ndarray, tau: np.ndarray):
         """Affine map ``k' = dk/du = D x + dc`` at points ``(seg, tau)`` (for jerk, eq. of
@@ -603,17 +629,24 @@ class Parametrization:
             w = np.r_[w, self.h[ramps] / (1 - self.beta)]
         return L, lc, w
 
+    @functools.cached_property
+    def _profile_index(self):
+        """What :meth:`profile` takes from the grid alone: the fixed unknowns (mask), each
+        segment's ``l`` anchor and ``k`` unknowns at its ends, and the ramps (mask, or None)."""
+        seg = np.arange(self.N)
+        ramp = self.kind != EXP
+        return (~np.isnan(self.fixed), self.anchor(seg), self.ik(seg), self.ik(seg + 1), ramp if ramp.any() else None)
+
     def profile(self, x: np.ndarray) -> ExponentialProfile:
         """The time law described by unknowns ``x``."""
-        seg = np.arange(self.N)
-        fixed = ~np.isnan(self.fixed)
+        fixed, anchor, k_start, k_end, ramp = self._profile_index
         x = np.where(fixed, self.fixed, x * self.col_scale)  # (l, k) at the nodes
-        la = x[self.anchor(seg)]
+        la = x[anchor]
         if self.continuous:
-            ka, kb = x[self.ik(seg)], x[self.ik(seg + 1)]
+            ka, kb = x[k_start], x[k_end]
         else:
-            ka = kb = (x[seg + 1] - x[seg]) / self.h
-        ramp = self.kind != EXP
-        ka = np.where(ramp, 0.0, ka)
-        kb = np.where(ramp, 0.0, kb)
+            ka = kb = (x[1:] - x[:-1]) / self.h
+        if ramp is not None:
+            ka = np.where(ramp, 0.0, ka)
+            kb = np.where(ramp, 0.0, kb)
         return ExponentialProfile(self.u, self.kind, la, ka, kb, self.beta, self.h)

@@ -91,11 +91,11 @@ def _laws(traj, n=4):
 
 
 @pytest.mark.parametrize("case", ["line", "curved", "jerk", "torque", "moving", "discontinuous"])
-def test_cached_check_is_the_uncached_check_bit_for_bit(robots, case):
+def test_cached_check_is_the_uncached_check_bit_for_bit(robots, case, monkeypatch):
     """A check that keeps its first-level samples, the law's grid part there and the joint
-    acceleration's (m, P) products gives what a check without any cache gives, for several laws
-    on one grid in turn, zoomed and not; an uncached check evaluates every limit through
-    :func:`jointtime.constraints.values` and ``_ratios_of`` at (P, m)."""
+    acceleration's coefficients in (m, P) layout gives what a check without any cache and
+    without the (m, P) products gives (every limit through :func:`jointtime.constraints.values`
+    and ``_ratios_of`` at (P, m)), for several laws on one grid in turn, zoomed and not."""
     rb = robots["panda" if case != "torque" else "ur5"]
     rng = np.random.default_rng(11)
     W = rb.random_waypoints(2 if case == "line" else 5, rng)
@@ -121,7 +121,9 @@ def test_cached_check_is_the_uncached_check_bit_for_bit(robots, case):
     for law in _laws(traj):
         for zoom in (False, True):
             kept = dense.dense_check(traj.path, law, cons, 32, cache, zoom=zoom)
-            fresh = dense.dense_check(traj.path, law, cons, 32, None, zoom=zoom)
+            with monkeypatch.context() as m:
+                m.setattr(dense, "_box_order2", lambda lim, cf: False)
+                fresh = dense.dense_check(traj.path, law, cons, 32, None, zoom=zoom)
             assert _fields(kept) == _fields(fresh)
     assert any(isinstance(v, dense._FirstLevel) and v.transposed is not None and any(
         t is not None for t in v.transposed) for v in cache.values())  # the (m, P) products were used
@@ -204,3 +206,109 @@ def test_pieces_worst_are_a_plain_piecewise_check(robots, monkeypatch):
             np.testing.assert_allclose(got.piece_worst, want, rtol=1e-12, atol=0)
             assert got.ratios == pytest.approx({lim.name: want[i].max() for i, lim in enumerate(traj.constraints)},
                                                rel=1e-12)
+
+
+def _triplet_maps(p, seg, tau):
+    """``(L, lc, K, kc)`` of :meth:`Parametrization.maps` through scipy's COO constructor: each
+    point's entries as triplets (all points' first entries, then their second ones, ...), the
+    fixed unknowns' part summed into the constants by ``np.bincount``, zeros eliminated."""
+    import scipy.sparse as sp
+
+    from jointtime.scaling import EXP as E
+
+    P, h, kind = len(seg), p.h[seg], p.kind[seg]
+    e = np.flatnonzero(kind == E)
+    s, t, hh = seg[e], tau[e], h[e]
+    n1 = p.N + 1
+    if p.continuous:
+        L = [(e, s, np.ones_like(t)), (e, n1 + s, t - t**2 / (2 * hh)), (e, n1 + s + 1, t**2 / (2 * hh))]
+        K = [(e, n1 + s, 1 - t / hh), (e, n1 + s + 1, t / hh)]
+    else:
+        L = [(e, s, 1 - t / hh), (e, s + 1, t / hh)]
+        K = [(e, s, -1 / hh), (e, s + 1, 1 / hh)]
+    lc, kc = np.zeros(P), np.zeros(P)
+    r = np.flatnonzero(kind != E)
+    if r.size:
+        start = kind[r] == RAMP_START
+        dist = np.where(start, tau[r], h[r] - tau[r])
+        L.append((r, np.where(start, seg[r] + 1, seg[r]), np.ones(r.size)))
+        lc[r] = p.beta * np.log(dist / h[r])
+        kc[r] = np.where(start, 1.0, -1.0) * p.beta / dist
+    out = []
+    for parts, const in ((L, lc), (K, kc)):
+        rr, cc, vv = (np.concatenate([x[i] for x in parts]) for i in range(3))
+        fx = ~np.isnan(p.fixed[cc])
+        if fx.any():
+            const = const + np.bincount(rr[fx], weights=vv[fx] * p.fixed[cc[fx]], minlength=P)
+        M = sp.csr_matrix((vv[~fx] * p.col_scale[cc[~fx]], (rr[~fx], cc[~fx])), shape=(P, p.nx))
+        M.eliminate_zeros()
+        M.sort_indices()
+        out += [M, const]
+    return out
+
+
+@pytest.mark.parametrize("method", ["continuous", "discontinuous"])
+@pytest.mark.parametrize("boundary", [(0.0, 0.0, 0.0, 0.0), (0.3, 0.1, 0.2, -0.1), (0.0, 0.0, 0.5, 0.0)])
+def test_maps_are_the_triplets_through_scipy_bit_for_bit(method, boundary):
+    """The sample points' maps built row by row are scipy's matrices of the same entries (values,
+    column order, no stored zeros), their constants ``np.bincount``'s sums of the fixed part."""
+    from jointtime.scaling import Parametrization
+
+    rng = np.random.default_rng(4)
+    u = np.unique(np.r_[0.0, rng.uniform(0, 1, 20), 1.0])
+    p = Parametrization(u, method, boundary)
+    seg = rng.integers(0, p.N, 60)
+    tau = rng.uniform(0.01, 1.0, 60) * p.h[seg]
+    tau[:4] = p.h[seg[:4]]  # cell ends (an entry of exactly 0 goes)
+    start = p.kind[seg] == RAMP_START
+    tau[4:8] = np.where(start[4:8], tau[4:8], 0.0)  # cell starts
+    for sl in (slice(None), slice(0, 1), slice(4, 8), slice(0, 0)):
+        got, want = p.maps(seg[sl], tau[sl]), _triplet_maps(p, seg[sl], tau[sl])
+        for g, w in zip(got, want):
+            if isinstance(w, np.ndarray):
+                assert g.tobytes() == w.tobytes()
+            else:
+                assert g.shape == w.shape and g.nnz == w.nnz
+                assert np.array_equal(g.indptr, w.indptr) and np.array_equal(g.indices, w.indices)
+                assert g.data.tobytes() == w.data.tobytes()
+
+
+@pytest.mark.parametrize("ties", [False, True])
+def test_cell_check_is_each_cells_worst_piece(robots, monkeypatch, ties):
+    """:meth:`Problem.dense_check` per cell: each limit's worst over the cell's pieces, the worst of
+    all, and where the first piece that reaches it has its worst instant (a loop over cells);
+    ``ties``: the pieces' figures rounded, so that pieces of one cell tie."""
+    import dataclasses
+
+    from jointtime.scp import problem as problem_module
+    from jointtime.scp.grid import UnitPath
+    from jointtime.scp.options import Options
+    from jointtime.scp.problem import Problem
+
+    if ties:
+        plain = problem_module.dense_check
+
+        def rounded(*a, **k):
+            c = plain(*a, **k)
+            return dataclasses.replace(c, piece_worst=np.round(c.piece_worst, 1))
+
+        monkeypatch.setattr(problem_module, "dense_check", rounded)
+
+    rb = robots["panda"]
+    path = jointtime.JointPath.from_waypoints(rb.random_waypoints(5, np.random.default_rng(8)))
+    prob = Problem(UnitPath(path), rb.limits.without_jerk().constraints, "continuous", Options(), (0.0,) * 4)
+    x = prob.initial_x()
+    for zoom in (False, True, True):  # (the last with the cells kept from the one before)
+        got = prob.dense_check(prob.param.profile(x), zoom=zoom)
+        chk = got.check
+        assert len(got.worst) == prob.param.N
+        shared = 0
+        for c in range(prob.param.N):
+            on = np.flatnonzero(chk.piece_cell == c)
+            shared += (chk.piece_worst[:, on].max(axis=0) == chk.piece_worst[:, on].max()).sum() > 1
+            per = chk.piece_worst[:, on].max(axis=1)
+            assert np.array_equal(got.per_limit[:, c], per) and got.worst[c] == per.max()
+            first = on[np.argmax(chk.piece_worst[:, on].max(axis=0) >= per.max())]
+            assert got.tau[c] == chk.piece_tau[first] / prob.unit.L
+        assert shared > 0 or not ties
+        x = x + 0.01

@@ -265,12 +265,19 @@ class Problem:
         cache = self.dense_samples if points == self.opts.check_points else None
         chk = dense_check(self.unit.base, gridmod.to_path_units(profile, self.unit), self.limits, points, cache,
                           zoom=zoom)
-        first = np.concatenate(([0], np.flatnonzero(np.diff(chk.piece_cell)) + 1))
+        # each cell's first piece and each piece's cell among them: the grid's, kept with the pieces
+        cells = None if cache is None else cache.get("cells")
+        if cells is None or cells[0] is not chk.piece_cell:
+            first = np.concatenate(([0], np.flatnonzero(np.diff(chk.piece_cell)) + 1))
+            cells = chk.piece_cell, first, np.searchsorted(chk.piece_cell[first], chk.piece_cell)
+            if cache is not None:
+                cache["cells"] = cells
+        _, first, of_piece = cells
         per = np.maximum.reduceat(chk.piece_worst, first, axis=1)
         piece_all = chk.piece_worst.max(axis=0)
         worst = np.maximum.reduceat(piece_all, first)
-        cells = chk.piece_cell[first]
-        hit = np.flatnonzero(piece_all >= worst[np.searchsorted(cells, chk.piece_cell)])
-        _, pick = np.unique(chk.piece_cell[hit], return_index=True)
-        tau = chk.piece_tau[hit[pick]] / self.unit.L
+        hit = np.flatnonzero(piece_all >= worst[of_piece])
+        at = chk.piece_cell[hit]  # (sorted: each cell's first hit is its worst instant)
+        pick = hit[np.flatnonzero(np.r_[True, at[1:] != at[:-1]])]
+        tau = chk.piece_tau[pick] / self.unit.L
         return CellCheck(per, worst, tau, chk)
