@@ -123,9 +123,9 @@ def _pieces(law, knots: np.ndarray):
     h = getattr(law, "h", None)
     h = np.diff(nodes) if h is None else h
     inner = knots[(knots > nodes[0]) & (knots < nodes[-1])]
-    edges = np.unique(np.r_[nodes, inner])
+    edges = np.unique(np.concatenate((nodes, inner)))
     a, b = edges[:-1], edges[1:]
-    cell = np.clip(np.searchsorted(nodes, a + 0.5 * (b - a), side="right") - 1, 0, len(nodes) - 2)
+    cell = np.minimum(np.maximum(np.searchsorted(nodes, a + 0.5 * (b - a), side="right") - 1, 0), len(nodes) - 2)
     t0 = a - nodes[cell]
     w = np.where(b >= nodes[cell + 1], h[cell] - t0, b - a)
     return cell, t0, w
@@ -235,23 +235,22 @@ def _scan(path, law, limits, nodes, best, jerk, tau, seg, u, plan, coeffs, trans
     else:
         sd, sdd, sddd = law.derivatives(u, seg, tau, jerk=jerk)
     out = np.empty((len(limits), len(u)))
-    for i, lim in enumerate(limits):
-        cf = coeffs[i] if coeffs[i] is not None else lim.coefficients(path, u)
-        if lim.order == 1 and cf.c_zero and cf.symmetric:
-            # joint velocity: the worst ratio is udot max_j |q'_j| / v_j, with the max
-            # kept on the (cached) coefficients: no (P, m) pass per profile
-            with np.errstate(invalid="ignore", over="ignore"):
+    cfs = [cf if cf is not None else lim.coefficients(path, u) for lim, cf in zip(limits, coeffs)]
+    with np.errstate(invalid="ignore", over="ignore"):
+        for i, (lim, cf) in enumerate(zip(limits, cfs)):
+            if lim.order == 1 and cf.c_zero and cf.symmetric:
+                # joint velocity: the worst ratio is udot max_j |q'_j| / v_j, with the max
+                # kept on the (cached) coefficients: no (P, m) pass per profile
                 worst = cf.speed_ratio * sd
                 if not np.isfinite(worst.sum()):
                     worst[~np.isfinite(worst)] = np.inf
-            p = int(np.argmax(worst))
-            j = int(np.argmax(np.abs(cf.a[p]) * cf.scales.inv_hi[p]))
-            r, v = float(worst[p]), float(cf.a[p, j] * sd[p])
-        elif _box_order2(lim, cf):
-            # the same products as values() and _ratios_of(), per component over the points
-            kept = None if transposed is None else transposed[i]
-            aT, bT = kept if kept is not None else (np.ascontiguousarray(cf.a.T), np.ascontiguousarray(cf.b.T))
-            with np.errstate(invalid="ignore", over="ignore"):
+                p = int(np.argmax(worst))
+                j = int(np.argmax(np.abs(cf.a[p]) * cf.scales.inv_hi[p]))
+                r, v = float(worst[p]), float(cf.a[p, j] * sd[p])
+            elif _box_order2(lim, cf):
+                # the same products as values() and _ratios_of(), per component over the points
+                kept = None if transposed is None else transposed[i]
+                aT, bT = kept if kept is not None else (np.ascontiguousarray(cf.a.T), np.ascontiguousarray(cf.b.T))
                 sd2 = sd**2
                 true = aT * sdd
                 true += bT * sd2
@@ -263,16 +262,16 @@ def _scan(path, law, limits, nodes, best, jerk, tau, seg, u, plan, coeffs, trans
                 p = int(np.argmax(worst))
                 j = int(np.argmax(true[:, p]))
                 r, v = float(true[j, p]), float(cf.a[p, j] * sdd[p] + cf.b[p, j] * sd2[p])
-        else:
-            v_all = values(lim.order, cf, sd, sdd, sddd)
-            true = _ratios_of(v_all, cf, shifted=False)
-            # no value at rest (c = 0): the shifted bounds are the true ones
-            worst = row_max(true if cf.c_zero else _ratios_of(v_all, cf, shifted=True))
-            p, j = np.unravel_index(int(np.argmax(true)), true.shape)
-            r, v = float(true[p, j]), float(v_all[p, j])
-        if r > best[lim.name][0]:
-            best[lim.name] = (r, int(j), float(u[p]), v, float(cf.hi[p, j] if v >= 0 else cf.lo[p, j]))
-        out[i] = worst
+            else:
+                v_all = values(lim.order, cf, sd, sdd, sddd)
+                true = _ratios_of(v_all, cf, shifted=False)
+                # no value at rest (c = 0): the shifted bounds are the true ones
+                worst = row_max(true if cf.c_zero else _ratios_of(v_all, cf, shifted=True))
+                p, j = divmod(int(np.argmax(true)), true.shape[1])
+                r, v = float(true[p, j]), float(v_all[p, j])
+            if r > best[lim.name][0]:
+                best[lim.name] = (r, int(j), float(u[p]), v, float(cf.hi[p, j] if v >= 0 else cf.lo[p, j]))
+            out[i] = worst
     return out.reshape((len(limits), *shape)), tau.reshape(shape)
 
 
@@ -385,7 +384,7 @@ def dense_check(path, law, limits: Sequence[Limit], points: int, cache: dict | N
         if z > m:
             top2, z_best, z_tau = top2.copy(), z_best.copy(), z_tau.copy()
             ends = m + np.cumsum(near.sum(axis=1))
-            for a, b in zip(np.r_[m, ends[:-1]], ends):
+            for a, b in zip(np.concatenate(([m], ends[:-1])), ends):
                 if b > a:
                     pc = row[a:b]
                     top2[:, pc] = np.maximum(top2[:, pc], z_lim[:, a:b])

@@ -80,14 +80,14 @@ def make_grid(u0: float, uf: float, segments: int, end_cells: tuple, grading: fl
     h = (uf - u0) / segments
     nodes = [np.linspace(u0, uf, segments + 1)]
     for end, sign, h_end in ((u0, 1.0, end_cells[0]), (uf, -1.0, end_cells[1])):
-        if h_end is None or np.isclose(h_end, h, rtol=1e-9, atol=0.0):
+        if h_end is None or abs(h_end - h) <= 1e-9 * abs(h):  # (np.isclose's test, rtol 1e-9)
             continue
         if h_end > h:  # a first cell longer than the uniform ones (a jerk-limited rest ramp)
             # uniform nodes inside it go, and one less than h / 2 beyond it: a sliver
             # cell next to the ramp (1e-8 of the path when the ramp ended just short of
             # a node) made PIQP stall at the first iterate
             inner = np.abs(nodes[0] - end) < h_end + 0.5 * h
-            nodes[0] = np.r_[end, nodes[0][~inner]]
+            nodes[0] = np.concatenate(([end], nodes[0][~inner]))
             nodes.append(np.array([end + sign * h_end]))
             continue
         coarse = max(h_end, min(ramp, h))
@@ -96,7 +96,7 @@ def make_grid(u0: float, uf: float, segments: int, end_cells: tuple, grading: fl
         if h_end < coarse:
             top = d[-1] if d.size else h  # (a uniform cell no longer than the ramp: no graded cells)
             n2 = int(np.ceil(np.log2(top / h_end) - 1e-9))
-            d = np.r_[d, top * 0.5 ** np.arange(1, n2 + 1, dtype=float)]
+            d = np.concatenate((d, top * 0.5 ** np.arange(1, n2 + 1, dtype=float)))
         nodes.append(end + sign * d)
     nodes = np.unique(np.concatenate(nodes))
     for end, sign, f in ((u0, 1.0, after_ramp[0]), (uf, -1.0, after_ramp[1])):
@@ -113,7 +113,7 @@ def make_grid(u0: float, uf: float, segments: int, end_cells: tuple, grading: fl
         # from a fifth of h to h, and uniform ones), and a sliver beyond them
         if extra:
             nodes = nodes[(dist <= r * (1 + 1e-12)) | (dist >= pos + 0.5 * h)]
-            nodes = np.unique(np.r_[nodes, end + sign * np.array(extra)])
+            nodes = np.unique(np.concatenate((nodes, end + sign * np.array(extra))))
     return nodes
 
 

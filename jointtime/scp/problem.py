@@ -278,6 +278,6 @@ class Problem:
         worst = np.maximum.reduceat(piece_all, first)
         hit = np.flatnonzero(piece_all >= worst[of_piece])
         at = chk.piece_cell[hit]  # (sorted: each cell's first hit is its worst instant)
-        pick = hit[np.flatnonzero(np.r_[True, at[1:] != at[:-1]])]
+        pick = hit[np.flatnonzero(np.concatenate(([True], at[1:] != at[:-1])))]
         tau = chk.piece_tau[pick] / self.unit.L
         return CellCheck(per, worst, tau, chk)
