@@ -223,7 +223,8 @@ class ExponentialProfile:
         """What :meth:`derivatives` takes from the grid alone (nodes, cell lengths and kinds,
         ``beta``) at the points ``u`` (``seg``, ``tau`` as there): any profile on this grid
         then evaluates them with :meth:`derivatives_at`, as the dense check does for every
-        iterate at its first-level samples."""
+        iterate at its first-level samples.  ``jerk``: the ramps' terms of ``udddot`` too (a plan
+        without them gives ``udddot`` 0 in the ramps)."""
         u = np.asarray(u, dtype=float)
         seg = self.segment_of(u) if seg is None else seg
         tau = u - self.u[seg] if tau is None else np.asarray(tau, dtype=float)
