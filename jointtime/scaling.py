@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import functools
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 import scipy.sparse as sp
@@ -94,14 +95,14 @@ def make_grid(u0: float, uf: float, segments: int, end_cells: tuple, grading: fl
     h = (uf - u0) / segments
     nodes = [np.linspace(u0, uf, segments + 1)]
     for end, sign, h_end in ((u0, 1.0, end_cells[0]), (uf, -1.0, end_cells[1])):
-        if h_end is None or np.isclose(h_end, h, rtol=1e-9, atol=0.0):
+        if h_end is None or abs(h_end - h) <= 1e-9 * abs(h):  # (np.isclose's test, rtol 1e-9)
             continue
         if h_end > h:  # a first cell longer than the uniform ones (a jerk-limited rest ramp)
             # uniform nodes inside it go, and one less than h / 2 beyond it: a sliver
             # cell next to the ramp (1e-8 of the path when the ramp ended just short of
             # a node) made PIQP stall at the first iterate
             inner = np.abs(nodes[0] - end) < h_end + 0.5 * h
-            nodes[0] = np.r_[end, nodes[0][~inner]]
+            nodes[0] = np.concatenate(([end], nodes[0][~inner]))
             nodes.append(np.array([end + sign * h_end]))
             continue
         coarse = max(h_end, min(ramp, h))
@@ -110,7 +111,7 @@ def make_grid(u0: float, uf: float, segments: int, end_cells: tuple, grading: fl
         if h_end < coarse:
             top = d[-1] if d.size else h  # (a uniform cell no longer than the ramp: no graded cells)
             n2 = int(np.ceil(np.log2(top / h_end) - 1e-9))
-            d = np.r_[d, top * 0.5 ** np.arange(1, n2 + 1, dtype=float)]
+            d = np.concatenate((d, top * 0.5 ** np.arange(1, n2 + 1, dtype=float)))
         nodes.append(end + sign * d)
     nodes = np.unique(np.concatenate(nodes))
     for end, sign, f in ((u0, 1.0, after_ramp[0]), (uf, -1.0, after_ramp[1])):
@@ -127,7 +128,7 @@ def make_grid(u0: float, uf: float, segments: int, end_cells: tuple, grading: fl
         # from a fifth of h to h, and uniform ones), and a sliver beyond them
         if extra:
             nodes = nodes[(dist <= r * (1 + 1e-12)) | (dist >= pos + 0.5 * h)]
-            nodes = np.unique(np.r_[nodes, end + sign * np.array(extra)])
+            nodes = np.unique(np.concatenate((nodes, end + sign * np.array(extra))))
     for c, rho in blends:
         if not 0.0 < rho < h:
             continue
@@ -145,7 +146,7 @@ def make_grid(u0: float, uf: float, segments: int, end_cells: tuple, grading: fl
         coarse = (dist < reach + 0.5 * h) & (spacing >= np.interp(dist, far, steps, left=cell))
         coarse[[0, 1, -2, -1]] = False
         nodes = nodes[~coarse]
-        fine, size = c + offset, size
+        fine = c + offset
         inside = (fine > nodes[1]) & (fine < nodes[-2])
         fine, size = fine[inside], size[inside]
         # a blend node closer than half its cell to a finer node kept there gives way to it
@@ -153,6 +154,38 @@ def make_grid(u0: float, uf: float, segments: int, end_cells: tuple, grading: fl
         gap = np.minimum(fine - nodes[j - 1], nodes[j] - fine)
         nodes = np.unique(np.r_[nodes, fine[gap >= 0.5 * size]])
     return nodes
+
+
+def _span(idx: np.ndarray):
+    """``idx`` (sorted positions) as a slice where it is one run, for cheaper writes."""
+    if idx.size and idx[-1] - idx[0] + 1 == idx.size:
+        return slice(int(idx[0]), int(idx[-1]) + 1)
+    return idx
+
+
+class SamplePlan(NamedTuple):
+    """The grid's part of :meth:`ExponentialProfile.derivatives` at ``n`` points
+    (:meth:`ExponentialProfile.sample_plan`).  Points in exponential cells: their positions
+    ``exp`` (a slice or indices), cells, offsets ``tau``, cell lengths ``h``, ``tau^2`` and
+    ``2 h``.  Points in ramps: positions ``ramp``, cells, ``sign beta`` (+ from rest, - to
+    rest), ``(dist / h)^beta``, ``dist^(2 beta - 1)`` and ``h^(2 beta)`` (and the jerk's
+    ``dist^(3 beta - 2)``, ``h^(3 beta)``, or None) with ``dist`` the distance from rest."""
+
+    n: int
+    exp: slice | np.ndarray
+    seg_exp: np.ndarray
+    tau_exp: np.ndarray
+    h_exp: np.ndarray
+    tau2_exp: np.ndarray
+    h2_exp: np.ndarray
+    ramp: slice | np.ndarray
+    seg_ramp: np.ndarray
+    sign_beta: np.ndarray
+    rise: np.ndarray
+    dist_acc: np.ndarray
+    h_acc: np.ndarray
+    dist_jerk: np.ndarray | None
+    h_jerk: np.ndarray | None
 
 
 @dataclass(frozen=True)
@@ -222,35 +255,56 @@ class ExponentialProfile:
         ``u - u[seg]``.  ``jerk=False``: ``udddot`` is not computed (None), for
         callers with no limit of order 3.
         """
+        return self.derivatives_at(self.sample_plan(u, seg, tau, jerk), jerk)
+
+    def sample_plan(self, u: np.ndarray, seg: np.ndarray | None = None, tau: np.ndarray | None = None,
+                    jerk: bool = True) -> "SamplePlan":
+        """What :meth:`derivatives` takes from the grid alone (nodes, cell lengths and kinds,
+        ``beta``) at the points ``u`` (``seg``, ``tau`` as there): any profile on this grid
+        then evaluates them with :meth:`derivatives_at`, as the dense check does for every
+        iterate at its first-level samples.  ``jerk``: the ramps' terms of ``udddot`` too (a plan
+        without them gives ``udddot`` 0 in the ramps)."""
         u = np.asarray(u, dtype=float)
         seg = self.segment_of(u) if seg is None else seg
         tau = u - self.u[seg] if tau is None else np.asarray(tau, dtype=float)
         h = self.h[seg]
         kind = self.kind[seg]
-        sd, sdd = np.empty_like(u), np.empty_like(u)  # every entry is an EXP or a ramp one
-        sddd = np.zeros_like(u) if jerk else None
-        e = kind == EXP
-        if e.any():
-            s, ta, hh = seg[e], tau[e], h[e]
-            ka, kb = self.ka[s], self.kb[s]
-            k = ka + (kb - ka) * ta / hh
-            sd_e = np.exp(self._l_exp(s, ta))
-            sd[e] = sd_e
-            sdd[e] = k * sd_e**2  # eq. (17)
+        e = np.flatnonzero(kind == EXP)
+        r = np.flatnonzero(kind != EXP)
+        ta, hh = tau[e], h[e]
+        b = self.beta
+        s, hr = seg[r], h[r]
+        start = kind[r] == RAMP_START
+        dist = np.where(start, tau[r], hr - tau[r]).clip(0.0, None)
+        ramp_jerk = jerk and b * (2 * b - 1) != 0.0
+        return SamplePlan(len(u), _span(e), seg[e], ta, hh, ta**2, 2.0 * hh,
+                          _span(r), s, np.where(start, 1.0, -1.0) * b, (dist / hr) ** b,
+                          dist ** (2 * b - 1), hr ** (2 * b),
+                          dist ** (3 * b - 2) if ramp_jerk else None, hr ** (3 * b) if ramp_jerk else None)
+
+    def derivatives_at(self, plan: "SamplePlan", jerk: bool = True):
+        """:meth:`derivatives` at the points of ``plan`` (:meth:`sample_plan`, of a profile on
+        the same grid): per exponential cell ``udot = exp(l)``, ``uddot = k udot^2`` (eq. 17),
+        ``udddot = udot^3 (k' + 2 k^2)``; per ramp the closed forms of ``d^m u / dt^m`` for
+        ``udot = exp(l_a) (dist / h)^beta``, finite at ``dist = 0``."""
+        sd, sdd = np.empty(plan.n), np.empty(plan.n)  # every entry is an EXP or a ramp one
+        sddd = np.zeros(plan.n) if jerk else None
+        if plan.seg_exp.size:
+            s, ta, hh = plan.seg_exp, plan.tau_exp, plan.h_exp
+            ka, dk = self.ka[s], (self.kb - self.ka)[s]
+            k = ka + dk * ta / hh
+            sd_e = np.exp(self.la[s] + ka * ta + dk * plan.tau2_exp / plan.h2_exp)
+            sd[plan.exp] = sd_e
+            sdd[plan.exp] = k * sd_e**2
             if jerk:
-                sddd[e] = sd_e**3 * ((kb - ka) / hh + 2.0 * k**2)
-        r = ~e
-        if r.any():
-            b = self.beta
-            s, hh = seg[r], h[r]
-            dist = np.where(kind[r] == RAMP_START, tau[r], hh - tau[r]).clip(0.0, None)
-            sign = np.where(kind[r] == RAMP_START, 1.0, -1.0)
-            E = np.exp(self.la[s])
-            # closed forms of d^m/dt^m of u for udot = E (dist/h)^beta, finite at dist = 0
-            sd[r] = E * (dist / hh) ** b
-            sdd[r] = sign * b * E**2 * dist ** (2 * b - 1) / hh ** (2 * b)
-            if jerk and b * (2 * b - 1) != 0.0:
-                sddd[r] = b * (2 * b - 1) * E**3 * dist ** (3 * b - 2) / hh ** (3 * b)
+                sddd[plan.exp] = sd_e**3 * (dk / hh + 2.0 * k**2)
+        if plan.seg_ramp.size:
+            E = np.exp(self.la[plan.seg_ramp])
+            sd[plan.ramp] = E * plan.rise
+            sdd[plan.ramp] = plan.sign_beta * E**2 * plan.dist_acc / plan.h_acc
+            if plan.dist_jerk is not None and jerk:
+                b = self.beta
+                sddd[plan.ramp] = b * (2 * b - 1) * E**3 * plan.dist_jerk / plan.h_jerk
         return sd, sdd, sddd
 
     def state(self, t: np.ndarray):
@@ -455,40 +509,66 @@ class Parametrization:
         P = len(seg)
         h = self.h[seg]
         kind = self.kind[seg]
-        rows = np.arange(P)
         lc, kc = np.zeros(P), np.zeros(P)
-        Lr, Lc, Lv, Kr, Kc, Kv = [], [], [], [], [], []
         e = kind == EXP
-        re, s, t, hh = rows[e], seg[e], tau[e], h[e]
+        s, t, hh = seg[e], tau[e], h[e]
+        # per point its entries in increasing columns: an EXP point's two nodes' l and k
+        # (eq. 17 integrated: l = l_i + k_i tau - ..., k linear), a ramp point's anchor
         if self.continuous:
-            wa, wb = t - t**2 / (2 * hh), t**2 / (2 * hh)
-            Lr += [re, re, re]
-            Lc += [self.il(s), self.ik(s), self.ik(s + 1)]
-            Lv += [np.ones_like(t), wa, wb]
-            Kr += [re, re]
-            Kc += [self.ik(s), self.ik(s + 1)]
-            Kv += [1 - t / hh, t / hh]
+            Lc = (self.il(s), self.ik(s), self.ik(s + 1))
+            Lv = (np.ones_like(t), t - t**2 / (2 * hh), t**2 / (2 * hh))
+            Kc, Kv = Lc[1:], (1 - t / hh, t / hh)
         else:
-            Lr += [re, re]
-            Lc += [self.il(s), self.il(s + 1)]
-            Lv += [1 - t / hh, t / hh]
-            Kr += [re, re]
-            Kc += [self.il(s), self.il(s + 1)]
-            Kv += [-1 / hh, 1 / hh]
+            Lc = Kc = (self.il(s), self.il(s + 1))
+            Lv, Kv = (1 - t / hh, t / hh), (-1 / hh, 1 / hh)
+        L_cols, L_vals, L_has = self._point_rows(e, Lc, Lv, P)
+        K_cols, K_vals, K_has = self._point_rows(e, Kc, Kv, P)
         r = ~e
         if r.any():
-            rr, s = rows[r], seg[r]
+            s = seg[r]
             start = kind[r] == RAMP_START
             dist = np.where(start, tau[r], h[r] - tau[r])
-            Lr.append(rr)
-            Lc.append(self.anchor(s))
-            Lv.append(np.ones(len(rr)))
+            L_cols[r, 0], L_vals[r, 0], L_has[r, 0] = self.anchor(s), 1.0, True
             lc[r] = self.beta * np.log(dist / h[r])
             kc[r] = np.where(start, 1.0, -1.0) * self.beta / dist
-
-        L, lc = self._fold_triplets(Lr, Lc, Lv, P, lc)
-        K, kc = self._fold_triplets(Kr, Kc, Kv, P, kc)
+        L, lc = self._fold_rows(L_cols, L_vals, L_has, lc)
+        K, kc = self._fold_rows(K_cols, K_vals, K_has, kc)
         return L, lc, K, kc
+
+    @functools.cached_property
+    def _is_fixed(self) -> np.ndarray:
+        """The unknowns the equalities fix by themselves (a mask, see :meth:`_fixed_unknowns`)."""
+        return ~np.isnan(self.fixed)
+
+    @staticmethod
+    def _point_rows(e: np.ndarray, cols: tuple, vals: tuple, P: int):
+        """(P, w) columns, values and presence of each point's entries, those of the points ``e``
+        (a mask) given per entry (``cols[i]``, ``vals[i]`` over the points of ``e``)."""
+        w = len(cols)
+        C, V, has = np.zeros((P, w), dtype=np.int64), np.zeros((P, w)), np.zeros((P, w), dtype=bool)
+        at = slice(None) if e.all() else e
+        for j in range(w):
+            C[at, j], V[at, j] = cols[j], vals[j]
+        has[at] = True
+        return C, V, has
+
+    def _fold_rows(self, cols: np.ndarray, vals: np.ndarray, has: np.ndarray, const: np.ndarray):
+        """:meth:`_fold_triplets` of entries given per point (row): ``cols``, ``vals``, ``has`` of
+        shape (P, w), each row's columns increasing and distinct, so that the rows in order are
+        the CSR layout; the fixed unknowns' part moves into ``const``, summed per row in the
+        order of the entries."""
+        fx = has & self._is_fixed[cols]
+        if fx.any():
+            part = np.where(fx, vals * self.fixed[cols], 0.0)
+            total = np.zeros(len(const))
+            for j in range(part.shape[1]):
+                total += part[:, j]
+            const = const + total
+        v = vals * self.col_scale[cols]
+        keep = has & ~fx & (v != 0)
+        indptr = np.zeros(len(const) + 1, dtype=np.int32)
+        np.cumsum(keep.sum(axis=1), out=indptr[1:])
+        return csr(v[keep], cols[keep].astype(np.int32), indptr, (len(const), self.nx)), const
 
     def slope_map(self, seg: np.ndarray, tau: np.ndarray):
         """Affine map ``k' = dk/du = D x + dc`` at points ``(seg, tau)`` (for jerk, eq. of
@@ -589,17 +669,24 @@ class Parametrization:
             w = np.r_[w, self.h[ramps] / (1 - self.beta)]
         return L, lc, w
 
+    @functools.cached_property
+    def _profile_index(self):
+        """What :meth:`profile` takes from the grid alone: the fixed unknowns (mask), each
+        segment's ``l`` anchor and ``k`` unknowns at its ends, and the ramps (mask, or None)."""
+        seg = np.arange(self.N)
+        ramp = self.kind != EXP
+        return (~np.isnan(self.fixed), self.anchor(seg), self.ik(seg), self.ik(seg + 1), ramp if ramp.any() else None)
+
     def profile(self, x: np.ndarray) -> ExponentialProfile:
         """The time law described by unknowns ``x``."""
-        seg = np.arange(self.N)
-        fixed = ~np.isnan(self.fixed)
+        fixed, anchor, k_start, k_end, ramp = self._profile_index
         x = np.where(fixed, self.fixed, x * self.col_scale)  # (l, k) at the nodes
-        la = x[self.anchor(seg)]
+        la = x[anchor]
         if self.continuous:
-            ka, kb = x[self.ik(seg)], x[self.ik(seg + 1)]
+            ka, kb = x[k_start], x[k_end]
         else:
-            ka = kb = (x[seg + 1] - x[seg]) / self.h
-        ramp = self.kind != EXP
-        ka = np.where(ramp, 0.0, ka)
-        kb = np.where(ramp, 0.0, kb)
+            ka = kb = (x[1:] - x[:-1]) / self.h
+        if ramp is not None:
+            ka = np.where(ramp, 0.0, ka)
+            kb = np.where(ramp, 0.0, kb)
         return ExponentialProfile(self.u, self.kind, la, ka, kb, self.beta, self.h)
