@@ -399,7 +399,7 @@ class Rows:
         """CSR matrix of the rows ``select`` (index or boolean mask)."""
         cols, Lv, Kv, Dv, nnz = pts.pattern
         p = self.point[select]
-        # (``take``: numpy's fancy indexing gathers rows of a few entries several times slower)
+        # (``take``, not fancy indexing: docs/decisions.md, "The working set's gathers by `take`")
         data = self.alpha[select][:, None] * Lv.take(p, axis=0) + self.beta[select][:, None] * Kv.take(p, axis=0)
         if self.gamma is not None:
             data += self.gamma[select][:, None] * Dv.take(p, axis=0)

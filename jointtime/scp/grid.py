@@ -309,9 +309,10 @@ def leave_length(sd: float, sdd: float, T: float) -> float:
 REST_GRID_CACHE_SIZE = 16  # rest-to-rest grids kept (:func:`rest_grid`), of at most GRID_CACHE_CELLS cells
 
 
-def _rest_grid(segments, ramp_fraction, grading) -> np.ndarray:
+def _rest_grid(segments, ramp_fraction, grading, blends=()) -> np.ndarray:
     ramps = np.full(2, ramp_fraction)  # (make_grid's arguments as plan_ends passes them)
-    grid = make_grid(0.0, 1.0, segments, (ramps[0], ramps[1]), grading, ramp=ramp_fraction, after_ramp=(None, None))
+    grid = make_grid(0.0, 1.0, segments, (ramps[0], ramps[1]), grading, ramp=ramp_fraction, after_ramp=(None, None),
+                     blends=blends)
     grid.flags.writeable = False
     return grid
 
@@ -321,16 +322,17 @@ def _cached_rest_grid(segments, ramp_fraction, grading, types) -> np.ndarray:
     return _rest_grid(segments, ramp_fraction, grading)
 
 
-def rest_grid(segments: int, ramp_fraction: float, grading: float) -> np.ndarray:
+def rest_grid(segments: int, ramp_fraction: float, grading: float, blends: tuple = ()) -> np.ndarray:
     """The grid of a motion from rest to rest without jerk limits (read-only), from a small cache.
 
     There :func:`plan_ends` asks :func:`jointtime.scaling.make_grid` for the rest ramp's
     ``ramp_fraction`` at both ends and nothing else of the path or the limits, so the grid
     is a function of these three options; the cache's key is their values and their types
     (``make_grid`` computes with the types it is given).  Grids of more than
-    :data:`GRID_CACHE_CELLS` uniform cells are not kept (as in :func:`grid_data`)."""
-    if segments > GRID_CACHE_CELLS:
-        return _rest_grid(segments, ramp_fraction, grading)
+    :data:`GRID_CACHE_CELLS` uniform cells are not kept (as in :func:`grid_data`), nor grids
+    refined around a path's corner ``blends`` (:func:`corner_blends`), which are its own."""
+    if segments > GRID_CACHE_CELLS or blends:
+        return _rest_grid(segments, ramp_fraction, grading, blends)
     return _cached_rest_grid(segments, ramp_fraction, grading, (type(segments), type(ramp_fraction), type(grading)))
 
 
@@ -349,10 +351,7 @@ def plan_ends(path, limits, method: str, opts: Options, boundary: Boundary, jerk
     moving = boundary.moving
     if not (jerk or moving.any()):  # from rest to rest without jerk limits: the options (and blends) alone
         ramps = np.full(2, opts.ramp_fraction)
-        blends = getattr(path, "blends", ())
-        grid = (rest_grid(opts.segments, opts.ramp_fraction, opts.grading) if not blends else
-                make_grid(0.0, 1.0, opts.segments, tuple(ramps), opts.grading, ramp=opts.ramp_fraction,
-                          blends=blends))  # (a path's own grid: not kept)
+        grid = rest_grid(opts.segments, opts.ramp_fraction, opts.grading, getattr(path, "blends", ()))
         return Ends(ramps, np.full(2, np.inf), np.full(2, np.inf), grid, np.full(2, np.inf), ramps.copy())
     ends = np.array([0.0, 1.0])
     cfs_ends = [lim.coefficients(path, ends) for lim in limits]
