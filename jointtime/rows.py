@@ -181,7 +181,7 @@ class Points:
     def pattern(self) -> "RowPattern":
         """Each point's columns in ``L``, ``K`` or ``D``, padded to a common width, with the
         three maps' values on them (what :meth:`Rows.matrix` and :meth:`Rows.redundant` read);
-        the one carried over by :meth:`extended`, if any."""
+        the one given to :meth:`at` or carried over by :meth:`extended`, if any."""
         return self._pattern if self._pattern is not None else _union_pattern(self.L, self.K, self.D)
 
     @cached_property
@@ -198,13 +198,15 @@ class Points:
         lc, kc, dc, l_cap = (np.concatenate(p) for p in ((self.lc, maps.lc), (self.kc, maps.kc),
                                                          (self.dc, maps.dc), (self.l_cap, l_cap)))
         coeffs = tuple(type(a).concat([a, b]) for a, b in zip(self.coeffs, coeffs))
-        pattern = self.pattern.extended(_union_pattern(maps.L, maps.K, maps.D)) if self.has_pattern else None
+        pattern = self.pattern.extended(maps.pattern()) if self.has_pattern else None
         return Points(seg, tau, u, L, lc, K, kc, D, dc, coeffs, l_cap, margin, _pattern=pattern)
 
     @classmethod
-    def at(cls, seg, tau, u, maps: "SampleMaps", coeffs, l_cap, margin) -> "Points":
-        """Points ``(seg, tau)`` at path parameters ``u`` with their maps and limit coefficients."""
-        return cls(seg, tau, u, maps.L, maps.lc, maps.K, maps.kc, maps.D, maps.dc, tuple(coeffs), l_cap, margin)
+    def at(cls, seg, tau, u, maps: "SampleMaps", coeffs, l_cap, margin, pattern: "RowPattern | None" = None) -> "Points":
+        """Points ``(seg, tau)`` at path parameters ``u`` with their maps and limit coefficients;
+        ``pattern``: :meth:`SampleMaps.pattern` of ``maps``, if known (built on first use otherwise)."""
+        return cls(seg, tau, u, maps.L, maps.lc, maps.K, maps.kc, maps.D, maps.dc, tuple(coeffs), l_cap, margin,
+                   _pattern=pattern)
 
     @property
     def has_pattern(self) -> bool:
@@ -222,6 +224,10 @@ class SampleMaps(NamedTuple):
     kc: np.ndarray
     D: sp.csr_matrix
     dc: np.ndarray
+
+    def pattern(self) -> "RowPattern":
+        """The :class:`RowPattern` the rows at these points are built on."""
+        return _union_pattern(self.L, self.K, self.D)
 
 
 class RowPattern(NamedTuple):

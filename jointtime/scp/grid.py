@@ -21,7 +21,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from .. import constraints as cons
-from ..rows import SampleMaps, csc, empty_csr, sorted_unique
+from ..rows import RowPattern, SampleMaps, csc, empty_csr, sorted_unique
 from ..scaling import EXP, RAMP_END, RAMP_START, ExponentialProfile, Parametrization, make_grid
 from . import shape
 from .options import Boundary, Options
@@ -538,8 +538,9 @@ class WeightedGram:
 class GridData:
     """What one problem needs that depends on its grid alone (not on the path or the limits):
     the parametrization, its equalities ``A x = b``, the time quadrature ``T = sum wq
-    exp(-(Lq x + lcq))`` and its Gram pattern, the first sample points ``(seg, tau)`` and
-    their maps.  Shared, read-only, by problems on one grid."""
+    exp(-(Lq x + lcq))`` and its Gram pattern, the first sample points ``(seg, tau)``, their
+    maps and the rows' pattern on them (:meth:`jointtime.rows.SampleMaps.pattern`).  Shared,
+    read-only, by problems on one grid."""
 
     param: Parametrization
     A: sp.csr_matrix
@@ -551,6 +552,7 @@ class GridData:
     seg: np.ndarray
     tau: np.ndarray
     maps: SampleMaps
+    pattern: RowPattern
 
 
 GRID_CACHE_SIZE = 8  # grids kept (a planner retimes many paths on one grid: rest to rest, no jerk)
@@ -577,8 +579,9 @@ def grid_data(grid: np.ndarray, method: str, boundary: Boundary, interior_points
     Lq, lcq, wq = param.time_quadrature()
     seg, tau = initial_samples(param, interior_points, jerk)
     maps = sample_maps(param, seg, tau, jerk)
-    data = GridData(param, A, b, Lq, lcq, wq, WeightedGram(Lq, 1e-9), seg, tau, maps)
-    for arr in (b, lcq, wq, seg, tau, maps.lc, maps.kc, maps.dc):
+    pattern = maps.pattern()
+    data = GridData(param, A, b, Lq, lcq, wq, WeightedGram(Lq, 1e-9), seg, tau, maps, pattern)
+    for arr in (b, lcq, wq, seg, tau, maps.lc, maps.kc, maps.dc, *pattern):
         arr.flags.writeable = False
     if param.N <= GRID_CACHE_CELLS:
         with _grid_lock:

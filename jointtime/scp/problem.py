@@ -123,7 +123,7 @@ class Problem:
         if self.moving:  # a state inside the headroom keeps half its own room near its end
             self.cell_margin = cell_margins(self.param.u, self.headroom, path, limits, boundary, self.ramps,
                                             self.path_jerk)
-        self.pts = self._points(g.seg, g.tau, self.cell_margin[g.seg], maps=g.maps,
+        self.pts = self._points(g.seg, g.tau, self.cell_margin[g.seg], maps=g.maps, pattern=g.pattern,
                                 first=(u_first, [_rows(cf, slice(n, None)) for cf in both], speed[n:]))
         self.first_caps = FirstCaps(speed[:n].copy(), curvature[:n].copy(), rate, g.seg,
                                     np.minimum(self.pts.l_cap, curvature[n:]))
@@ -140,9 +140,10 @@ class Problem:
         finite = l1[np.isfinite(l1)]
         return float(finite.max()) + 1.0 if finite.size else 20.0
 
-    def _points(self, seg, tau, margin, old: Points | None = None, maps=None, first=None) -> Points:
+    def _points(self, seg, tau, margin, old: Points | None = None, maps=None, pattern=None, first=None) -> Points:
         """Sample points ``(seg, tau)``; the first ``len(old)`` are ``old``'s (maps and coefficients
-        reused); ``maps``: :func:`jointtime.scp.grid.sample_maps` of all of them, if known;
+        reused); ``maps``: :func:`jointtime.scp.grid.sample_maps` of all of them, if known, and
+        ``pattern`` their rows' pattern (:meth:`jointtime.rows.SampleMaps.pattern`), if known;
         ``first``: the points' ``u``, every limit's coefficients there and their order-1 speed
         caps, if known (the first points, see :meth:`__init__`)."""
         n_old = 0 if old is None else len(old)
@@ -162,7 +163,7 @@ class Problem:
             speed = cons.smallest(self.limits, coeffs, "speed_cap", orders=(1,))
         l_cap = np.minimum(speed, self.l_reach)
         if old is None:
-            return Points.at(seg, tau, u, maps, coeffs, l_cap, margin)
+            return Points.at(seg, tau, u, maps, coeffs, l_cap, margin, pattern)
         return old.extended(seg, tau, u, maps, coeffs, l_cap, margin)
 
     def refine(self, cells, tau, worst):
