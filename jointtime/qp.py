@@ -14,6 +14,11 @@ import scipy.sparse as sp
 
 from .rows import csr, to_csc
 
+try:  # scipy's kernel behind ``csr_matrix.multiply`` by a column: each row's entries times a factor
+    from scipy.sparse._sparsetools import csr_scale_rows as _csr_scale_rows
+except ImportError:  # pragma: no cover - another scipy layout: numpy's product serves
+    _csr_scale_rows = None
+
 
 SOLVED = "PIQP_SOLVED"
 
@@ -57,7 +62,12 @@ class QPSolver:
 
     @staticmethod
     def _upper(P: sp.csc_matrix) -> bool:
-        """Whether the CSC matrix ``P`` holds its upper triangle only (PIQP reads that part)."""
+        """Whether the CSC matrix ``P`` holds its upper triangle only (PIQP reads that part):
+        each column's largest row index at most the column's (every column has an entry in the
+        SCP's objectives, their diagonal; otherwise entry by entry)."""
+        ptr = P.indptr
+        if P.shape[0] and P.shape[1] and (ptr[1:] > ptr[:-1]).all():
+            return bool((np.maximum.reduceat(P.indices, ptr[:-1]) <= np.arange(P.shape[1])).all())
         col = np.repeat(np.arange(P.shape[1]), np.diff(P.indptr))
         return bool((P.indices <= col).all())
 
@@ -74,17 +84,21 @@ class QPSolver:
             return M, rhs
         # row maxima straight from the CSR arrays (scipy's max(axis=1) and a diagonal
         # product cost more than the QP's own set-up at 100 grid nodes)
-        nnz = np.diff(M.indptr)
-        has = nnz > 0
+        start, end = M.indptr[:-1], M.indptr[1:]
+        has = end > start
         if has.all():  # (the SCP's rows: every one has an unknown)
-            norm = np.maximum.reduceat(np.abs(M.data), M.indptr[:-1])
+            norm = np.maximum.reduceat(np.abs(M.data), start)
         else:
             norm = np.zeros(M.shape[0])
             if has.any():
-                norm[has] = np.maximum.reduceat(np.abs(M.data), M.indptr[:-1][has])
+                norm[has] = np.maximum.reduceat(np.abs(M.data), start[has])
         norm[norm == 0] = 1.0
-        scale = np.repeat(1.0 / norm, nnz)
-        M = csr(M.data * scale, M.indices, M.indptr, M.shape)
+        if _csr_scale_rows is not None and M.data.dtype == np.float64 and M.indptr.dtype == M.indices.dtype:
+            data = M.data.copy()  # (each entry times its row's 1 / norm, in place)
+            _csr_scale_rows(M.shape[0], M.shape[1], M.indptr, M.indices, data, 1.0 / norm)
+        else:
+            data = M.data * np.repeat(1.0 / norm, end - start)
+        M = csr(data, M.indices, M.indptr, M.shape)
         return M, rhs / norm
 
     def solve(self, P, c, A, b, G, h) -> QPResult:
@@ -114,11 +128,12 @@ class QPSolver:
         t1 = time.perf_counter()
         status = self._solver.solve()
         t2 = time.perf_counter()
-        x = np.array(self._solver.result.x, dtype=float)
-        name = str(status).split(".")[-1]
+        result = self._solver.result
+        x = np.array(result.x, dtype=float)
+        name = status.name
         if status == piqp.PIQP_SOLVED and not np.isfinite(x).all():
             name = "PIQP_NUMERICS"
-        return QPResult(x, name, int(self._solver.result.info.iter), t1 - t0, t2 - t1)
+        return QPResult(x, name, int(result.info.iter), t1 - t0, t2 - t1)
 
     @property
     def size(self) -> str:

@@ -17,11 +17,12 @@ from typing import NamedTuple
 import numpy as np
 import scipy.sparse as sp
 
-try:  # the kernels behind scipy's ``csr_matrix @ vector`` and ``tocsc``
+try:  # the kernels behind scipy's ``csr_matrix @ vector``, ``tocsc`` and ``tocoo``
     from scipy.sparse._sparsetools import csr_matvec as _csr_matvec
     from scipy.sparse._sparsetools import csr_tocsc as _csr_tocsc
+    from scipy.sparse._sparsetools import expandptr as _expandptr  # (each CSR entry's row)
 except ImportError:  # pragma: no cover - another scipy layout: its methods serve
-    _csr_matvec = _csr_tocsc = None
+    _csr_matvec = _csr_tocsc = _expandptr = None
 
 
 def _assembled(cls, data: np.ndarray, indices: np.ndarray, indptr: np.ndarray, shape) -> sp.spmatrix:
@@ -117,6 +118,23 @@ def matvec(M: sp.csr_matrix, x: np.ndarray) -> np.ndarray:
     return y
 
 
+def _empty_rows(M: sp.csr_matrix) -> np.ndarray:
+    """Which rows of the CSR matrix ``M`` hold no entry."""
+    return M.indptr[1:] == M.indptr[:-1]
+
+
+def _row_sums(a: np.ndarray) -> np.ndarray:
+    """``a.sum(axis=1)`` of a (P, w) array, bit for bit: below eight columns numpy adds a row's
+    entries one by one from the left (pairwise from eight on), and so does this, a column at a
+    time, without numpy's per-row cost (``tests/test_fast_sp5rows.py`` checks it against numpy's)."""
+    if not 1 < a.shape[1] < 8:
+        return a.sum(axis=1)
+    out = a[:, 0] + a[:, 1]
+    for j in range(2, a.shape[1]):
+        out += a[:, j]
+    return out
+
+
 def _read_only(x: np.ndarray) -> np.ndarray:
     x.flags.writeable = False
     return x
@@ -165,17 +183,17 @@ class Points:
     # (computed once per set of points, read at every iterate: read-only)
     @cached_property
     def pinned(self) -> np.ndarray:
-        return _read_only(np.diff(self.K.indptr) == 0)
+        return _read_only(_empty_rows(self.K))
 
     @cached_property
     def pinned_slope(self) -> np.ndarray:
         """``k`` and ``k'`` both known (inside a rest ramp): order-3 rows are exact there."""
-        return _read_only(self.pinned & (np.diff(self.D.indptr) == 0))
+        return _read_only(self.pinned & _empty_rows(self.D))
 
     @cached_property
     def free(self) -> np.ndarray:
         """Points whose ``l`` or ``k`` depends on the unknowns (rows elsewhere are constants)."""
-        return _read_only((np.diff(self.L.indptr) > 0) | ~self.pinned)
+        return _read_only(~(_empty_rows(self.L) & self.pinned))
 
     @cached_property
     def pattern(self) -> "RowPattern":
@@ -188,7 +206,7 @@ class Points:
     def norms(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(|L_p|_1, |K_p|_1, |D_p|_1)`` per point: the row norms of :meth:`Rows.redundant`."""
         pat = self.pattern
-        return tuple(np.abs(v).sum(axis=1) for v in (pat.Lv, pat.Kv, pat.Dv))
+        return tuple(_row_sums(np.abs(v)) for v in (pat.Lv, pat.Kv, pat.Dv))
 
     def extended(self, seg, tau, u, maps: "SampleMaps", coeffs, l_cap, margin) -> "Points":
         """These points followed by new ones: ``maps``, ``coeffs`` and ``l_cap`` are the new
@@ -247,6 +265,8 @@ class RowPattern(NamedTuple):
     def extended(self, new: "RowPattern") -> "RowPattern":
         """This pattern followed by ``new`` (the points appended), padded to the wider width."""
         n, w = len(self.nnz), max(self.cols.shape[1], new.cols.shape[1])
+        if self.cols.shape[1] == new.cols.shape[1]:
+            return RowPattern(*(np.concatenate((a, b)) for a, b in zip(self, new)))
         merged = []
         for a, b in zip(self[:-1], new[:-1]):
             out = np.zeros((n + len(b), w), a.dtype)
@@ -278,32 +298,51 @@ def _union_pattern(L: sp.csr_matrix, K: sp.csr_matrix, D: sp.csr_matrix) -> RowP
     Each entry of each matrix is keyed by ``row * ncols + col``; the union of
     the keys, sorted, is the common pattern, and each matrix's values land on it
     by a search in the sorted keys (linear in the entries, whatever the size).
+    The entries' rows come from scipy's own CSR-to-COO kernel where it is found.
     """
-    mats = (L, K, D)
     P, nx = L.shape
-
-    def keyed(M):
+    mats = []
+    for M in (L, K, D):
         M = M.tocsr()
         M.sum_duplicates()  # also sorts the indices
-        rows = np.repeat(np.arange(P, dtype=np.int64), np.diff(M.indptr))
-        return rows * nx + M.indices, M.data
-
-    parts = [keyed(M) for M in mats]
-    keys = sorted_unique(np.concatenate([k for k, _ in parts]))
-    rows = keys // nx
-    nnz = np.bincount(rows, minlength=P)
+        mats.append(M)
+    counts = [int(M.indptr[-1]) for M in mats]
+    rows = np.empty(sum(counts), np.int32 if _expandptr is not None else np.int64)
+    at = 0
+    for M, n in zip(mats, counts):
+        if n:
+            if _expandptr is not None and M.indptr.dtype == np.int32:
+                _expandptr(P, M.indptr, rows[at:at + n])
+            else:
+                rows[at:at + n] = np.repeat(np.arange(P), np.diff(M.indptr))
+        at += n
+    keys = rows.astype(np.int64)
+    keys *= nx
+    keys += np.concatenate([M.indices for M in mats])
+    s = np.sort(keys)
+    first = np.empty(len(s), bool)
+    first[:1] = True
+    np.not_equal(s[1:], s[:-1], out=first[1:])
+    uniq = s[first]
+    urow = uniq // nx
+    nnz = np.bincount(urow, minlength=P)
     w = max(int(nnz.max(initial=0)), 1)
-    start = np.concatenate(([0], np.cumsum(nnz)[:-1]))
-    slot = np.arange(len(keys)) - start[rows]  # position of each entry within its row
+    # each union entry's place in the (P, w) arrays: its row's start, plus its rank in the row
+    place = np.arange(0, P * w, w)
+    place -= np.cumsum(nnz)
+    place += nnz
+    place = place.take(urow)
+    place += np.arange(len(uniq))
     cols = np.zeros((P, w), dtype=np.int32)  # (CSR indices as scipy keeps them: no conversion per matrix)
-    cols[rows, slot] = keys % nx
-    vals = []
-    for k, v in parts:
-        out = np.zeros((P, w))
-        at = np.searchsorted(keys, k)
-        out[rows[at], slot[at]] = v
-        vals.append(out)
-    return RowPattern(cols, *vals, nnz)
+    cols.ravel()[place] = uniq - urow * nx
+    at_entry = place.take(np.searchsorted(uniq, keys))
+    vals = np.zeros((3, P, w))
+    flat = vals.reshape(3, P * w)
+    at = 0
+    for m, (M, n) in enumerate(zip(mats, counts)):
+        flat[m][at_entry[at:at + n]] = M.data
+        at += n
+    return RowPattern(cols, vals[0], vals[1], vals[2], nnz)
 
 
 def _row_blocks(n: int, block: int = 1 << 16):
