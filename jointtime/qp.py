@@ -62,12 +62,7 @@ class QPSolver:
 
     @staticmethod
     def _upper(P: sp.csc_matrix) -> bool:
-        """Whether the CSC matrix ``P`` holds its upper triangle only (PIQP reads that part):
-        each column's largest row index at most the column's (every column has an entry in the
-        SCP's objectives, their diagonal; otherwise entry by entry)."""
-        ptr = P.indptr
-        if P.shape[0] and P.shape[1] and (ptr[1:] > ptr[:-1]).all():
-            return bool((np.maximum.reduceat(P.indices, ptr[:-1]) <= np.arange(P.shape[1])).all())
+        """Whether the CSC matrix ``P`` holds its upper triangle only (PIQP reads that part)."""
         col = np.repeat(np.arange(P.shape[1]), np.diff(P.indptr))
         return bool((P.indices <= col).all())
 

@@ -265,8 +265,6 @@ class RowPattern(NamedTuple):
     def extended(self, new: "RowPattern") -> "RowPattern":
         """This pattern followed by ``new`` (the points appended), padded to the wider width."""
         n, w = len(self.nnz), max(self.cols.shape[1], new.cols.shape[1])
-        if self.cols.shape[1] == new.cols.shape[1]:
-            return RowPattern(*(np.concatenate((a, b)) for a, b in zip(self, new)))
         merged = []
         for a, b in zip(self[:-1], new[:-1]):
             out = np.zeros((n + len(b), w), a.dtype)
