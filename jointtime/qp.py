@@ -14,7 +14,7 @@ import scipy.sparse as sp
 
 from .rows import csr, to_csc
 
-try:  # scipy's kernel behind ``csr_matrix.multiply`` by a column: each row's entries times a factor
+try:  # scipy's kernel that multiplies each row of a CSR matrix by its own factor, in place
     from scipy.sparse._sparsetools import csr_scale_rows as _csr_scale_rows
 except ImportError:  # pragma: no cover - another scipy layout: numpy's product serves
     _csr_scale_rows = None
