@@ -54,6 +54,39 @@ def _gauss_legendre(order: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 _GL_X, _GL_W = _gauss_legendre(16)
+_GL_XC, _GL_WC = _GL_X[:, None].copy(), _GL_W[:, None].copy()  # as columns, for (16, n) rows
+
+
+def _l_of(cells: tuple, tau: np.ndarray) -> np.ndarray:
+    """``l = la + ka tau + (kb - ka) tau^2 / (2 h)`` in EXP cells (:meth:`ExponentialProfile._exp_cells`)
+    at offsets ``tau``: one per cell (``(n,)``), or a quadrature rule's rows (``(r, n)``, which
+    are overwritten)."""
+    la, ka, dk, h2 = cells
+    if tau.ndim == 1:
+        return la + ka * tau + dk * tau**2 / h2
+    l = ka * tau
+    l += la
+    np.square(tau, out=tau)
+    tau *= dk
+    tau /= h2
+    l += tau
+    return l
+
+
+def _gl_quadrature(l: np.ndarray) -> np.ndarray:
+    """``sum_i w_i exp(-l_i)`` over the 16 rows of ``l`` (16, n) of the Gauss-Legendre rule,
+    ``l`` overwritten.  The sum is numpy's of a contiguous row of 16, ``(w exp(-l.T)).sum(axis=1)``,
+    bit for bit: eight partial sums ``r_i = x_i + x_(i+8)``, combined as ``((r_0 + r_1) + (r_2 +
+    r_3)) + ((r_4 + r_5) + (r_6 + r_7))``; on (16, n) rows each step is one pass over the ``n``
+    cells or times instead of ``n`` reductions of 16 (``tests/test_fast_sp5dense.py`` compares
+    the two)."""
+    np.negative(l, out=l)
+    np.exp(l, out=l)
+    l *= _GL_WC
+    r = l[:8] + l[8:]
+    q = r[0::2] + r[1::2]
+    p = q[0::2] + q[1::2]
+    return p[0] + p[1]
 
 
 #: Cells per half-width across a corner blend narrower than a uniform cell (:func:`make_grid`;
@@ -222,7 +255,7 @@ class ExponentialProfile:
         seg_t = np.empty_like(h)
         e = self.kind == EXP
         with np.errstate(over="ignore"):  # a profile at standstill has an infinite duration (checked later)
-            seg_t[e] = h[e] * (_GL_W * np.exp(-self._l_exp(e, h[e][:, None] * _GL_X))).sum(axis=1)
+            seg_t[e] = h[e] * _gl_quadrature(_l_of(self._exp_cells(e), _GL_XC * h[e]))
             seg_t[~e] = h[~e] * np.exp(-self.la[~e]) / (1.0 - self.beta)
         return seg_t
 
@@ -234,12 +267,10 @@ class ExponentialProfile:
     def duration(self) -> float:
         return float(self.t_nodes[-1])
 
-    def _l_exp(self, seg, tau):
-        """``l`` on EXP segments ``seg`` (index or mask) at offsets ``tau`` (broadcast)."""
-        la, ka, kb, h = self.la[seg], self.ka[seg], self.kb[seg], self.h[seg]
-        if np.ndim(tau) == 2:
-            la, ka, kb, h = la[:, None], ka[:, None], kb[:, None], h[:, None]
-        return la + ka * tau + (kb - ka) * tau**2 / (2.0 * h)
+    def _exp_cells(self, seg):
+        """The EXP segments ``seg`` (index or mask) as :func:`_l_of` takes them: ``(la, ka, kb - ka, 2 h)``."""
+        ka = self.ka[seg]
+        return self.la[seg], ka, self.kb[seg] - ka, 2.0 * self.h[seg]
 
     def segment_of(self, u: np.ndarray) -> np.ndarray:
         """Segment index of each ``u`` (half-open ``[u_i, u_{i+1})``, last one closed)."""
@@ -346,21 +377,22 @@ class ExponentialProfile:
 
     def _invert_exp(self, seg, dt, h, from_end: bool = False):
         """Solve ``int exp(-l) = dt`` over ``[0, d]`` (or ``[h - d, h]``, ``from_end``) for ``d``
-        on EXP segments, by safeguarded Newton."""
-        def l_at(d):  # l at distance d from the chosen end
-            return self._l_exp(seg, h[:, None] - d if from_end else d) if np.ndim(d) == 2 else \
-                self._l_exp(seg, h - d if from_end else d)
-
+        on EXP segments, by safeguarded Newton on :attr:`seg_t`'s 16-point Gauss-Legendre rule
+        (:func:`_gl_quadrature`), the cells' coefficients gathered once."""
+        cells = self._exp_cells(seg)
         lo, hi = np.zeros_like(dt), h.copy()
+        tol = 4e-16 * h
         d = h * np.clip(dt / self.seg_t[seg], 0.0, 1.0)
         for _ in range(50):
-            F = d * (_GL_W * np.exp(-l_at(d[:, None] * _GL_X))).sum(axis=1) - dt
-            lo = np.where(F < 0, d, lo)
-            hi = np.where(F > 0, d, hi)
-            new = d - F * np.exp(l_at(d))
+            tau = _GL_XC * d  # the rule's points at distance d from the chosen end
+            F = d * _gl_quadrature(_l_of(cells, np.subtract(h, tau, out=tau) if from_end else tau)) - dt
+            np.copyto(lo, d, where=F < 0)
+            np.copyto(hi, d, where=F > 0)
+            new = d - F * np.exp(_l_of(cells, h - d if from_end else d))
             bad = (new < lo) | (new > hi)  # Newton left the bracket: bisect
-            new = np.where(bad, 0.5 * (lo + hi), new)
-            if np.all(np.abs(new - d) <= 4e-16 * h):  # double precision reached
+            if bad.any():
+                new[bad] = 0.5 * (lo[bad] + hi[bad])
+            if np.all(np.abs(new - d) <= tol):  # double precision reached
                 return new
             d = new
         return d
