@@ -205,7 +205,7 @@ class _FirstLevel:
 
     def __init__(self, law, nodes, cell, t0, w, pieces, f, jerk):
         self.tau = (t0[pieces, None] + w[pieces, None] * f).ravel()
-        self.seg = np.repeat(cell[pieces], len(f))
+        self.seg = cell[pieces].repeat(len(f))
         self.u = np.minimum(nodes[self.seg] + self.tau, nodes[-1])
         plan = getattr(law, "sample_plan", None)
         self.plan = None if plan is None else plan(self.u, self.seg, self.tau, jerk)
@@ -242,10 +242,10 @@ def _scan(path, law, limits, nodes, best, jerk, tau, seg, u, plan, coeffs, trans
                 # joint velocity: the worst ratio is udot max_j |q'_j| / v_j, with the max
                 # kept on the (cached) coefficients: no (P, m) pass per profile
                 worst = cf.speed_ratio * sd
-                if not np.isfinite(worst.sum()):
+                if not np.isfinite(np.add.reduce(worst)):
                     worst[~np.isfinite(worst)] = np.inf
-                p = int(np.argmax(worst))
-                j = int(np.argmax(np.abs(cf.a[p]) * cf.scales.inv_hi[p]))
+                p = int(worst.argmax())
+                j = int((np.abs(cf.a[p]) * cf.scales.inv_hi[p]).argmax())
                 r, v = float(worst[p]), float(cf.a[p, j] * sd[p])
             elif _box_order2(lim, cf):
                 # the same products as values() and _ratios_of(), per component over the points
@@ -256,18 +256,19 @@ def _scan(path, law, limits, nodes, best, jerk, tau, seg, u, plan, coeffs, trans
                 true += bT * sd2
                 np.abs(true, out=true)
                 true *= cf.scales.inv_hi[0][:, None]
-                if not np.isfinite(true.sum()):
-                    true[np.isnan(true) | np.isinf(true)] = np.inf
                 worst = np.maximum.reduce(true, axis=0)
-                p = int(np.argmax(worst))
-                j = int(np.argmax(true[:, p]))
+                if not np.isfinite(np.add.reduce(worst)):  # (a NaN or inf reaches its point's worst)
+                    true[np.isnan(true) | np.isinf(true)] = np.inf
+                    worst = np.maximum.reduce(true, axis=0)
+                p = int(worst.argmax())
+                j = int(true[:, p].argmax())
                 r, v = float(true[j, p]), float(cf.a[p, j] * sdd[p] + cf.b[p, j] * sd2[p])
             else:
                 v_all = values(lim.order, cf, sd, sdd, sddd)
                 true = _ratios_of(v_all, cf, shifted=False)
                 # no value at rest (c = 0): the shifted bounds are the true ones
                 worst = row_max(true if cf.c_zero else _ratios_of(v_all, cf, shifted=True))
-                p, j = divmod(int(np.argmax(true)), true.shape[1])
+                p, j = divmod(int(true.argmax()), true.shape[1])
                 r, v = float(true[p, j]), float(v_all[p, j])
             if r > best[lim.name][0]:
                 best[lim.name] = (r, int(j), float(u[p]), v, float(cf.hi[p, j] if v >= 0 else cf.lo[p, j]))
@@ -350,26 +351,28 @@ def dense_check(path, law, limits: Sequence[Limit], points: int, cache: dict | N
                 cache[key] = first if small else first.coeffs
         r1, u1 = _scan(path, law, limits, nodes, best, jerk, first.tau, first.seg, first.u, first.plan,
                        first.coeffs or no_coeffs, first.transposed, (m, points))
-        top1 = r1.max(axis=2)  # (n_lim, pieces)
+        top1 = np.maximum.reduce(r1, axis=2)  # (n_lim, pieces)
         # a zoom around the piece's worst sample, and one around the worst of each other
         # limit within ZOOM_NEAR of its bound there (a second limit's peak can sit between
         # the samples of a piece whose worst is another limit's)
         owner = top1.argmax(axis=0)
         near = (top1 >= 1.0 - ZOOM_NEAR) & (lim_index != owner)
-        other_lim, other = np.nonzero(near)
-        row = np.concatenate((pieces - lo, other))  # each zoom's piece (position in `pieces`)
-        lim_of = np.concatenate((owner, other_lim))
+        at1 = np.arange(m)
+        row, lim_of = at1, owner  # each zoom's piece (position in `pieces`) and limit
+        if near.any():
+            other_lim, other = near.nonzero()
+            row, lim_of = np.concatenate((at1, other)), np.concatenate((owner, other_lim))
         z = len(row)
         if zoom:
             frac2 = np.minimum(np.maximum((_vertex(r1[lim_of, row])[:, None] + ZOOM_OFFSETS) / (points - 1), 0.0), 1.0)
             pz = pieces[row]
             tau = (t0[pz, None] + w[pz, None] * frac2).ravel()
-            seg = np.repeat(cell[pz], mz)
+            seg = cell[pz].repeat(mz)
             r2, u2 = _scan(path, law, limits, nodes, best, jerk, tau, seg, np.minimum(nodes[seg] + tau, nodes[-1]),
                            None, no_coeffs, None, (z, mz))
             samples += z * mz
-            z_lim = r2.max(axis=2)  # (n_lim, zooms)
-            z_at = u2[np.arange(z), r2.max(axis=0).argmax(axis=1)]
+            z_lim = np.maximum.reduce(r2, axis=2)  # (n_lim, zooms)
+            z_at = u2[np.arange(z), np.maximum.reduce(r2, axis=0).argmax(axis=1)]
         else:  # each zoom's limit at its vertex, estimated by the parabola (see the docstring)
             at, peak = _vertex(r1[lim_of, row], value=True)
             z_lim = np.full((n_lim, z), -np.inf)
@@ -379,7 +382,7 @@ def dense_check(path, law, limits: Sequence[Limit], points: int, cache: dict | N
         # (in order), then each other limit's, at most one per piece per limit (in the order
         # of the limits); the worst instant of a piece is its first zoom's that reaches the
         # piece's zoom maximum
-        z_val = z_lim.max(axis=0)
+        z_val = np.maximum.reduce(z_lim, axis=0)
         top2, z_best, z_tau = z_lim[:, :m], z_val[:m], z_at[:m]
         if z > m:
             top2, z_best, z_tau = top2.copy(), z_best.copy(), z_tau.copy()
@@ -392,9 +395,8 @@ def dense_check(path, law, limits: Sequence[Limit], points: int, cache: dict | N
                     z_best[pc[better]], z_tau[pc[better]] = z_val[a:b][better], z_at[a:b][better]
         piece_worst[:, lo:lo + m] = np.maximum(top1, top2)
         # (a zoom that ties its piece's worst of the first level wins, as the finer location)
-        first_level = r1.max(axis=0)
+        first_level = np.maximum.reduce(r1, axis=0)
         j1 = first_level.argmax(axis=1)
-        at1 = np.arange(m)
         piece_tau[lo:lo + m] = np.where(z_best >= first_level[at1, j1], z_tau, u1[at1, j1])
     kind = max(best, key=lambda k: best[k][0])
     r, j, u_w, v, bnd = best[kind]

@@ -274,7 +274,7 @@ class ExponentialProfile:
 
     def segment_of(self, u: np.ndarray) -> np.ndarray:
         """Segment index of each ``u`` (half-open ``[u_i, u_{i+1})``, last one closed)."""
-        return np.clip(np.searchsorted(self.u, u, side="right") - 1, 0, len(self.kind) - 1)
+        return np.minimum(np.maximum(np.searchsorted(self.u, u, side="right") - 1, 0), len(self.kind) - 1)
 
     def derivatives(self, u: np.ndarray, seg: np.ndarray | None = None, tau: np.ndarray | None = None,
                     jerk: bool = True):
@@ -300,13 +300,13 @@ class ExponentialProfile:
         tau = u - self.u[seg] if tau is None else np.asarray(tau, dtype=float)
         h = self.h[seg]
         kind = self.kind[seg]
-        e = np.flatnonzero(kind == EXP)
-        r = np.flatnonzero(kind != EXP)
+        e = (kind == EXP).nonzero()[0]
+        r = (kind != EXP).nonzero()[0]
         ta, hh = tau[e], h[e]
         b = self.beta
         s, hr = seg[r], h[r]
         start = kind[r] == RAMP_START
-        dist = np.where(start, tau[r], hr - tau[r]).clip(0.0, None)
+        dist = np.maximum(np.where(start, tau[r], hr - tau[r]), 0.0)
         ramp_jerk = jerk and b * (2 * b - 1) != 0.0
         return SamplePlan(len(u), _span(e), seg[e], ta, hh, ta**2, 2.0 * hh,
                           _span(r), s, np.where(start, 1.0, -1.0) * b, (dist / hr) ** b,
@@ -352,12 +352,12 @@ class ExponentialProfile:
         its segment (``dt`` after its start or ``rem`` before its end), so that the
         offset is exact at both nodes: a cell of 1e-13 of the path next to the end of
         a 2 s motion spans a few 1e-7 s, which ``t - t_node`` resolves only to 1e-9."""
-        t = np.clip(np.asarray(t, dtype=float), 0.0, self.duration)
-        seg = np.clip(np.searchsorted(self.t_nodes, t, side="right") - 1, 0, len(self.kind) - 1)
+        t = np.asarray(t, dtype=float).clip(0.0, self.duration)
+        seg = np.minimum(np.maximum(np.searchsorted(self.t_nodes, t, side="right") - 1, 0), len(self.kind) - 1)
         dt = np.maximum(t - self.t_nodes[seg], 0.0)
         rem = np.maximum(self.t_nodes[seg + 1] - t, 0.0)
         h = self.h[seg]
-        tau = np.zeros_like(t)
+        tau = np.zeros(t.shape)
         kind = self.kind[seg]
         b = self.beta
         rs, re = kind == RAMP_START, kind == RAMP_END
@@ -372,17 +372,17 @@ class ExponentialProfile:
             if mask.any():
                 off = self._invert_exp(seg[mask], elapsed[mask], h[mask], from_end)
                 tau[mask] = h[mask] - off if from_end else off
-        tau = np.clip(tau, 0.0, h)
-        return np.clip(self.u[seg] + tau, self.u[0], self.u[-1]), seg, tau
+        tau = tau.clip(0.0, h)
+        return (self.u[seg] + tau).clip(self.u[0], self.u[-1]), seg, tau
 
     def _invert_exp(self, seg, dt, h, from_end: bool = False):
         """Solve ``int exp(-l) = dt`` over ``[0, d]`` (or ``[h - d, h]``, ``from_end``) for ``d``
         on EXP segments, by safeguarded Newton on :attr:`seg_t`'s 16-point Gauss-Legendre rule
         (:func:`_gl_quadrature`), the cells' coefficients gathered once."""
         cells = self._exp_cells(seg)
-        lo, hi = np.zeros_like(dt), h.copy()
+        lo, hi = np.zeros(len(dt)), h.copy()
         tol = 4e-16 * h
-        d = h * np.clip(dt / self.seg_t[seg], 0.0, 1.0)
+        d = h * (dt / self.seg_t[seg]).clip(0.0, 1.0)
         for _ in range(50):
             tau = _GL_XC * d  # the rule's points at distance d from the chosen end
             F = d * _gl_quadrature(_l_of(cells, np.subtract(h, tau, out=tau) if from_end else tau)) - dt
@@ -392,7 +392,7 @@ class ExponentialProfile:
             bad = (new < lo) | (new > hi)  # Newton left the bracket: bisect
             if bad.any():
                 new[bad] = 0.5 * (lo[bad] + hi[bad])
-            if np.all(np.abs(new - d) <= tol):  # double precision reached
+            if (np.abs(new - d) <= tol).all():  # double precision reached
                 return new
             d = new
         return d

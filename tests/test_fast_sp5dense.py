@@ -114,3 +114,27 @@ def test_u_of_t_is_the_plain_newton_bit_for_bit_and_inverts_t_of_u(beta, ends):
         tk = sum(quad(lambda x: 1.0 / sd(x), a, b, epsabs=1e-13, epsrel=1e-12)[0]
                  for a, b in zip(np.r_[0.0, cells], np.r_[cells, u[k]]))
         assert abs(tk - t[k]) <= 1e-9 * p.duration
+
+
+def test_a_non_finite_speed_is_reported_as_an_infinite_ratio_at_its_cell():
+    """A profile whose speed overflows in one cell: the check reports an infinite worst ratio for
+    both joint limits, not finite, at a sample inside that cell (the acceleration's (m, P) products
+    take the non-finite branch, the velocity's too)."""
+    import jointtime
+    from jointtime import dense
+
+    W = np.array([[0.0, 0.1, -0.2], [0.6, -0.4, 0.3], [1.0, 0.2, -0.5]])
+    path = jointtime.JointPath.from_waypoints(W)
+    limits = [jointtime.constraints.JointVelocity(np.full(3, 1.0)), jointtime.constraints.JointAcceleration(np.full(3, 2.0))]
+    u0, uf = path.interval
+    p = _profile(2 / 3, seed=7, cells=12)
+    law = ExponentialProfile(u0 + (uf - u0) * p.u, p.kind, p.la.copy(), p.ka / (uf - u0), p.kb / (uf - u0), p.beta,
+                             (uf - u0) * p.h)
+    law.la[5] = 800.0  # exp overflows in cell 5
+    with np.errstate(over="ignore", invalid="ignore"):
+        chk = dense.dense_check(path, law, limits, 16, {})
+    assert not chk.finite
+    assert chk.ratios["velocity"] == np.inf and chk.ratios["acceleration"] == np.inf
+    assert law.u[5] <= chk.u <= law.u[6]
+    assert np.isinf(chk.piece_worst[:, chk.piece_cell == 5]).all()
+    assert np.isfinite(chk.piece_worst[:, np.abs(chk.piece_cell - 5) > 1]).all()
