@@ -90,8 +90,43 @@ class Coefficients:
         fields = ("a", "b", "c", "lo", "hi") + (("e",) if parts[0].e is not None else ())
         return Coefficients(*(_concat([getattr(p, f) for p in parts]) for f in fields))
 
-    # cached: the dense check and the row builder read them at every iterate; one row
-    # broadcast over the points (box bounds, c = 0) stays one
+    # the bounds' derived quantities (shifted bounds, reciprocals, flags): see Bounds
+    @cached_property
+    def bounds(self) -> "Bounds":
+        """``lo``, ``hi`` and ``c`` with what is derived from them alone (:class:`Bounds`),
+        shared by every set of coefficients whose three are the same rows over as many points."""
+        return _bounds_of(self.lo, self.hi, self.c)
+
+    up = property(lambda self: self.bounds.up, doc="Shifted upper bound ``hi - c`` (> 0).")
+    down = property(lambda self: self.bounds.down, doc="Shifted lower bound magnitude ``c - lo`` (> 0).")
+    c_zero = property(lambda self: self.bounds.c_zero, doc="No value at rest (``c = 0``).")
+    symmetric = property(lambda self: self.bounds.symmetric, doc="``lo = -hi``, one row (see :class:`Bounds`).")
+    same_sides = property(lambda self: self.bounds.same_sides, doc="``up`` and ``down`` the same row.")
+    scales = property(lambda self: self.bounds.scales, doc="The reciprocal bounds :func:`ratios` multiplies by.")
+
+    @cached_property
+    def speed_ratio(self) -> np.ndarray:
+        """Order 1 with ``c = 0`` and ``lo = -hi``: ``max_j |a_j| / hi_j`` per point, so that the
+        worst ratio at speed ``udot`` is ``udot`` times it (no (P, m) pass per profile: the
+        dense check keeps these coefficients at its first-level samples)."""
+        return row_max(np.abs(self.a) * self.scales.inv_hi)
+
+
+class Bounds:
+    """The bounds ``lo <= value <= hi`` of one :class:`Coefficients` and the value at rest ``c``
+    (each (P, m)), with what the dense check, the ratios and the row builder derive from them
+    alone, each computed on first use and kept.
+
+    Where all three are one row broadcast over the points (the joint limits' boxes,
+    ``c = 0``) these are functions of the rows and the point count alone, and one object,
+    kept by :func:`_bounds_of`, serves every set of coefficients of that box at that many
+    points: the SCP's after each refinement, every dense check's samples, the slices of
+    them.  Derived rows stay one row broadcast over the points.
+    """
+
+    def __init__(self, lo: np.ndarray, hi: np.ndarray, c: np.ndarray):
+        self.lo, self.hi, self.c = lo, hi, c
+
     @cached_property
     def up(self) -> np.ndarray:
         """Shifted upper bound ``hi - c`` (> 0)."""
@@ -119,19 +154,26 @@ class Coefficients:
         return _is_row(self.up) and _is_row(self.down) and self.up[:1].tobytes() == self.down[:1].tobytes()
 
     @cached_property
-    def speed_ratio(self) -> np.ndarray:
-        """Order 1 with ``c = 0`` and ``lo = -hi``: ``max_j |a_j| / hi_j`` per point, so that the
-        worst ratio at speed ``udot`` is ``udot`` times it (no (P, m) pass per profile: the
-        dense check keeps these coefficients at its first-level samples)."""
-        return row_max(np.abs(self.a) * self.scales.inv_hi)
-
-    @cached_property
     def scales(self) -> "RatioScales":
         """The reciprocal bounds :func:`ratios` multiplies by."""
         inv_hi, inv_lo = _reciprocal(self.hi), _reciprocal(self.lo)
         if self.c_zero:  # up = hi, down = -lo
             return RatioScales(inv_hi, inv_lo, inv_hi, inv_lo, True)
         return RatioScales(inv_hi, inv_lo, _reciprocal(self.up), -_reciprocal(self.down), False)
+
+
+def _bounds_of(lo: np.ndarray, hi: np.ndarray, c: np.ndarray) -> Bounds:
+    """:class:`Bounds` of ``lo``, ``hi`` and ``c``: the kept one where all three are one row
+    broadcast over the points (:func:`_box_bounds`), else a new one."""
+    if _is_row(lo) and _is_row(hi) and _is_row(c) and lo.shape == hi.shape == c.shape:
+        return _box_bounds(len(lo), _row_key(lo), _row_key(hi), _row_key(c))
+    return Bounds(lo, hi, c)
+
+
+@functools.lru_cache(maxsize=256)
+def _box_bounds(P: int, lo: tuple, hi: tuple, c: tuple) -> Bounds:
+    """The :class:`Bounds` of rows (given by :func:`_row_key`) broadcast over ``P`` points."""
+    return Bounds(*(_rows_of(np.frombuffer(b, dtype=d), P) for d, b in (lo, hi, c)))
 
 
 class RatioScales(NamedTuple):
@@ -174,7 +216,7 @@ def _concat(arrays: Sequence[np.ndarray]) -> np.ndarray:
 def _rowwise(op, x: np.ndarray, y: np.ndarray) -> np.ndarray:
     """``op(x, y)``, computed once per component when both are one row broadcast over the points."""
     if _is_row(x) and _is_row(y) and x.shape == y.shape:
-        return _of_rows(op, len(x), _row_key(x), _row_key(y))
+        return _rows_of(op(x[:1], y[:1]), len(x))
     return op(x, y)
 
 
@@ -186,21 +228,13 @@ def _inverse(x: np.ndarray) -> np.ndarray:
 def _reciprocal(x: np.ndarray) -> np.ndarray:
     """``1 / x``, computed once per component when ``x`` is one row broadcast over the points."""
     if _is_row(x):
-        return _of_rows(_inverse, len(x), _row_key(x))
+        return _rows_of(_inverse(x[:1]), len(x))
     return _inverse(x)
 
 
 def _row_key(x: np.ndarray) -> tuple:
-    """One row broadcast over the points, as a key of :func:`_of_rows`: its type and bytes."""
+    """One row broadcast over the points, as a key of :func:`_box_bounds`: its type and bytes."""
     return x.dtype.str, x[:1].tobytes()
-
-
-@functools.lru_cache(maxsize=256)
-def _of_rows(op, P: int, *rows: tuple) -> np.ndarray:
-    """``op`` of rows broadcast over the points (given by :func:`_row_key`), as such a row over
-    ``P`` points.  Kept: every limit's coefficients at a new set of points (the SCP's after each
-    refinement, every dense check's) ask for the same box's shifted bounds and reciprocals."""
-    return _rows_of(op(*(np.frombuffer(b, dtype=d)[None, :] for d, b in rows)), P)
 
 
 class Limit(Protocol):
