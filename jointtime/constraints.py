@@ -294,15 +294,28 @@ def _zeros(shape) -> np.ndarray:
 
 
 @functools.lru_cache(maxsize=64)
-def _box_of(bound: bytes, P: int) -> tuple[np.ndarray, np.ndarray]:
+def _box_of(bound: bytes, P: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, Bounds]:
+    """``lo = -bound``, ``hi = bound``, ``c = 0`` over ``P`` points and their :class:`Bounds`."""
     b = np.frombuffer(bound, dtype=float)
-    return _rows_of(-b, P), _rows_of(b, P)
+    lo, hi, c = _rows_of(-b, P), _rows_of(b, P), _zeros((P, len(b)))
+    return lo, hi, c, _bounds_of(lo, hi, c)
 
 
 def _box(bound: np.ndarray, P: int) -> tuple[np.ndarray, np.ndarray]:
     # both one row broadcast over the points (no (P, m) arrays: the dense check of a
     # 10,000-waypoint path holds coefficients for half a million samples)
-    return _box_of(np.asarray(bound, dtype=float).tobytes(), P)
+    return _box_of(np.asarray(bound, dtype=float).tobytes(), P)[:2]
+
+
+def _box_coefficients(bound: np.ndarray, a: np.ndarray, b: np.ndarray | None = None,
+                      e: np.ndarray | None = None) -> Coefficients:
+    """A joint limit's coefficients, ``|value_j| <= bound_j`` with no value at rest, at the points
+    of ``a`` (``b`` None: zeros), holding the box's :class:`Bounds` from the start: the one
+    :func:`_bounds_of` would find, without looking it up for every set of points."""
+    lo, hi, c, bounds = _box_of(np.asarray(bound, dtype=float).tobytes(), len(a))
+    cf = Coefficients(a, c if b is None else b, c, lo, hi, e)
+    cf.__dict__["bounds"] = bounds  # (the cached property's slot)
+    return cf
 
 
 class JointVelocity:
@@ -317,9 +330,7 @@ class JointVelocity:
         self.vmax = np.asarray(vmax, dtype=float)
 
     def coefficients(self, path, u: np.ndarray) -> Coefficients:
-        a = path(u, 1)
-        z = _zeros(a.shape)
-        return Coefficients(a, z, z, *_box(self.vmax, len(u)))
+        return _box_coefficients(self.vmax, path(u, 1))
 
     def toppra_constraint(self):
         import toppra.constraint
@@ -337,8 +348,7 @@ class JointAcceleration:
         self.amax = np.asarray(amax, dtype=float)
 
     def coefficients(self, path, u: np.ndarray) -> Coefficients:
-        a = path(u, 1)
-        return Coefficients(a, path(u, 2), _zeros(a.shape), *_box(self.amax, len(u)))
+        return _box_coefficients(self.amax, path(u, 1), path(u, 2))
 
     def toppra_constraint(self):
         import toppra.constraint
@@ -358,8 +368,7 @@ class JointJerk:
         self.jmax = np.asarray(jmax, dtype=float)
 
     def coefficients(self, path, u: np.ndarray) -> Coefficients:
-        a = path(u, 1)
-        return Coefficients(a, path(u, 2), _zeros(a.shape), *_box(self.jmax, len(u)), e=path(u, 3))
+        return _box_coefficients(self.jmax, path(u, 1), path(u, 2), path(u, 3))
 
 
 #: The joint kinematic limits: each value is ``udot`` times a polynomial in the path's

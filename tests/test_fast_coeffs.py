@@ -84,3 +84,28 @@ def test_box_speed_ratio_is_the_worst_velocity_ratio():
         cf = cons.JointVelocity(v).coefficients(lambda u, order: a, np.zeros(P))
         want = np.array([max(abs(a[p, j]) * (1.0 / v[j]) for j in range(7)) for p in range(P)])
         assert cf.speed_ratio.tobytes() == want.tobytes()
+
+
+@pytest.mark.parametrize("kind", ["velocity", "acceleration", "jerk"])
+def test_joint_limit_coefficients_hold_their_box(kind):
+    """The joint limits' coefficients: the path's derivatives, zeros at rest, ``-bound <= value <=
+    bound``, and the shared :class:`Bounds` of that box at that many points (the one looked up
+    from their rows), whose values are numpy's operators on the full arrays."""
+    rng = np.random.default_rng([9, len(kind)])
+    bound = rng.uniform(1.0, 4.0, 6)
+    limit = {"velocity": cons.JointVelocity, "acceleration": cons.JointAcceleration, "jerk": cons.JointJerk}[kind]
+    for P in (17, 4, 17):
+        d = {o: rng.normal(size=(P, 6)) for o in (1, 2, 3)}
+        cf = limit(bound).coefficients(lambda u, order: d[order], np.zeros(P))
+        assert cf.a is d[1]
+        assert np.array_equal(cf.b, d[2] if kind != "velocity" else np.zeros((P, 6)))
+        assert (cf.e is d[3]) if kind == "jerk" else cf.e is None
+        assert not cf.c.any() and cf.c.shape == (P, 6)
+        assert _full(cf.lo, (P, 6)).tobytes() == _full(-bound, (P, 6)).tobytes()
+        assert _full(cf.hi, (P, 6)).tobytes() == _full(bound, (P, 6)).tobytes()
+        assert cf.bounds is cons._bounds_of(cf.lo, cf.hi, cf.c)
+        want, flags = _derived(cf)
+        for name, x in _got(cf).items():
+            assert _full(x, (P, 6)).tobytes() == want[name].tobytes(), name
+        assert flags == {"c_zero": True, "symmetric": True, "same_sides": True}
+        assert (cf.c_zero, cf.symmetric, cf.same_sides) == (True, True, True)
