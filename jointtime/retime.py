@@ -285,8 +285,8 @@ def _solve(path, constraints, method: str, opts, bc: tuple) -> tuple:
         profile, sinfo, samples = scp.solve(path, constraints, method, opts, bc)
         first = sinfo.durations[0] if sinfo.durations else np.inf
         T = profile.duration
-        if np.isfinite(T) and T <= SLOWDOWN_LIMIT * first:
-            break
+        if np.isfinite(T) and np.isfinite(first) and T <= SLOWDOWN_LIMIT * first:
+            break  # (an infinite first iterate, a QP's step to a standstill, is no reference)
         if np.isfinite(T) and T <= SLOWDOWN_LIMIT * _toppra_duration(path, constraints, bc):
             break  # the first iterate broke the limits (faster than any motion): no reference
         finer = RETRY_REFINE * int(opts.segments)

@@ -14,7 +14,7 @@ import pytest
 import toppra
 import toppra.algorithm
 import toppra.constraint
-from conftest import TOL, assert_valid
+from conftest import TOL, assert_valid, polyline_distance
 
 import jointtime
 from jointtime import InvalidInputError, JointPath, retime
@@ -82,3 +82,44 @@ def test_a_blend_below_the_parameter_rounding_is_refused_naming_the_waypoint():
         JointPath.from_waypoints(W, max_deviation=1e-13)
     path = JointPath.from_waypoints(W, max_deviation=1e-10)  # representable: retimed
     assert_valid(retime(path, PANDA.limits.without_jerk()), PANDA.limits.velocity, PANDA.limits.acceleration)
+
+
+#: Back and forth along joint 1 and back again: two reversals, each blended within ``delta``.
+REVERSALS = np.array([[0.0, 0.0, 0.0, -1.5, 0.0, 1.5, 0.0], [0.5, 0.0, 0.0, -1.5, 0.0, 1.5, 0.0],
+                      [0.0, 0.0, 0.0, -1.5, 0.0, 1.5, 0.0], [0.5, 0.0, 0.0, -1.5, 0.0, 1.5, 0.0]])
+
+
+@pytest.mark.parametrize("delta", [1e-7, 1e-9])
+def test_reversals_blended_within_a_microradian_keep_the_jerk_limits_through_the_blend(delta):
+    """Through a blend this narrow the jerk limit caps the speed orders of magnitude below
+    its neighbours' caps; the first guess cut at the caps had a notch whose path jerk broke
+    the limits by up to 1e10, and the SCP's first QPs had no solution (SolverError at
+    1e-9, 33 iterations from a 1e154 s first iterate at 1e-7).  Oracles: central
+    differences of the sampled positions, velocities and accelerations over a window of
+    time around each blend, sampled finely enough to resolve the blend, and the distance
+    to the polyline."""
+    path = JointPath.from_waypoints(REVERSALS, max_deviation=delta)
+    lim = PANDA.limits
+    traj = retime(path, lim)
+    assert_valid(traj, lim.velocity, lim.acceleration)
+    law = traj.law
+    blends = corner_blends(path)
+    assert len(blends) == 2
+    for c, rho in blends:
+        tc = float(np.interp(c, law.u, law.t_nodes))
+        t = np.clip(tc + np.linspace(-2e-2, 2e-2, 40001), 0.0, traj.duration)
+        dt = 1e-7
+        q, v, a = (traj(t, k) for k in (0, 1, 2))
+        assert np.isfinite(q).all()
+        s0, s1 = traj.path_parameter(np.array([t[0], t[-1]]))
+        assert s0 < c - 10 * rho and s1 > c + 10 * rho  # the window holds the blend and its approach
+        fd_v = (traj(t + dt) - traj(t - dt)) / (2 * dt)
+        fd_a = (traj(t + dt, 1) - traj(t - dt, 1)) / (2 * dt)
+        fd_j = (traj(t + dt, 2) - traj(t - dt, 2)) / (2 * dt)
+        assert (np.abs(fd_v) / lim.velocity).max() <= 1 + 1e-3
+        assert (np.abs(fd_a) / lim.acceleration).max() <= 1 + 1e-3
+        assert (np.abs(fd_j) / lim.jerk).max() <= 1 + 1e-3
+        assert np.allclose(fd_v, v, rtol=0, atol=1e-6) and np.allclose(fd_a, a, rtol=0, atol=1e-3)
+        assert polyline_distance(q, REVERSALS).max() <= delta * (1 + 1e-6) + 1e-12
+    T_ref = toppra_duration(path, lim.velocity, lim.acceleration)  # without jerk: a lower bound
+    assert T_ref * (1 - 1e-3) <= traj.duration <= 1.05 * T_ref

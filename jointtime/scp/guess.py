@@ -264,7 +264,7 @@ def curvature_start(u: np.ndarray, sd: float, rho: np.ndarray) -> np.ndarray:
     return np.cbrt(sd**3 + np.r_[0.0, np.cumsum(step)])
 
 
-def jerk_filtered(limits, u, sq, cap, alpha, cfs, moving: bool) -> np.ndarray:
+def jerk_filtered(limits, u, sq, cap, alpha, cfs, moving: bool, clip: bool = True) -> np.ndarray:
     """The bang-bang ``udot^2`` through :func:`moving_average` with ``tau = alpha / j``
     (median over the nodes), below the speed caps ``cap`` (log) again.
 
@@ -281,13 +281,10 @@ def jerk_filtered(limits, u, sq, cap, alpha, cfs, moving: bool) -> np.ndarray:
     cruising (:func:`double_s_peak_speed`), whose average keeps the jerk limit at the
     switch (``docs/decisions.md``, "The jerk-filtered first guess").
     """
-    j = cons.smallest(limits, cfs, "rate_cap", orders=(3,))
-    with np.errstate(invalid="ignore", divide="ignore"):  # inf / inf where q' = 0 (a turning point)
-        ratio = alpha / j
-    known = np.isfinite(ratio) & (ratio > 0)
-    if not known.any():
+    window = filter_window(limits, cfs, alpha)
+    if window is None:
         return sq
-    tau, j_med = float(np.median(ratio[known])), float(np.median(j[known]))
+    tau, j_med = window
     length = u[-1] - u[0]
     # too short for alpha: the jerk-bound double S peaks below it (tau j: the alpha tau came from)
     jerk_bound = np.sqrt(jerk_bound_peak_speed(length, j_med) * j_med) < tau * j_med
@@ -300,7 +297,52 @@ def jerk_filtered(limits, u, sq, cap, alpha, cfs, moving: bool) -> np.ndarray:
         smooth = moving_average(u, np.minimum(sq, v_a**2), tau)
     if not np.isfinite(smooth).all():
         return sq
-    return np.minimum(smooth, np.exp(2.0 * np.minimum(cap, 350.0)))
+    return np.minimum(smooth, np.exp(2.0 * np.minimum(cap, 350.0))) if clip else smooth
+
+
+def filter_window(limits, cfs, alpha):
+    """``(tau, j)``: the averaging window ``alpha / j`` of :func:`jerk_filtered` and the path
+    jerk ``j`` (medians over the nodes), or None without a finite positive window."""
+    j = cons.smallest(limits, cfs, "rate_cap", orders=(3,))
+    with np.errstate(invalid="ignore", divide="ignore"):  # inf / inf where q' = 0 (a turning point)
+        ratio = alpha / j
+    known = np.isfinite(ratio) & (ratio > 0)
+    if not known.any():
+        return None
+    return float(np.median(ratio[known])), float(np.median(j[known]))
+
+
+#: Speed ratio of the averaged law to a cap above which :func:`plateau_caps` holds that cap.
+NOTCH = 2.0
+
+
+def plateau_caps(u: np.ndarray, cap: np.ndarray, smooth: np.ndarray, tau: float):
+    """The speed caps ``cap`` (log, at the nodes ``u``) held over a plateau around each node where
+    the averaged law ``smooth`` (``udot^2``) is more than :data:`NOTCH` times as fast as its
+    cap, or None if there is none.
+
+    An average over ``tau`` in time is at most ``c`` at a node only if the law it averages
+    is at most ``c`` for ``tau / 2`` before and after it: a distance of ``c tau / 2`` on
+    either side at that speed.  Where the caps dip deeper than the averaged law can follow
+    (the narrow corner blend of a planner's polyline, whose jerk cap lies orders of
+    magnitude below its neighbours'), cutting the average at the cap leaves a notch whose
+    path jerk breaks the limits by as many orders; held over the plateau, the caps make
+    the bang-bang stop there as a double S does: its average brakes at the path jerk and
+    stays below the dip.  A shallow dip (a corner of a few degrees, a turning joint) leaves
+    the average a few per cent above the cap, a kink the SCP's first iterations smooth
+    out; held, it would slow the guess over ``c tau``, which at low jerk limits is a
+    long stretch (``docs/decisions.md``, "Deep dips of the speed caps in the jerk-limited guess").
+    """
+    c = np.exp(np.minimum(cap, 350.0))
+    over = np.flatnonzero(smooth > (NOTCH * c) ** 2)
+    if len(over) == 0:
+        return None
+    out = cap.copy()
+    half = 0.5 * tau * c[over]
+    lo, hi = np.searchsorted(u, u[over] - half, "left"), np.searchsorted(u, u[over] + half, "right")
+    for i, a, b in zip(over.tolist(), lo.tolist(), hi.tolist()):
+        out[a:b] = np.minimum(out[a:b], cap[i])
+    return out
 
 
 def first_iterate(prob) -> np.ndarray:
@@ -320,7 +362,13 @@ def first_iterate(prob) -> np.ndarray:
     cap = below_cell_caps(np.minimum(l0, caps.curvature), caps.seg, caps.point)
     sq = bang_bang(limits, cfs, u, cap, sd0, sdf, p.beta)
     if prob.jerk:
-        sq = jerk_filtered(limits, u, sq, cap, alpha, cfs, prob.moving)
+        smooth = jerk_filtered(limits, u, sq, cap, alpha, cfs, prob.moving, clip=False)
+        window = filter_window(limits, cfs, alpha)
+        held = None if window is None else plateau_caps(u, cap, smooth, window[0])
+        if held is not None:
+            smooth = jerk_filtered(limits, u, bang_bang(limits, cfs, u, held, sd0, sdf, p.beta), held, alpha,
+                                   cfs, prob.moving, clip=False)
+        sq = np.minimum(smooth, np.exp(2.0 * np.minimum(cap, 350.0))) if np.isfinite(smooth).all() else sq
     # with jerk limits, no faster than a jerk-limited start (and stop) from the boundary
     # speed: a bang-bang start from a slowly moving end has path jerk ~ alpha^2 / udot_0
     sq = np.minimum(sq, np.minimum(jerk_start(u, sd0, prob.path_jerk[0]),
