@@ -193,15 +193,18 @@ class Limits:
         exact for the spline paths, from their critical points) are compared with
         the range, ``POSITION_TOL`` allowed for rounding; the message names the
         joint, the ``u`` and the excess.  Nothing to check without ``position``.
+        A path inside the range by its enclosures (:meth:`jointtime.JointPath.position_enclosure`,
+        then :meth:`jointtime.JointPath.piece_enclosure`) passes without its extremes.
         """
         if self.position is None:
             return
         lo, hi = self.position
-        enclosure = getattr(path, "position_enclosure", None)
-        if enclosure is not None:
-            cmin, cmax = enclosure()
-            if np.all(cmin >= lo) and np.all(cmax <= hi):
-                return
+        for name in ("position_enclosure", "piece_enclosure"):  # the cheaper first
+            enclosure = getattr(path, name, None)
+            if enclosure is not None:
+                cmin, cmax = enclosure()
+                if np.all(cmin >= lo) and np.all(cmax <= hi):
+                    return
         (qmin, umin), (qmax, umax) = path.position_extremes()
         over, under = qmax - hi, lo - qmin
         j = int(np.argmax(np.maximum(over, under)))

@@ -290,6 +290,14 @@ def _positive(name: str, value, allow_inf: bool = False) -> float:
 
 # ----------------------------------------------------------------- corner blend
 
+@functools.cache
+def _power_to_bernstein(degree: int) -> np.ndarray:
+    """The matrix taking a polynomial's power-basis coefficients on ``[0, 1]`` (``t^j``,
+    ``j = 0..degree``) to its Bernstein coefficients: ``b_i = sum_(j <= i) C(i, j) / C(degree, j) a_j``."""
+    return np.array([[math.comb(i, j) / math.comb(degree, j) if j <= i else 0.0 for j in range(degree + 1)]
+                     for i in range(degree + 1)])
+
+
 def _corner_pattern(degree: int) -> np.ndarray:
     """The knots of a corner's blend on [-1, 1] (times ``rho``, around the corner's ``s``).
 
@@ -821,6 +829,24 @@ class JointPath(_PathBase):
         c = sp.c[: len(sp.t) - sp.k - 1]  # (entries past that count are not used by the spline)
         return c.min(axis=0), c.max(axis=0)
 
+    def piece_enclosure(self):
+        """``(lower, upper)`` per joint, shape (dof,): bounds the path never leaves, tighter
+        than :meth:`position_enclosure`'s.
+
+        Each polynomial piece lies in the convex hull of its own Bezier (Bernstein)
+        coefficients, which its Taylor coefficients give by a fixed linear map (the piece
+        scaled to ``[0, 1]``); those are the spline's coefficients after knot insertion, so
+        their range lies inside the spline's and closes in on the path's.  Computed from the
+        rounded Taylor coefficients, the bounds hold up to rounding (~1e-15 relative), far
+        below :data:`jointtime.limits.POSITION_TOL`.
+        """
+        pp = self._derivs[0]
+        k = pp.c.shape[0] - 1
+        # Taylor coefficient of (u - u_i)^j times the piece's length^j: the power basis on [0, 1]
+        power = pp.c[::-1] * np.diff(pp.x)[None, :, None] ** np.arange(k + 1)[:, None, None]
+        bezier = (_power_to_bernstein(k) @ power.reshape(k + 1, -1)).reshape(-1, self.dof)  # every piece's
+        return bezier.min(axis=0), bezier.max(axis=0)
+
     def position_extremes(self):
         """``((qmin, u_of_min), (qmax, u_of_max))`` per joint over the whole path, each shape (dof,).
 
@@ -831,18 +857,19 @@ class JointPath(_PathBase):
         each piece are its derivatives there.
         """
         u0, uf = self.interval
-        roots = self._derivs[1].roots(extrapolate=False)  # q' as piecewise polynomials
-        crit = [r[(r >= u0) & (r <= uf)] for r in roots]
-        u = np.concatenate([[u0, uf], *crit])
+        roots = list(self._derivs[1].roots(extrapolate=False))  # q' as piecewise polynomials, per joint
+        r = np.concatenate(roots)
+        joint = np.repeat(np.arange(self.dof), [len(x) for x in roots])
+        inside = (r >= u0) & (r <= uf)
+        u = np.concatenate(([u0, uf], r[inside]))
         q = self(u)
-        # each joint looks at the two ends and its own critical points
-        own = np.concatenate([[0, 1], *[np.full(len(c), 2 + j) for j, c in enumerate(crit)]])
-        out = np.empty((4, self.dof))
-        for j in range(self.dof):
-            i = np.flatnonzero((own < 2) | (own == 2 + j))
-            lo, hi = i[np.argmin(q[i, j])], i[np.argmax(q[i, j])]
-            out[:, j] = q[lo, j], u[lo], q[hi, j], u[hi]
-        return (out[0], out[1]), (out[2], out[3])
+        # each joint looks at the two ends and its own critical points (the others masked out,
+        # so that the first of equal extremes is the same one in the same order)
+        own = np.ones((len(u), self.dof), dtype=bool)
+        own[2:] = joint[inside, None] == np.arange(self.dof)
+        lo, hi = np.where(own, q, np.inf).argmin(axis=0), np.where(own, q, -np.inf).argmax(axis=0)
+        j = np.arange(self.dof)
+        return (q[lo, j], u[lo]), (q[hi, j], u[hi])
 
     @property
     def interval(self) -> tuple[float, float]:
