@@ -290,12 +290,27 @@ def _positive(name: str, value, allow_inf: bool = False) -> float:
 
 # ----------------------------------------------------------------- corner blend
 
+#: :meth:`JointPath.piece_enclosure` bounds each polynomial piece on this many equal parts.
+ENCLOSURE_PARTS = 4
+
+
 @functools.cache
-def _power_to_bernstein(degree: int) -> np.ndarray:
+def _power_to_bernstein(degree: int, parts: int = ENCLOSURE_PARTS) -> np.ndarray:
     """The matrix taking a polynomial's power-basis coefficients on ``[0, 1]`` (``t^j``,
-    ``j = 0..degree``) to its Bernstein coefficients: ``b_i = sum_(j <= i) C(i, j) / C(degree, j) a_j``."""
-    return np.array([[math.comb(i, j) / math.comb(degree, j) if j <= i else 0.0 for j in range(degree + 1)]
-                     for i in range(degree + 1)])
+    ``j = 0..degree``) to its Bernstein coefficients on each of ``parts`` equal parts of
+    ``[0, 1]``, stacked: ``(parts * (degree + 1), degree + 1)``.
+
+    On the part ``[s, s + w]`` the polynomial is ``sum_m c_m t^m`` with ``c_m = sum_(j >= m)
+    C(j, m) s^(j - m) w^m a_j`` (``t`` in ``[0, 1]``), and its Bernstein coefficients are
+    ``b_i = sum_(m <= i) C(i, m) / C(degree, m) c_m``."""
+    n = degree + 1
+    bern = np.array([[math.comb(i, m) / math.comb(degree, m) if m <= i else 0.0 for m in range(n)]
+                     for i in range(n)])
+    w = 1.0 / parts
+    out = np.vstack([bern @ np.array([[math.comb(j, m) * (p * w) ** (j - m) * w**m if j >= m else 0.0
+                                       for j in range(n)] for m in range(n)]) for p in range(parts)])
+    out.flags.writeable = False  # (kept per degree)
+    return out
 
 
 def _corner_pattern(degree: int) -> np.ndarray:
@@ -833,18 +848,18 @@ class JointPath(_PathBase):
         """``(lower, upper)`` per joint, shape (dof,): bounds the path never leaves, tighter
         than :meth:`position_enclosure`'s.
 
-        Each polynomial piece lies in the convex hull of its own Bezier (Bernstein)
-        coefficients, which its Taylor coefficients give by a fixed linear map (the piece
-        scaled to ``[0, 1]``); those are the spline's coefficients after knot insertion, so
-        their range lies inside the spline's and closes in on the path's.  Computed from the
-        rounded Taylor coefficients, the bounds hold up to rounding (~1e-15 relative), far
-        below :data:`jointtime.limits.POSITION_TOL`.
+        A polynomial lies in the convex hull of its Bezier (Bernstein) coefficients, which
+        its Taylor coefficients give by a fixed linear map; each piece is bounded on
+        :data:`ENCLOSURE_PARTS` equal parts (the spline's coefficients after inserting knots
+        there, so the range lies inside the spline's and closes in on the path's).
+        Computed from the rounded Taylor coefficients, the bounds hold up to rounding (~1e-15
+        relative), far below :data:`jointtime.limits.POSITION_TOL`.
         """
         pp = self._derivs[0]
         k = pp.c.shape[0] - 1
         # Taylor coefficient of (u - u_i)^j times the piece's length^j: the power basis on [0, 1]
         power = pp.c[::-1] * np.diff(pp.x)[None, :, None] ** np.arange(k + 1)[:, None, None]
-        bezier = (_power_to_bernstein(k) @ power.reshape(k + 1, -1)).reshape(-1, self.dof)  # every piece's
+        bezier = (_power_to_bernstein(k) @ power.reshape(k + 1, -1)).reshape(-1, self.dof)  # every part's
         return bezier.min(axis=0), bezier.max(axis=0)
 
     def position_extremes(self):
