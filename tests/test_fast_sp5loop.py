@@ -106,3 +106,36 @@ def test_check_positions_refuses_exactly_the_paths_that_leave(seed):
             hi[j] = qmax[j] - 1e-6
             with pytest.raises(InfeasibleError, match=f"joint {j}'s position range"):
                 jointtime.Limits(v, a, position=(qmin - 1e-6, hi)).check_positions(path)
+
+
+def _jerk_start_all_steps(dist, sd, j, steps=60):
+    """jerk_start's Newton iteration, every one of its steps taken."""
+    dist = np.maximum(dist, 0.0)
+    with np.errstate(divide="ignore"):
+        t = np.minimum(dist / sd if sd > 0 else np.inf, np.cbrt(6.0 * dist / j))
+    for _ in range(steps):
+        f = sd * t + j * t**3 / 6.0 - dist
+        t = np.maximum(t - f / np.maximum(sd + 0.5 * j * t**2, 1e-300), 0.0)
+    return t
+
+
+def test_jerk_start_is_every_newton_step_and_the_cubic_root():
+    """jerk_start bit for bit as the iteration with all its steps (random scales, starts from rest
+    and from a speed, zero distances), and its speed from the root of the cubic (to 1e-12)."""
+    from jointtime.scp.guess import JERK_START_STEPS, jerk_start
+
+    rng = np.random.default_rng(41)
+    alternating = 0
+    for k in range(200):
+        dist = np.sort(rng.uniform(0.0, 1.0, 40)) * 10.0 ** rng.uniform(-6, 2)
+        dist[0] = 0.0
+        sd = 0.0 if k % 3 == 0 else 10.0 ** rng.uniform(-4, 1)
+        j = 10.0 ** rng.uniform(-2, 4)
+        t = _jerk_start_all_steps(dist, sd, j, JERK_START_STEPS)
+        got = jerk_start(dist, sd, j)
+        assert got.tobytes() == (sd + 0.5 * j * t**2).tobytes()
+        alternating += _jerk_start_all_steps(dist, sd, j, JERK_START_STEPS + 1).tobytes() != t.tobytes()
+        # the speed of the start whose distance is dist: udot = sd + j t^2 / 2, dist = sd t + j t^3 / 6
+        assert np.allclose(sd * t + j * t**3 / 6.0, dist, rtol=1e-12, atol=1e-300)
+    assert alternating > 0  # (inputs whose iterates alternate in the last bit, not only fixed points)
+    assert np.isinf(jerk_start(np.linspace(0.0, 1.0, 5), 0.3, np.inf)).all()

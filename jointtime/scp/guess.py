@@ -213,20 +213,33 @@ def jerk_bound_double_s(u: np.ndarray, sq: np.ndarray, j: float) -> np.ndarray:
     return moving_average(u, moving_average(u, np.minimum(sq, v_r**2), t_j), t_j)
 
 
+#: Newton steps of :func:`jerk_start`.
+JERK_START_STEPS = 60
+
+
 def jerk_start(dist: np.ndarray, sd: float, j: float) -> np.ndarray:
     """Path speed at distance ``dist`` of a start from speed ``sd`` at zero acceleration and
     constant path jerk ``j``: ``udot = sd + j t^2 / 2`` where ``dist = sd t + j t^3 / 6``.
 
-    ``t`` by Newton's method from ``min(dist / sd, (6 dist / j)^(1/3))``, an upper bound
-    of the root of this convex increasing cubic, so the iterates decrease to it."""
+    ``t`` by :data:`JERK_START_STEPS` steps of Newton's method from ``min(dist / sd, (6 dist /
+    j)^(1/3))``, an upper bound of the root of this convex increasing cubic, so the iterates
+    decrease to it; in floating point they end on a fixed point or alternating between two
+    neighbours in the last bit.  Each entry's step is a function of that entry alone, so once
+    the iterate is the one of two steps before, bit for bit, the iterates alternate between the
+    last two: the result of the remaining steps is one of them, by their count's parity."""
     if not np.isfinite(j):
         return np.full(len(dist), np.inf)
     dist = np.maximum(dist, 0.0)
     with np.errstate(divide="ignore"):
         t = np.minimum(dist / sd if sd > 0 else np.inf, np.cbrt(6.0 * dist / j))
-    for _ in range(60):
+    t_before = None  # the iterate before t
+    for i in range(JERK_START_STEPS):
         f = sd * t + j * t**3 / 6.0 - dist
-        t = np.maximum(t - f / np.maximum(sd + 0.5 * j * t**2, 1e-300), 0.0)
+        new = np.maximum(t - f / np.maximum(sd + 0.5 * j * t**2, 1e-300), 0.0)
+        if t_before is not None and new.tobytes() == t_before.tobytes():
+            t = new if (JERK_START_STEPS - 1 - i) % 2 == 0 else t
+            break
+        t_before, t = t, new
     return sd + 0.5 * j * t**2
 
 
