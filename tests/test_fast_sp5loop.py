@@ -139,3 +139,42 @@ def test_jerk_start_is_every_newton_step_and_the_cubic_root():
         assert np.allclose(sd * t + j * t**3 / 6.0, dist, rtol=1e-12, atol=1e-300)
     assert alternating > 0  # (inputs whose iterates alternate in the last bit, not only fixed points)
     assert np.isinf(jerk_start(np.linspace(0.0, 1.0, 5), 0.3, np.inf)).all()
+
+
+def test_accept_reads_solve_qps_point_ratios_of_that_iterate_only(monkeypatch):
+    """With jerk limits (solve_qp then checks the limits at the points of its solution), each of
+    accept's feasibility tests is Problem.ratio_at_points of the very iterate, bit for bit, whether
+    read from solve_qp's ratios or computed; the ratios are read, and those of another array (equal
+    values, or a stale iterate's) are not."""
+    from jointtime.scp import loop
+
+    calls, reads = [], []
+    plain = loop.ratio_at_points
+
+    def recorded(st, prob, x):
+        reads.append(st.ratios is not None and st.ratios[0] is x)
+        got = plain(st, prob, x)
+        assert st.ratios is None  # (read once)
+        calls.append(got == prob.ratio_at_points(x))
+        return got
+
+    monkeypatch.setattr(loop, "ratio_at_points", recorded)
+    panda = jointtime.load_robot("panda")
+    lim = panda.limits
+    limits = jointtime.Limits(lim.velocity, lim.acceleration, jerk=0.1 * lim.jerk, position=lim.position)
+    rng = np.random.default_rng(7)
+    for n in (3, 5, 8):
+        jointtime.retime(JointPath.from_waypoints(panda.random_waypoints(n, rng)), limits)
+    assert calls and all(calls)
+    assert any(reads)
+
+    class State:
+        ratios = None
+
+    st = State()
+    prob = type("P", (), {"ratio_at_points": staticmethod(lambda x: float(np.abs(x).max()))})()
+    x = np.array([0.5, -2.0, 1.0])
+    st.ratios = x.copy(), np.zeros(3)  # an equal array's (here: wrong) ratios are not read
+    assert plain(st, prob, x) == 2.0 and st.ratios is None
+    st.ratios = x, np.array([0.25, 0.75, 0.5])
+    assert plain(st, prob, x) == 0.75 and st.ratios is None

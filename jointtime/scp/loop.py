@@ -89,6 +89,7 @@ class State:
     warmed_up: bool = False  # eq. (28) was run first (see warm_up)
     rejected: int = 0  # consecutive QP steps the line search refused (see accept)
     checked: Checked | None = None
+    ratios: tuple | None = None  # (x, prob.point_ratios(x)) of the last QP solution solve_qp checked
     window: np.ndarray | None = None  # unknowns the next QP may move (after a local refinement), or all
     history: list = field(default_factory=list)
     durations: list = field(default_factory=list)
@@ -203,7 +204,8 @@ def solve_qp(st: State, prob: Problem, rows: Rows, active, P, c):
             # bounds): rows linearised far from where they bind are conservative.  The
             # limits hold at the point, which is what accept checks of the iterate; a
             # shape row is no limit
-            holds = prob.point_ratios(x) <= prob.pts.margin
+            st.ratios = x, prob.point_ratios(x)  # (accept's feasibility test of this x reads them)
+            holds = st.ratios[1] <= prob.pts.margin
             broken &= ~holds[rows.point] if rows.shape is None else (~holds[rows.point] | rows.shape)
         if not broken.any():
             return x, tried
@@ -227,7 +229,7 @@ def accept(st: State, prob: Problem, x_qp: np.ndarray) -> None:
             if timed[1] <= T_old:
                 break
     refused = alpha == 0.0 and not np.array_equal(x_qp, st.x)
-    feasible = not st.elastic and prob.ratio_at_points(x_new) <= 1 + 1e-6
+    feasible = not st.elastic and ratio_at_points(st, prob, x_new) <= 1 + 1e-6
     if st.feasible and not feasible:
         # only rows linearised by a tangent of a convex function (order 3, far from
         # binding) can do this: back towards the feasible iterate, and if no step back
@@ -251,6 +253,15 @@ def accept(st: State, prob: Problem, x_qp: np.ndarray) -> None:
     st.phases.append(st.phase)
     st.feasible = feasible
     st.refined = False
+
+
+def ratio_at_points(st: State, prob: Problem, x: np.ndarray) -> float:
+    """:meth:`Problem.ratio_at_points` of ``x``, from the point ratios :func:`solve_qp` computed
+    if they are of this very array (the QP solution taken without a line search)."""
+    kept, st.ratios = st.ratios, None
+    if kept is not None and kept[0] is x:
+        return float(kept[1].max())
+    return prob.ratio_at_points(x)
 
 
 def poor_start(st: State, prob: Problem, t_guess: float) -> bool:
