@@ -60,6 +60,23 @@ def test_the_judge_reads_derivatives_within_one_cell_of_the_time_law():
     assert out.kind == "valid", f"{out.kind}: {out.detail}"
 
 
+def test_a_guess_far_beyond_a_low_jerk_limit_is_held_within_reach_before_the_first_qp():
+    # eight near-duplicate Panda waypoints blended within 1e-2 rad under a hundredth of
+    # libfranka's jerk and torque limits: the first guess breaks the jerk limit 36x at the sample points next
+    # to two blends, and the first QP's rows, linearised there, admitted only an 8,777 s
+    # crawl, from which the SCP had not come back to within 18 % of the optimum after its
+    # 40 iterations (4.447 s against 3.751 s when run to convergence)
+    case = make_case(1_000_476)
+    assert case.kind == "near_duplicates" and case.limit_kind == "jerk_torque" and case.jerk_scale == 0.01
+    path, limits = case.path(), case.limits()
+    traj = retime(path, limits, **case.boundary, **case.options)
+    first = traj.info.details["durations"][0]
+    assert first <= np.e * traj.duration, (first, traj.duration)
+    out = run_case(case)
+    assert out.kind == "valid", f"{out.kind}: {out.detail}"
+    assert out.duration <= 1.01 * 3.7511, out.duration
+
+
 def test_cases_cover_the_planner_inputs():
     cases = [make_case(s) for s in range(120)]
     assert {c.kind for c in cases} == set(KINDS)

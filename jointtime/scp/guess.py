@@ -405,5 +405,37 @@ def first_iterate(prob) -> np.ndarray:
             l0[1] = l0[0] + p.h[0] * k0[0]
         if sdf > 0:
             l0[-2] = l0[-1] - p.h[-1] * k0[-1]
-        return p.to_x(l0)
-    return p.to_x(l0, k0)
+        return within_reach(prob, l0, None, fin)
+    return within_reach(prob, l0, k0, fin)
+
+
+def within_reach(prob, l0: np.ndarray, k0, moves: np.ndarray) -> np.ndarray:
+    """The unknowns of the guess ``(l0, k0)`` at the nodes, slowed down uniformly where it would
+    take more than one e-fold of ``udot`` to hold the limits at the sample points.
+
+    ``udot -> s udot`` scales an order-``m`` limit by ``s^m`` and keeps ``k`` (the uniform
+    slow-down of :func:`jointtime.scp.loop.finish`), so the guess holds every limit at the
+    points with ``s = min r_i^(-1/m_i)`` over the limits' worst ratios ``r_i > 1``.  The
+    time objective's quadratic model trusts steps of about one e-fold in ``udot``
+    (:func:`jointtime.scp.loop.poor_start`); a guess that far beyond the limits (a low jerk
+    limit's averaging window against a planner's sharp corners) is no point to linearise
+    the limits at: the first QP's rows around it admitted only a crawl, thousands of times
+    slower than the motion, which the SCP then climbed back from over tens of iterations.
+    Held within one e-fold it starts feasible, within the model's reach of the optimum.
+    Rest to rest only (``moves``: the nodes whose ``l0`` is a speed; the resting ends'
+    are not), since a moving end's speed is given.
+    """
+    p = prob.param
+    x = p.to_x(l0) if k0 is None else p.to_x(l0, k0)
+    if prob.moving:
+        return x
+    r = prob.point_ratios(x, per_limit=True)
+    orders = np.array([lim.order for lim in prob.limits])
+    over = r > 1.0
+    if not over.any():
+        return x
+    s = float(np.min(r[over] ** (-1.0 / orders[over])))
+    if not s < np.exp(-1.0):
+        return x
+    l0 = np.where(moves, l0 + np.log(s), l0)
+    return p.to_x(l0) if k0 is None else p.to_x(l0, k0)

@@ -232,8 +232,9 @@ class Problem:
         p = self.pts
         return matvec(p.L, x) + p.lc, matvec(p.K, x) + p.kc, matvec(p.D, x) + p.dc
 
-    def point_ratios(self, x) -> np.ndarray:
-        """Worst limit ratio (shifted bounds) at each sample point for the unknowns ``x``."""
+    def point_ratios(self, x, per_limit: bool = False) -> np.ndarray:
+        """Worst limit ratio (shifted bounds) at each sample point for the unknowns ``x``;
+        ``per_limit``: each limit's worst over the sample points instead."""
         p = self.pts
         l, k = matvec(p.L, x) + p.lc, matvec(p.K, x) + p.kc  # (k' only for the path jerk)
         # (a QP solution far out, before the line search, can overflow: its ratios are inf)
@@ -243,10 +244,14 @@ class Problem:
             # d^3u/dt^3 = udot^3 (k' + 2 k^2)
             sddd = sd**3 * ((matvec(p.D, x) + p.dc) + 2.0 * k**2) if self.jerk else None
             worst = None
+            each = []
             for lim, cf in zip(self.limits, p.coeffs):
                 r = cons.row_max(cons.ratios(lim.order, cf, sd, sdd, shifted=True, sddd=sddd))
-                worst = r if worst is None else np.maximum(worst, r)
-            return worst
+                if per_limit:
+                    each.append(r.max(initial=0.0))
+                else:
+                    worst = r if worst is None else np.maximum(worst, r)
+            return np.array(each) if per_limit else worst
 
     def ratio_at_points(self, x) -> float:
         return float(self.point_ratios(x).max())
