@@ -60,6 +60,7 @@ def test_the_judge_reads_derivatives_within_one_cell_of_the_time_law():
     assert out.kind == "valid", f"{out.kind}: {out.detail}"
 
 
+@pytest.mark.filterwarnings("ignore::jointtime.errors.ConvergenceWarning")  # 40 iterations: the crawl's end, not the point
 def test_a_guess_far_beyond_a_low_jerk_limit_is_held_within_reach_before_the_first_qp():
     # eight near-duplicate Panda waypoints blended within 1e-2 rad under a hundredth of
     # libfranka's jerk and torque limits: the first guess breaks the jerk limit 36x at the sample points next
