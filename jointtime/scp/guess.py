@@ -419,9 +419,10 @@ def within_reach(prob, l0: np.ndarray, k0, moves: np.ndarray) -> np.ndarray:
     time objective's quadratic model trusts steps of about one e-fold in ``udot``
     (:func:`jointtime.scp.loop.poor_start`); a guess that far beyond the limits (a low jerk
     limit's averaging window against a planner's sharp corners) is no point to linearise
-    the limits at: the first QP's rows around it admitted only a crawl, thousands of times
-    slower than the motion, which the SCP then climbed back from over tens of iterations.
-    Held within one e-fold it starts feasible, within the model's reach of the optimum.
+    the limits at: the first QP's rows around it admit only a crawl far below the optimum,
+    which the SCP climbs back from one e-fold per iteration (``docs/decisions.md``, "A first
+    guess beyond the time model's reach").  Slowed down, it starts feasible, within the
+    model's reach of the optimum.
     Rest to rest only (``moves``: the nodes whose ``l0`` is a speed; the resting ends'
     are not), since a moving end's speed is given.
     """
