@@ -277,9 +277,10 @@ def curvature_start(u: np.ndarray, sd: float, rho: np.ndarray) -> np.ndarray:
     return np.cbrt(sd**3 + np.r_[0.0, np.cumsum(step)])
 
 
-def jerk_filtered(limits, u, sq, cap, alpha, cfs, moving: bool, clip: bool = True) -> np.ndarray:
+def jerk_filtered(u, sq, window: tuple, moving: bool) -> np.ndarray | None:
     """The bang-bang ``udot^2`` through :func:`moving_average` with ``tau = alpha / j``
-    (median over the nodes), below the speed caps ``cap`` (log) again.
+    (``window = (tau, j)``, :func:`filter_window`), or None if that is not finite; the caller
+    cuts it at the speed caps again.
 
     The bang-bang law jumps its acceleration (from 0 to ``alpha`` at rest, from
     ``alpha`` to a deceleration at a switch), which the jerk limits forbid; averaged,
@@ -294,9 +295,6 @@ def jerk_filtered(limits, u, sq, cap, alpha, cfs, moving: bool, clip: bool = Tru
     cruising (:func:`double_s_peak_speed`), whose average keeps the jerk limit at the
     switch (``docs/decisions.md``, "The jerk-filtered first guess").
     """
-    window = filter_window(limits, cfs, alpha)
-    if window is None:
-        return sq
     tau, j_med = window
     length = u[-1] - u[0]
     # too short for alpha: the jerk-bound double S peaks below it (tau j: the alpha tau came from)
@@ -308,9 +306,7 @@ def jerk_filtered(limits, u, sq, cap, alpha, cfs, moving: bool, clip: bool = Tru
     else:  # no faster than the double S that reaches alpha without cruising
         v_a = double_s_peak_speed(length, tau * j_med, j_med)
         smooth = moving_average(u, np.minimum(sq, v_a**2), tau)
-    if not np.isfinite(smooth).all():
-        return sq
-    return np.minimum(smooth, np.exp(2.0 * np.minimum(cap, 350.0))) if clip else smooth
+    return smooth if np.isfinite(smooth).all() else None
 
 
 def filter_window(limits, cfs, alpha):
@@ -374,14 +370,13 @@ def first_iterate(prob) -> np.ndarray:
     sd0, sdd0, sdf, sddf = prob.boundary
     cap = below_cell_caps(np.minimum(l0, caps.curvature), caps.seg, caps.point)
     sq = bang_bang(limits, cfs, u, cap, sd0, sdf, p.beta)
-    if prob.jerk:
-        smooth = jerk_filtered(limits, u, sq, cap, alpha, cfs, prob.moving, clip=False)
-        window = filter_window(limits, cfs, alpha)
-        held = None if window is None else plateau_caps(u, cap, smooth, window[0])
-        if held is not None:
-            smooth = jerk_filtered(limits, u, bang_bang(limits, cfs, u, held, sd0, sdf, p.beta), held, alpha,
-                                   cfs, prob.moving, clip=False)
-        sq = np.minimum(smooth, np.exp(2.0 * np.minimum(cap, 350.0))) if np.isfinite(smooth).all() else sq
+    window = filter_window(limits, cfs, alpha) if prob.jerk else None
+    smooth = None if window is None else jerk_filtered(u, sq, window, prob.moving)
+    held = None if smooth is None else plateau_caps(u, cap, smooth, window[0])
+    if held is not None:
+        smooth = jerk_filtered(u, bang_bang(limits, cfs, u, held, sd0, sdf, p.beta), window, prob.moving)
+    if smooth is not None:
+        sq = np.minimum(smooth, np.exp(2.0 * np.minimum(cap, 350.0)))
     # with jerk limits, no faster than a jerk-limited start (and stop) from the boundary
     # speed: a bang-bang start from a slowly moving end has path jerk ~ alpha^2 / udot_0
     sq = np.minimum(sq, np.minimum(jerk_start(u, sd0, prob.path_jerk[0]),
@@ -427,7 +422,7 @@ def within_reach(prob, l0: np.ndarray, k0, moves: np.ndarray) -> np.ndarray:
     are not), since a moving end's speed is given.
     """
     p = prob.param
-    x = p.to_x(l0) if k0 is None else p.to_x(l0, k0)
+    x = p.to_x(l0, k0)
     if prob.moving:
         return x
     r = prob.point_ratios(x, per_limit=True)
@@ -438,5 +433,4 @@ def within_reach(prob, l0: np.ndarray, k0, moves: np.ndarray) -> np.ndarray:
     s = float(np.min(r[over] ** (-1.0 / orders[over])))
     if not s < np.exp(-1.0):
         return x
-    l0 = np.where(moves, l0 + np.log(s), l0)
-    return p.to_x(l0) if k0 is None else p.to_x(l0, k0)
+    return p.to_x(np.where(moves, l0 + np.log(s), l0), k0)

@@ -243,15 +243,11 @@ class Problem:
             sdd = k * sd**2
             # d^3u/dt^3 = udot^3 (k' + 2 k^2)
             sddd = sd**3 * ((matvec(p.D, x) + p.dc) + 2.0 * k**2) if self.jerk else None
-            worst = None
-            each = []
-            for lim, cf in zip(self.limits, p.coeffs):
-                r = cons.row_max(cons.ratios(lim.order, cf, sd, sdd, shifted=True, sddd=sddd))
-                if per_limit:
-                    each.append(r.max(initial=0.0))
-                else:
-                    worst = r if worst is None else np.maximum(worst, r)
-            return np.array(each) if per_limit else worst
+            each = [cons.row_max(cons.ratios(lim.order, cf, sd, sdd, shifted=True, sddd=sddd))
+                    for lim, cf in zip(self.limits, p.coeffs)]
+            if per_limit:
+                return np.array([r.max(initial=0.0) for r in each])
+            return functools.reduce(np.maximum, each)
 
     def ratio_at_points(self, x) -> float:
         return float(self.point_ratios(x).max())
