@@ -205,7 +205,6 @@ def main(argv=None) -> int:
 
     t = {c: np.array([r[c]["time"] for r in rows]) for c in CALLS}
     ratio = {c: t["ours"] / t[c] for c in CALLS[1:]}
-    lines = []
     table = []
     for c in CALLS:
         dur = [r[c]["duration"] for r in rows]

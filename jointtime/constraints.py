@@ -220,16 +220,12 @@ def _rowwise(op, x: np.ndarray, y: np.ndarray) -> np.ndarray:
     return op(x, y)
 
 
-def _inverse(x: np.ndarray) -> np.ndarray:
-    with np.errstate(divide="ignore"):
-        return 1.0 / x
-
-
 def _reciprocal(x: np.ndarray) -> np.ndarray:
     """``1 / x``, computed once per component when ``x`` is one row broadcast over the points."""
-    if _is_row(x):
-        return _rows_of(_inverse(x[:1]), len(x))
-    return _inverse(x)
+    with np.errstate(divide="ignore"):
+        if _is_row(x):
+            return _rows_of(1.0 / x[:1], len(x))
+        return 1.0 / x
 
 
 def _row_key(x: np.ndarray) -> tuple:
