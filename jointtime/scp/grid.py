@@ -424,6 +424,8 @@ def plan_ends(path, limits, method: str, opts: Options, boundary: Boundary, jerk
         if scale > h_uniform and not (band and np.isfinite(band_jerk[end])) \
                 and frozen_ratios(path, limits, end, sd, sdd, np.zeros(1))[0] <= FREE_STATE:
             return min(*cands, FIRST_CELL_LOSS * sd**2 / alpha)
+        if method != "continuous":
+            return min(cands)
         leave = leave_length(sd, sdd if end == 0 else -sdd, FIRST_CELL_TIME)
         if k > 0:  # (the frozen state's udot = sd e^(k d) grows by at most CAP_GROWTH over it)
             leave = min(leave, np.log(CAP_GROWTH) / k)
