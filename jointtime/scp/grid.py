@@ -103,6 +103,11 @@ AFTER_JERK_RAMP = 0.05
 #: rest, ``docs/replanning.md``) moves its joints' accelerations through ``q''`` alone.
 BAND_DRIFT_MAX = 10.0
 
+#: A braking moving end's band gets at least this many times the path jerk below which it
+#: would stop the motion (:func:`stop_jerk`): ``udot`` then falls to at most half its
+#: boundary value within the band.
+BRAKE_MARGIN = 2.0
+
 
 class Ends(NamedTuple):
     """How the grid meets the two ends (start, end), each a shape (2,) array.
@@ -282,6 +287,18 @@ def drift_jerk(path, limits, end: int, sd: float, sdd: float, alpha: float) -> f
     return j
 
 
+def stop_jerk(sd: np.ndarray, sdd: np.ndarray) -> np.ndarray:
+    """Path jerk below which a braking end's band (:func:`jointtime.scp.shape.band_rows`)
+    admits only motions that stop: ``uddot_0^2 / (2 udot_0)`` where ``uddot_0 < 0``, else 0.
+
+    Within the band ``uddot <= uddot_0 + j t``, so ``udot(t) <= udot_0 + uddot_0 t + j t^2 / 2``,
+    whose minimum over ``t`` is ``udot_0 - uddot_0^2 / (2 j)``: positive only for ``j`` above
+    this bound.  The law ``udot = p exp(...)`` never stops, so a band below it has no motion
+    at all.  ``sdd`` in the end's direction of time (``-uddot_f`` at the final end)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where((sdd < 0) & (sd > 0), sdd**2 / (2.0 * np.where(sd > 0, sd, 1.0)), 0.0)
+
+
 def shape_reach(ramps: np.ndarray, j: np.ndarray, alpha: np.ndarray, sd: np.ndarray, sdd: np.ndarray) -> np.ndarray:
     """How far from a moving end the rows of :func:`jointtime.scp.shape.band_rows` can bind.
 
@@ -367,7 +384,8 @@ def plan_ends(path, limits, method: str, opts: Options, boundary: Boundary, jerk
         # then leave its given value steeply whatever the solver does)
         drift = np.array([drift_jerk(path, limits, e, sd, sdd, alpha_ends[e]) if sd > 0 else 0.0
                           for e, (sd, sdd) in enumerate(((sd0, sdd0), (sdf, sddf)))])
-        band_jerk = np.where(moving & np.isfinite(jk) & (drift <= BAND_DRIFT_MAX * jk), np.maximum(jk, drift), np.inf)
+        need = np.maximum(drift, BRAKE_MARGIN * stop_jerk(np.array([sd0, sdf]), np.array([sdd0, -sddf])))
+        band_jerk = np.where(moving & np.isfinite(jk) & (need <= BAND_DRIFT_MAX * jk), np.maximum(jk, need), np.inf)
         band_reach = np.where(np.isfinite(band_jerk), shape_reach(ramps, band_jerk, alpha_ends, np.array([sd0, sdf]),
                                                                   np.array([sdd0, sddf])), ramps)
         # (a boundary acceleration above the bound at the boundary speed raises it there)
