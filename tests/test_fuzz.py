@@ -66,6 +66,25 @@ def test_retime_is_deterministic_bit_for_bit(seed):
     assert runs[0] == runs[1]
 
 
+#: Stress seeds with a moving end that a first cell or a band without a motion made fail
+#: (``SolverError`` although TOPP-RA finds a motion; ``docs/decisions.md``, "Moving ends
+#: without a motion in their first cell or band"): in ``"discontinuous"`` a first cell longer
+#: than its frozen state's admissible length, and bands that only admit a stop.
+MOVING_END_SEEDS = {
+    "discontinuous first cell": (100164, 100918, 101068, 101228, 101320, 101738, 102089, 102211, 102506,
+                                 102760, 103722, 104345, 105369, 105427, 105481, 107029, 107459, 108528,
+                                 108796),
+    "braking band": (100582, 101914, 105395, 105682, 108981, 109051, 109961),
+}
+
+
+@pytest.mark.parametrize("seed", [s for seeds in MOVING_END_SEEDS.values() for s in seeds])
+def test_moving_end_stress_cases(seed):
+    case = make_case(seed, fast=False)
+    out = run_case(case, samples=TOL["samples"])
+    assert out.ok and out.kind == "valid", f"{out.kind}: {out.reason}\n  {case.describe()}\n  {out.detail}"
+
+
 # ---------------------------------------------------------------- the opt-in stress run
 
 #: Stress seeds on which the SCP fails although TOPP-RA finds a motion (``SolverError``), with
