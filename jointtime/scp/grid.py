@@ -380,8 +380,9 @@ def plan_ends(path, limits, method: str, opts: Options, boundary: Boundary, jerk
     if method == "continuous" and moving.any():
         jk = np.minimum(ramp_jerk(ramps, alpha_ends, speed_ends), path_jerk)
         # the band (scp.shape.band_rows): the rest ramp's path jerk, or what the limits need
-        # to leave the boundary state; none where they need far more (the acceleration must
-        # then leave its given value steeply whatever the solver does)
+        # to leave the boundary state, or what a braking end needs not to stop; none where
+        # they need far more (the acceleration must then leave its given value steeply
+        # whatever the solver does)
         drift = np.array([drift_jerk(path, limits, e, sd, sdd, alpha_ends[e]) if sd > 0 else 0.0
                           for e, (sd, sdd) in enumerate(((sd0, sdd0), (sdf, sddf)))])
         need = np.maximum(drift, BRAKE_MARGIN * stop_jerk(np.array([sd0, sdf]), np.array([sdd0, -sddf])))
