@@ -278,19 +278,33 @@ def _solve(path, constraints, method: str, opts, bc: tuple) -> tuple:
     (:func:`_toppra_duration`): then the first iterate broke the limits (a start state
     whose path tangent nearly vanishes, :func:`jointtime.replan.start_jet`) and was no
     reference.  It is solved again on a grid ``RETRY_REFINE`` times finer; if that is
-    still too slow, :class:`SolverError` says so.  A result that stopped before
-    converging warns with :class:`ConvergenceWarning` (as well as ``info.status``).
+    still too slow, :class:`SolverError` says so.
+
+    The same finer grid serves where the SCP finds no profile at all although TOPP-RA
+    finds a motion, or cannot tell (:func:`jointtime.scp.failure.no_motion` raises
+    :class:`SolverError`): the SCP's rows are inner approximations on its grid, and a
+    fast moving end's cells can be too long for the exponential law to follow the limits
+    there, so that the phase-1 QPs settle at a positive slack; the error of the finer
+    grid's solve is raised if it fails too.  A result that stopped before converging
+    warns with :class:`ConvergenceWarning` (as well as ``info.status``).
     """
     for attempt in range(2):
-        profile, sinfo, samples = scp.solve(path, constraints, method, opts, bc)
+        finer = RETRY_REFINE * int(opts.segments)
+        retry = not attempt and finer <= MAX_RETRY_SEGMENTS
+        try:
+            profile, sinfo, samples = scp.solve(path, constraints, method, opts, bc)
+        except SolverError:
+            if not retry:
+                raise
+            opts = dataclasses.replace(opts, segments=finer)
+            continue
         first = sinfo.durations[0] if sinfo.durations else np.inf
         T = profile.duration
         if np.isfinite(T) and np.isfinite(first) and T <= SLOWDOWN_LIMIT * first:
             break  # (an infinite first iterate, a QP's step to a standstill, is no reference)
         if np.isfinite(T) and T <= SLOWDOWN_LIMIT * _toppra_duration(path, constraints, bc):
             break  # the first iterate broke the limits (faster than any motion): no reference
-        finer = RETRY_REFINE * int(opts.segments)
-        if attempt or finer > MAX_RETRY_SEGMENTS:
+        if not retry:
             raise SolverError(
                 f"{method}: the SCP's motion takes {T:.6g} s, more than {SLOWDOWN_LIMIT:g}x the "
                 f"{first:.6g} s of its first iterate (status {sinfo.status!r}, grid of "
