@@ -314,6 +314,33 @@ def shape_reach(ramps: np.ndarray, j: np.ndarray, alpha: np.ndarray, sd: np.ndar
     return np.clip(np.where(np.isfinite(reach), reach, 0.5), ramps, 0.5)
 
 
+#: Slopes ``k' h^2`` of the first cell's ``k`` that :func:`first_cell_admits` tries (both signs, and 0).
+FIRST_CELL_SLOPES = 10.0 ** np.arange(-3.0, 3.5, 0.5)
+#: Where in the first cell (fractions of its length) :func:`first_cell_admits` looks: evenly,
+#: and halving towards the end, where the frozen state leaves its limits first.
+FIRST_CELL_SAMPLES = np.unique(np.r_[np.linspace(0.0, 1.0, 17), 2.0 ** -np.arange(5.0, 41.0)])
+
+
+def first_cell_admits(path, limits, end: int, sd: float, sdd: float, h: float) -> bool:
+    """Some slope ``k'`` of ``k`` keeps the limits along a first cell of length ``h`` at a
+    moving end (:func:`jointtime.scp.shape.first_cell_ratios`, ``k'`` among
+    :data:`FIRST_CELL_SLOPES` over ``h^2``).
+
+    In ``"continuous"`` the cell's ``l`` is one quadratic from the pinned ``l_0, k_0``
+    (eq. 10) with the far node's ``k`` free: a boundary state that must leave its frozen
+    continuation steeply (a start accelerating hard just below its speed cap, which it must
+    stop accelerating before it reaches) may find no such quadratic over a long cell, and
+    the SCP then finds no feasible iterate although motions exist.  A slope that keeps
+    the limits only by bringing the motion near a standstill within the cell does not
+    count: ``udot`` stays within :data:`jointtime.scp.shape.SNAP_GROWTH` of its end value."""
+    kd = np.r_[0.0, FIRST_CELL_SLOPES, -FIRST_CELL_SLOPES] / h**2
+    d = h * FIRST_CELL_SAMPLES
+    k0 = (sdd if end == 0 else -sdd) / sd**2
+    change = np.abs(k0 * d[None, :] + 0.5 * kd[:, None] * d[None, :] ** 2).max(axis=1)  # |l - l_0|
+    held = shape.first_cell_ratios(path, limits, end, sd, sdd, h, kd, fractions=FIRST_CELL_SAMPLES) <= 1.0
+    return bool((held & (change <= np.log(shape.SNAP_GROWTH))).any())
+
+
 def leave_length(sd: float, sdd: float, T: float) -> float:
     """Distance [of the path] the boundary state ``udot = sd``, ``uddot = sdd`` covers in the
     time ``T`` at constant path acceleration, up to its stop where it brakes: ``sd T + sdd T^2 / 2``.
@@ -448,7 +475,10 @@ def plan_ends(path, limits, method: str, opts: Options, boundary: Boundary, jerk
         leave = leave_length(sd, sdd if end == 0 else -sdd, FIRST_CELL_TIME)
         if k > 0:  # (the frozen state's udot = sd e^(k d) grows by at most CAP_GROWTH over it)
             leave = min(leave, np.log(CAP_GROWTH) / k)
-        return max(min(cands), min(leave, h_uniform))
+        h, shortest = max(min(cands), min(leave, h_uniform)), min(cands)
+        while h > shortest and not first_cell_admits(path, limits, end, sd, sdd, h):
+            h = max(0.5 * h, shortest)
+        return h
 
     # a jerk-limited rest ramp ends where the motion still keeps its constant path jerk
     # (udot ~ dist^(2/3), k ~ 1 / dist): the cells after it start at AFTER_JERK_RAMP of

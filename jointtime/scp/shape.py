@@ -187,29 +187,31 @@ class SnapPlan(NamedTuple):
 
 
 def first_cell_ratios(path, limits, end: int, sd: float, sdd: float, h: float, kd: np.ndarray,
-                      shape_jerk: float = np.inf, points: int = 17) -> np.ndarray:
+                      shape_jerk: float = np.inf, fractions: np.ndarray = np.linspace(0.0, 1.0, 17)) -> np.ndarray:
     """Worst limit ratio along the first cell at a moving end, for each slope ``kd`` of its
     ``k`` (``k'``; ``l = l_0 + k_0 d + k' d^2 / 2`` at the distance ``d`` from the end, eq.
     10, time reversed at the final end), with the bound of :func:`leave_like_rest_rows` for
-    ``shape_jerk`` as one more ratio."""
+    ``shape_jerk`` as one more ratio.  All slopes at once, each at the distances
+    ``fractions`` of ``h``."""
     sign = 1.0 if end == 0 else -1.0
-    d = h * np.linspace(0.0, 1.0, points)
+    kd = np.asarray(kd, dtype=float)
+    points = len(fractions)
+    d = np.tile(h * fractions, len(kd))
+    c = np.repeat(kd, points)
     u = (0.0 if end == 0 else 1.0) + sign * d
-    cfs = [(lim, lim.coefficients(path, u)) for lim in limits]
     k0 = sign * sdd / sd**2
-    out = np.zeros(len(kd))
-    for i, c in enumerate(kd):
-        with np.errstate(over="ignore", invalid="ignore"):
-            l = np.log(sd) + k0 * d + 0.5 * c * d**2
-            sdot = np.exp(np.minimum(l, 50.0))
-            k = k0 + c * d
-            sddot = sign * k * sdot**2  # eq. (17), in the path's direction of time
-            sdddot = sdot**3 * (c + 2.0 * k**2)
-            for lim, cf in cfs:
-                out[i] = max(out[i], float(cons.ratios(lim.order, cf, sdot, sddot, sddd=sdddot).max()))
-            if np.isfinite(shape_jerk):
-                out[i] = max(out[i], float((k * sdot**1.5).max() / np.sqrt(2.0 * shape_jerk)))
-    return out
+    out = np.zeros(len(d))
+    with np.errstate(over="ignore", invalid="ignore"):
+        l = np.log(sd) + k0 * d + 0.5 * c * d**2
+        sdot = np.exp(np.minimum(l, 50.0))
+        k = k0 + c * d
+        sddot = sign * k * sdot**2  # eq. (17), in the path's direction of time
+        sdddot = sdot**3 * (c + 2.0 * k**2)
+        for lim in limits:
+            out = np.maximum(out, cons.ratios(lim.order, lim.coefficients(path, u), sdot, sddot, sddd=sdddot).max(axis=1))
+        if np.isfinite(shape_jerk):
+            out = np.maximum(out, k * sdot**1.5 / np.sqrt(2.0 * shape_jerk))
+    return out.reshape(len(kd), points).max(axis=1)
 
 
 def snap_plan(path, limits, end: int, sd: float, sdd: float, h: float,
