@@ -66,19 +66,26 @@ def test_retime_is_deterministic_bit_for_bit(seed):
     assert runs[0] == runs[1]
 
 
-#: Stress seeds with a moving end that a first cell or a band without a motion made fail
-#: (``SolverError`` although TOPP-RA finds a motion; ``docs/decisions.md``, "Moving ends
-#: without a motion in their first cell or band"): in ``"discontinuous"`` a first cell longer
-#: than its frozen state's admissible length, and bands that only admit a stop.
+#: Stress seeds on which the SCP found no motion although TOPP-RA finds one (``SolverError``),
+#: by the mechanism that now gives each a valid trajectory (``docs/decisions.md``, "Moving
+#: ends: first cells and bands without a motion"): in ``"discontinuous"`` a first cell longer
+#: than its frozen state's admissible length; a braking end's band that admits only a stop; a
+#: first cell in ``"continuous"`` that no slope of ``k`` keeps within the limits; and grids too
+#: coarse for the law to follow the limits (retime's solve again on a 4x finer grid).
 MOVING_END_SEEDS = {
     "discontinuous first cell": (100164, 100918, 101068, 101228, 101320, 101738, 102089, 102211, 102506,
                                  102760, 103722, 104345, 105369, 105427, 105481, 107029, 107459, 108528,
                                  108796),
     "braking band": (100582, 101914, 105395, 105682, 108981, 109051, 109961),
+    "continuous first cell": (101513, 101747, 109765),
+    "finer grid": (101276, 102286, 102796, 105730, 108278),
 }
+#: Three of the "finer grid" seeds (two solves each, several seconds) run with the opt-in stress tests only
+SLOW_SEEDS = (101276, 102796, 108278)
 
 
-@pytest.mark.parametrize("seed", [s for seeds in MOVING_END_SEEDS.values() for s in seeds])
+@pytest.mark.parametrize("seed", [pytest.param(s, marks=pytest.mark.stress) if s in SLOW_SEEDS else s
+                                  for seeds in MOVING_END_SEEDS.values() for s in seeds])
 def test_moving_end_stress_cases(seed):
     case = make_case(seed, fast=False)
     out = run_case(case, samples=TOL["samples"])
@@ -87,23 +94,10 @@ def test_moving_end_stress_cases(seed):
 
 # ---------------------------------------------------------------- the opt-in stress run
 
-#: Stress seeds on which the SCP fails although TOPP-RA finds a motion (``SolverError``), with
-#: :func:`reason_of`'s label; ``comparisons/results/stress.md`` lists them with reproducers.  All
-#: four have moving ends (three of them a boundary acceleration, which TOPP-RA does not hold), and
-#: their elastic QPs still break a linearised row after MAX_ELASTIC iterations
-KNOWN_SOLVER_ERRORS = {
-    101276: "SCP stuck in elastic mode",  # ur5, walk of 50, continuous, both ends moving and accelerating
-    102286: "SCP stuck in elastic mode",  # talos_arm, walk of 11, discontinuous, both ends moving
-    102796: "SCP stuck in elastic mode",  # ur5, 6 random waypoints, discontinuous, end at 9.0 (fast)
-    105730: "SCP stuck in elastic mode",  # ur10, corner of 5, discontinuous, segments=40, end moving
-}
-
-
 @pytest.mark.stress
 def test_stress_10000_cases():
-    # every case valid or a typed error with the right reason, except the known solver
-    # failures above, each with its reason (a known seed that now succeeds fails this too:
-    # the list and stress.md must follow the library)
+    # every case valid or a typed error with the right reason: a SolverError is a failure
+    # of the solver on a problem that has a motion (comparisons/results/stress.md)
     outcomes = {}
     for seed in range(STRESS_SEED0, STRESS_SEED0 + N_STRESS):
         outcomes[seed] = run_case(make_case(seed, fast=False), samples=TOL["samples"])
@@ -112,14 +106,7 @@ def test_stress_10000_cases():
     solver = {s: o.reason for s, o in bad.items() if o.kind == "solver_error"}
     other = {s: o for s, o in bad.items() if o.kind != "solver_error"}
     assert not other, "\n".join(f"seed {s}: {o.kind}: {o.reason}: {o.detail}" for s, o in list(other.items())[:20])
-    assert solver == KNOWN_SOLVER_ERRORS, "\n".join(f"seed {s}: {bad[s].reason}: {bad[s].detail}" for s in solver)
-
-
-@pytest.mark.parametrize("seed", sorted(KNOWN_SOLVER_ERRORS))
-@pytest.mark.stress
-def test_known_solver_errors_still_fail_for_their_reason(seed):
-    out = run_case(make_case(seed, fast=False), samples=TOL["samples"])
-    assert (out.kind, out.reason) == ("solver_error", KNOWN_SOLVER_ERRORS[seed]), (out.kind, out.reason, out.detail)
+    assert not solver, "\n".join(f"seed {s}: {bad[s].reason}: {bad[s].detail}" for s in solver)
 
 
 @pytest.mark.stress
