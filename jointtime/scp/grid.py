@@ -106,7 +106,7 @@ BAND_DRIFT_MAX = 10.0
 #: A braking moving end's band gets at least this many times the path jerk below which it
 #: would stop the motion (:func:`stop_jerk`): ``udot`` then falls to at most half its
 #: boundary value within the band.
-BRAKE_MARGIN = 2.0
+BAND_STOP_MARGIN = 2.0
 
 
 class Ends(NamedTuple):
@@ -412,7 +412,7 @@ def plan_ends(path, limits, method: str, opts: Options, boundary: Boundary, jerk
         # whatever the solver does)
         drift = np.array([drift_jerk(path, limits, e, sd, sdd, alpha_ends[e]) if sd > 0 else 0.0
                           for e, (sd, sdd) in enumerate(((sd0, sdd0), (sdf, sddf)))])
-        need = np.maximum(drift, BRAKE_MARGIN * stop_jerk(np.array([sd0, sdf]), np.array([sdd0, -sddf])))
+        need = np.maximum(drift, BAND_STOP_MARGIN * stop_jerk(np.array([sd0, sdf]), np.array([sdd0, -sddf])))
         band_jerk = np.where(moving & np.isfinite(jk) & (need <= BAND_DRIFT_MAX * jk), np.maximum(jk, need), np.inf)
         band_reach = np.where(np.isfinite(band_jerk), shape_reach(ramps, band_jerk, alpha_ends, np.array([sd0, sdf]),
                                                                   np.array([sdd0, sddf])), ramps)
