@@ -23,6 +23,19 @@ alternating with ours on each path, timed the same way, for the ratio.  The
 wrappers themselves cost two clock reads per wrapped call (~80 wrapped calls per
 retime, 2 us each here: about 1 % of a call).
 
+``--why`` (two-waypoint lines by default) says why each call solves the QPs it does: per
+call the QP count, every SCP iterate's step from the last (largest change of ``l = log udot``
+at the sample points), its objective change, whether it converged, and every refinement
+round's cells above ``refine_above`` (excess, where in the cell).  Then the same call with
+its first round placed before the first QP (the round's cells, sample points and
+tightenings, known from the default call: an oracle no call has) and one SCP iteration
+(``max_iterations=1``), alternating with the default (CPU time): what a call that knew its
+round in advance would cost, its duration against the default's, the first iterate's
+excess over the limits between the sample points (the gate's zoomed check), its step
+from the first guess, and how much the next QP would still change the objective.
+``--why-part`` places only part of the round: ``ramps`` (the first exponential cell at each
+rest ramp), ``no-cap`` (all but the speed cap's transition), ``points`` (no tightening).
+
 Last, ``import jointtime`` plus the first ``retime`` of a fresh process (wall and CPU).
 
 ``--baseline DIR`` compares this jointtime with the one in ``DIR`` (a checkout of another
@@ -47,6 +60,7 @@ with ``L a / v^2`` for straight lines).
     python comparisons/cost_model.py [--paths 60] [--seed 7] [--waypoints 2,3] [--no-import]
     python comparisons/cost_model.py --ab '{"segments": 40}' [--waypoints 2] [--paths 120] [--robots panda,ur5]
         [--per-path]
+    python comparisons/cost_model.py --why [--waypoints 2] [--paths 240] [--repeat 3]
     python comparisons/cost_model.py --baseline DIR [--repeat 3] [--kind joint|jerk|torque] [--waypoints 2]
         [--paths 60] [--per-path]
 """
@@ -381,6 +395,134 @@ def ab_baseline(directory: str, n: int, seed: int, waypoints=None, robots=("pand
     return np.array(out, dtype=float)
 
 
+#: ``--why-part``: which part of the default call's first round the oracle places before the first QP
+WHY_PARTS = ("all", "ramps", "no-cap", "points")
+
+
+def _round_part(part: str, cells, tau, worst, kind):
+    """The part ``part`` (:data:`WHY_PARTS`) of a round ``(cells, tau, worst)`` (``kind``: the grid's cell kinds):
+    all of it; the first exponential cell next to each rest ramp only (its excess is the same on every
+    path); all but the cells above 2e-3 that are not next to a ramp (the speed cap's transition); or its
+    sample points without the tightening."""
+    from jointtime.scaling import EXP
+
+    if part == "all":
+        return cells, tau, worst
+    if part == "points":
+        return cells, tau, np.ones_like(worst)
+    ramp = np.flatnonzero(kind != EXP)
+    near = np.isin(cells, np.r_[ramp - 1, ramp + 1]) & (kind[cells] == EXP)
+    keep = near if part == "ramps" else near | (worst <= 1 + 2e-3)
+    return cells[keep], tau[keep], worst[keep]
+
+
+def why(n: int, seed: int, waypoints=(2,), repeat: int = 3, part: str = "all"):
+    """``--why`` (see the module): per path the default call's QPs and rounds, then the call
+    with its first round placed before the first QP and one SCP iteration; prints a line per
+    path and returns rows of ``(QP solves, time ratio oracle / default, duration change,
+    first iterate's excess, its step from the guess, the relative change of the objective at the next
+    QP of the same call run on, that change over the step squared)``."""
+    from jointtime.dense import DENSE_POINTS
+    from jointtime.rows import matvec
+    from jointtime.scp import loop, problem
+
+    plain = {name: getattr(loop, name) for name in ("accept", "decide", "refine")}
+    plain_init = problem.Problem.initial_x
+    log, first, mode = [], {}, {"oracle": False}
+
+    def accept(st, prob, x_qp):
+        x_lin = st.x
+        plain["accept"](st, prob, x_qp)
+        log.append(("step", float(np.abs(matvec(prob.pts.L, st.x - x_lin)).max(initial=0.0))))
+        if mode["oracle"] and len(st.durations) == 1:
+            chk = prob.dense_check(prob.param.profile(st.x), DENSE_POINTS, True)
+            first["excess"] = float(chk.worst.max()) - 1.0
+
+    def decide(st, opts, gate_points, step=np.inf, jerk=False):
+        prev = st.prev
+        d = plain["decide"](st, opts, gate_points, step, jerk)
+        change = np.nan if prev is None else abs(st.history[-1] - prev) / abs(st.history[-1])
+        log.append(("change", change, d.converged))
+        return d
+
+    def refine(st, prob, refine_above, points, zoom):
+        chk = loop.checked(st, prob, points, zoom)
+        done = plain["refine"](st, prob, refine_above, points, zoom)
+        if done:
+            if "round" not in first:
+                bad = np.flatnonzero(chk.worst > 1)
+                first["round"] = (bad, chk.tau[bad], chk.worst[bad])
+            big = np.flatnonzero(chk.worst > 1 + refine_above)
+            log.append(("round", [(int(c), float(chk.worst[c] - 1), float(chk.tau[c] / prob.param.h[c]))
+                                  for c in big]))
+        return done
+
+    def initial_x(prob):
+        x0 = plain_init(prob)
+        if mode["oracle"]:
+            prob.refine(*_round_part(part, *first["round"], prob.param.kind))
+        return x0
+
+    def on():
+        loop.accept, loop.decide, loop.refine = accept, decide, refine
+        problem.Problem.initial_x = initial_x
+
+    def off():
+        for name, f in plain.items():
+            setattr(loop, name, f)
+        problem.Problem.initial_x = plain_init
+
+    paths = benchmark_paths(n, seed)
+    jointtime.retime(paths[0][2], paths[0][0].limits.without_jerk())
+    out = []
+    on()
+    try:
+        for i, (rb, W, path) in enumerate(paths):
+            if waypoints and len(W) not in waypoints:
+                continue
+            limits = rb.limits.without_jerk()
+            log.clear()
+            first.clear()
+            mode["oracle"] = False
+            tr = jointtime.retime(path, limits)
+            events = list(log)
+            if "round" not in first:
+                continue
+            times = {0: [], 1: []}
+            for r in range(repeat):
+                for which in ((0, 1) if (i + r) % 2 == 0 else (1, 0)):
+                    mode["oracle"] = bool(which)
+                    log.clear()
+                    t0 = CLOCK()
+                    res = jointtime.retime(path, limits, **({"max_iterations": 1} if which else {}))
+                    times[which].append(CLOCK() - t0)
+                    if which:
+                        one, step1 = res, log[0][1]
+            mode["oracle"] = True  # and on: how much the next QP still changes
+            log.clear()
+            jointtime.retime(path, limits)
+            changes = [e[1] for e in log if e[0] == "change"]
+            after = changes[1] if len(changes) > 1 else np.nan
+            mode["oracle"] = False
+            qps = tr.info.details["timings"]["qp_solves"]
+            row = (qps, np.median(times[1]) / np.median(times[0]), one.duration / tr.duration - 1,
+                   first["excess"], step1, after, after / step1**2)
+            out.append(row)
+            print(f"path {i:3d}: {qps} QPs, L a / v^2 {_cruise(path, limits):.2f}; oracle round, one QP: "
+                  f"time {row[1]:.2f}, duration {row[2]:+.1e}, excess {row[3]:+.1e}, step from guess {row[4]:.3f}, "
+                  f"next QP's change {row[5]:.1e} ({row[6]:.1e} step^2)")
+            for e in events:
+                if e[0] == "step":
+                    print(f"    QP: step {e[1]:.2e}", end="")
+                elif e[0] == "change":
+                    print(f", change {e[1]:.1e}{', converged' if e[2] else ''}")
+                else:
+                    print("    round: " + ", ".join(f"cell {c} {w:.1e} at {t:.2f}" for c, w, t in e[1]))
+    finally:
+        off()
+    return np.array(out, dtype=float)
+
+
 def _cruise(path, limits) -> float:
     """``L a / v^2`` of a straight line (NaN otherwise): ``v`` and ``a`` the path speed and
     acceleration its binding joints allow; above 1 the bang-bang motion reaches ``v``."""
@@ -406,8 +548,22 @@ def main(argv=None) -> int:
     ap.add_argument("--kind", default="joint", choices=("joint", "jerk", "torque"),
                     help="--baseline only: velocity and acceleration limits, and jerk (0.1x libfranka's) "
                          "or torque limits")
+    ap.add_argument("--why", action="store_true", help="why each call solves its QPs (see above)")
+    ap.add_argument("--why-part", default="all", choices=WHY_PARTS,
+                    help="--why only: the part of the first round placed before the first QP")
     args = ap.parse_args(argv)
     keep = [int(w) for w in args.waypoints.split(",") if w]
+    if args.why:
+        a = why(args.paths, args.seed, keep or [2], args.repeat, args.why_part)
+        counts = collections.Counter(a[:, 0].astype(int).tolist())
+        print(f"{len(a)} paths: QP solves per call {a[:, 0].mean():.2f} ({dict(sorted(counts.items()))}); first round "
+              f"placed before the first QP, one QP: time median {np.median(a[:, 1]):.3f}, duration change median "
+              f"{np.median(a[:, 2]):+.1e} (range {a[:, 2].min():+.1e}..{a[:, 2].max():+.1e}), first iterate's "
+              f"excess <= 1e-4 in {int((a[:, 3] <= 1e-4).sum())} (max {a[:, 3].max():.1e}), its step from the "
+              f"guess {a[:, 4].min():.3f}..{a[:, 4].max():.3f} (median {np.median(a[:, 4]):.3f}); the next QP's "
+              f"relative change {np.nanmedian(a[:, 5]):.1e} (max {np.nanmax(a[:, 5]):.1e}), over the step squared "
+              f"{np.nanmedian(a[:, 6]):.1e} (max {np.nanmax(a[:, 6]):.1e})")
+        return 0
     if args.ab is not None or args.baseline is not None:
         import json
 
