@@ -34,7 +34,9 @@ round in advance would cost, its duration against the default's, the first itera
 excess over the limits between the sample points (the gate's zoomed check), its step
 from the first guess, and how much the next QP would still change the objective.
 ``--why-part`` places only part of the round: ``ramps`` (the first exponential cell at each
-rest ramp), ``no-cap`` (all but the speed cap's transition), ``points`` (no tightening).
+rest ramp), ``no-cap`` (all but the speed cap's transition), ``points`` (no tightening); or
+a round no oracle gives: ``guess`` (from a dense check of the first guess), ``projected``
+(of the first guess moved onto the equalities, which the first QP then starts from).
 
 Last, ``import jointtime`` plus the first ``retime`` of a fresh process (wall and CPU).
 
@@ -53,7 +55,11 @@ PIQP settings under the key ``"piqp"`` (``{"piqp": {"eps_abs": 1e-7}}``,
 ``"refine"``: ``{"refine": {"near": 1e-2}}`` (a round also samples the cells within
 that of a limit at their worst instant), ``{"refine": {"tighten": 1e-3}}`` (a round
 tightens its cells' bounds by that much more), ``{"refine": {"zoom": true}}`` (every
-round's check zoomed).  It prints the median time ratio variant / default and the
+round's check zoomed), ``{"refine": {"neighbours": 2, "hot": 1e-3, "share": 0.3}}`` (a round
+also samples the two cells on either side of each cell above 1e-3 and tightens them by 0.3 of
+its excess), or the windowed QP after a local refinement under the key ``"window"``:
+``{"window": {"min_cells": 0, "fraction": 1.0}}`` (on every grid, whatever the window's size).
+It prints the median time ratio variant / default and the
 durations' relative change, overall and per waypoint count (``--per-path``: per path,
 with ``L a / v^2`` for straight lines).
 
@@ -264,8 +270,14 @@ def _piqp_variant(settings: dict):
     return on, off
 
 
-def _refine_variant(near: float = 0.0, tighten: float = 0.0, zoom: bool = False):
-    """``(on, off)`` switching the SCP's refinement step (:func:`jointtime.scp.loop.refine`) to a variant."""
+def _refine_variant(near: float = 0.0, tighten: float = 0.0, zoom: bool = False, neighbours: int = 0,
+                    hot: float = 1e-3, share: float = 0.0):
+    """``(on, off)`` switching the SCP's refinement step (:func:`jointtime.scp.loop.refine`) to a variant.
+
+    ``neighbours``: a round also samples the ``neighbours`` exponential cells on either side of
+    each cell above ``1 + hot`` at their worst instant, and tightens them by ``share`` times that
+    cell's excess (the speed cap's transition, which the round's tightening moves into them)."""
+    from jointtime.scaling import EXP
     from jointtime.scp import loop
 
     plain = loop.refine
@@ -274,10 +286,18 @@ def _refine_variant(near: float = 0.0, tighten: float = 0.0, zoom: bool = False)
         chk = loop.checked(st, prob, points, zoomed or zoom)
         if not (chk.worst > 1 + refine_above).any():
             return False
-        bad = np.flatnonzero(chk.worst > 1 - near)
+        worst = np.maximum(chk.worst, 1.0) * (1.0 + tighten)
+        take = chk.worst > 1 - near
+        for c in np.flatnonzero(chk.worst > 1 + hot) if neighbours else ():
+            side = np.r_[c - neighbours:c, c + 1:c + neighbours + 1]
+            side = side[(side >= 0) & (side < len(worst))]
+            side = side[(prob.param.kind[side] == EXP) & ~(chk.worst[side] > 1)]
+            take[side] = True
+            worst[side] = np.maximum(worst[side], 1.0 + share * (chk.worst[c] - 1.0))
+        bad = np.flatnonzero(take)
         st.refinements += 1
-        prob.refine(bad, chk.tau[bad], np.maximum(chk.worst[bad], 1.0) * (1.0 + tighten))
-        st.feasible = False
+        prob.refine(bad, chk.tau[bad], worst[bad])
+        st.feasible, st.refined = False, True
         st.window = prob.window(bad)
         return True
 
@@ -290,12 +310,30 @@ def _refine_variant(near: float = 0.0, tighten: float = 0.0, zoom: bool = False)
     return on, off
 
 
+def _window_variant(min_cells: int = 1000, fraction: float = 0.1):
+    """``(on, off)`` switching the windowed QP after a local refinement
+    (:meth:`jointtime.scp.problem.Problem.window`) to other bounds."""
+    from jointtime.scp import problem
+
+    plain = problem.WINDOW_MIN_CELLS, problem.WINDOW_FRACTION
+
+    def on():
+        problem.WINDOW_MIN_CELLS, problem.WINDOW_FRACTION = min_cells, fraction
+
+    def off():
+        problem.WINDOW_MIN_CELLS, problem.WINDOW_FRACTION = plain
+
+    return on, off
+
+
 def _variant(variant: dict):
     """``(retime options, on, off)`` of an ``--ab`` variant."""
-    options = {k: v for k, v in variant.items() if k not in ("piqp", "refine")}
+    options = {k: v for k, v in variant.items() if k not in ("piqp", "refine", "window")}
     switches = [_piqp_variant(variant.get("piqp", {}))]
     if "refine" in variant:
         switches.append(_refine_variant(**variant["refine"]))
+    if "window" in variant:
+        switches.append(_window_variant(**variant["window"]))
 
     def on():
         for s, _ in switches:
@@ -395,8 +433,25 @@ def ab_baseline(directory: str, n: int, seed: int, waypoints=None, robots=("pand
     return np.array(out, dtype=float)
 
 
-#: ``--why-part``: which part of the default call's first round the oracle places before the first QP
-WHY_PARTS = ("all", "ramps", "no-cap", "points")
+#: ``--why-part``: which part of the default call's first round the oracle places before the first QP,
+#: or (``guess``, ``projected``) a round taken from the first guess's own dense check instead
+WHY_PARTS = ("all", "ramps", "no-cap", "points", "guess", "projected")
+
+
+def _guess_round(prob, x0: np.ndarray, project: bool):
+    """``(x0, round)``: the round a dense check of the first guess ``x0`` places (every cell above
+    the limits), with ``project`` of ``x0`` moved first to the nearest point (least norm) that meets
+    the equalities ``A x = b`` (the guess's ``k`` is the derivative of its ``l`` by differences, not
+    the trapezoid rule's)."""
+    import scipy.sparse.linalg as spl
+    from jointtime.dense import DENSE_POINTS
+
+    if project:
+        A = prob.A.tocsr()
+        x0 = x0 - A.T @ spl.spsolve((A @ A.T).tocsc(), A @ x0 - prob.b)
+    chk = prob.dense_check(prob.param.profile(x0), DENSE_POINTS, False)
+    bad = np.flatnonzero(chk.worst > 1)
+    return x0, (bad, chk.tau[bad], chk.worst[bad])
 
 
 def _round_part(part: str, cells, tau, worst, kind):
@@ -459,7 +514,10 @@ def why(n: int, seed: int, waypoints=(2,), repeat: int = 3, part: str = "all"):
 
     def initial_x(prob):
         x0 = plain_init(prob)
-        if mode["oracle"]:
+        if mode["oracle"] and part in ("guess", "projected"):
+            x0, placed = _guess_round(prob, x0, part == "projected")
+            prob.refine(*placed)
+        elif mode["oracle"]:
             prob.refine(*_round_part(part, *first["round"], prob.param.kind))
         return x0
 
