@@ -444,6 +444,7 @@ def _guess_round(prob, x0: np.ndarray, project: bool):
     the equalities ``A x = b`` (the guess's ``k`` is the derivative of its ``l`` by differences, not
     the trapezoid rule's)."""
     import scipy.sparse.linalg as spl
+
     from jointtime.dense import DENSE_POINTS
 
     if project:
@@ -633,7 +634,8 @@ def main(argv=None) -> int:
             a = ab(json.loads(args.ab), args.paths, args.seed, keep, tuple(args.robots.split(",")))
         d = a[:, 2]
         print(f"{args.ab}: {len(a)} paths, time variant / default median {np.median(a[:, 1]):.3f} "
-              f"(range {a[:, 1].min():.2f}..{a[:, 1].max():.2f}); duration change median {np.median(d):+.2e}, "
+              f"(geometric mean {np.exp(np.log(a[:, 1]).mean()):.3f}, range {a[:, 1].min():.2f}..{a[:, 1].max():.2f}); "
+              f"duration change median {np.median(d):+.2e}, "
               f"|change| median {np.median(np.abs(d)):.2e}, max {np.abs(d).max():.2e}; QP solves per call "
               f"{a[:, 3].mean():.2f} -> {a[:, 4].mean():.2f}")
         for w in range(2, 9):

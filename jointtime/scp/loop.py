@@ -315,14 +315,15 @@ def refine(st: State, prob: Problem, refine_above: float, points: int, zoom: boo
     """Step 4: dense check of a feasible iterate; refine the cells that exceed a limit.
 
     Once a round is needed it takes every cell with any excess (not only those above
-    ``refine_above``): the slow-down at the end then has less to remove."""
+    ``refine_above``): the slow-down at the end then has less to remove; and the neighbours
+    of a speed cap's transition (:meth:`Problem.round_cells`)."""
     chk = checked(st, prob, points, zoom)
     worst, where = chk.worst, chk.tau
     if not (worst > 1 + refine_above).any():
         return False
-    bad = np.flatnonzero(worst > 1)
+    bad, by = prob.round_cells(worst)
     st.refinements += 1
-    prob.refine(bad, where[bad], worst[bad])
+    prob.refine(bad, where[bad], by)
     st.feasible, st.refined = False, True
     st.window = prob.window(bad)  # the other cells' profile stands: only these need a new QP
     return True
