@@ -505,9 +505,10 @@ def why(n: int, seed: int, waypoints=(2,), repeat: int = 3, part: str = "all"):
         chk = loop.checked(st, prob, points, zoom)
         done = plain["refine"](st, prob, refine_above, points, zoom)
         if done:
-            if "round" not in first:
-                bad = np.flatnonzero(chk.worst > 1)
-                first["round"] = (bad, chk.tau[bad], chk.worst[bad])
+            if "round" not in first:  # the cells and tightenings the round took
+                bad, by = prob.round_cells(chk.worst) if hasattr(prob, "round_cells") else \
+                    (np.flatnonzero(chk.worst > 1), None)
+                first["round"] = (bad, chk.tau[bad], chk.worst[bad] if by is None else by)
             big = np.flatnonzero(chk.worst > 1 + refine_above)
             log.append(("round", [(int(c), float(chk.worst[c] - 1), float(chk.tau[c] / prob.param.h[c]))
                                   for c in big]))

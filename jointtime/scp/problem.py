@@ -218,15 +218,19 @@ class Problem:
         if self.jerk:
             cells = np.flatnonzero(take)
             return cells, by[cells]
-        n = len(worst)
         exp = self.param.kind == EXP
         turn = exp & (worst > 1 + SHIFT_ABOVE)
         turn[1:] &= exp[:-1]
         turn[:-1] &= exp[1:]
-        for c in np.flatnonzero(turn).tolist():
-            side = np.r_[max(c - SHIFT_CELLS, 0):c, c + 1:min(c + SHIFT_CELLS + 1, n)]
-            side = side[exp[side] & (worst[side] <= 1)]
-            by[side] = np.maximum(by[side], 1.0 + SHIFT_SHARE * (worst[c] - 1.0))
+        c = np.flatnonzero(turn)
+        if len(c):
+            offsets = np.r_[-SHIFT_CELLS:0, 1:SHIFT_CELLS + 1]
+            side, of = (c[:, None] + offsets).ravel(), np.repeat(c, len(offsets))
+            keep = (side >= 0) & (side < len(worst))
+            side, of = side[keep], of[keep]
+            keep = exp[side] & (worst[side] <= 1)
+            side, of = side[keep], of[keep]
+            np.maximum.at(by, side, 1.0 + SHIFT_SHARE * (worst[of] - 1.0))
             take[side] = True
         cells = np.flatnonzero(take)
         return cells, by[cells]
