@@ -15,7 +15,8 @@
 4. **refine** (:func:`refine`): limits must hold at every instant, not only at the
    sample points, so every feasible iterate that has settled is checked densely
    inside every cell; where a limit is exceeded, the worst point becomes a new sample
-   point, the cell's bounds are tightened by the excess, and the loop goes on;
+   point, the cell's bounds are tightened by the excess (and the neighbours of a speed
+   cap's transition by a share of it, :meth:`Problem.round_cells`), and the loop goes on;
 5. **decide** (:func:`decide`): converged (objective change below ``tol`` after a step
    the line search took; a refused step is followed by one more linearisation around
    the same point) or not.
