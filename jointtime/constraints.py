@@ -740,6 +740,17 @@ def _rows_order2(pts: Points, cf: Coefficients, lin: "Linearisation", slack=None
 #: rows then exclude every point near the iterate (``docs/decisions.md``, "Secant room").
 SECANT_ROOM = 0.1
 
+#: Smallest ``S^k`` of an order-3 row as a share of ``B_s e^(-3 l)``, the bound at the
+#: iterate's speed.  The row is the tangent of the concave ``log S`` at ``S^k``; at the
+#: iterate's own ``|F|`` far below that bound (a joint's jerk near a change of sign, or at a
+#: point far below its speed cap, where the floor at the cap's bound is small too) the
+#: tangent lets ``s F`` grow only to ``S^k (1 + log(B_s e^(-3 l) / S^k))`` per SCP step, a
+#: factor of the logarithm of the distance to the bound, and the SCP crawls
+#: (``docs/decisions.md``, "The order-3 slack's floor").  From ``S^k`` at this share the
+#: row admits ``s F`` up to ``SLACK_FLOOR (1 + log(1 / SLACK_FLOOR))`` of the bound (0.33
+#: at 0.1) and a speed-up of ``udot`` up to ``exp((1 + log(1 / SLACK_FLOOR)) / 3)`` (1.4).
+SLACK_FLOOR = 0.1
+
 
 def _rows_order3(pts: Points, cf: Coefficients, lin: "Linearisation") -> Rows:
     """Jerk-like limits ``lo <= udot^3 F <= hi`` with ``F = a k' + 2 a k^2 + 3 b k + e``.
@@ -774,7 +785,8 @@ def _rows_order3(pts: Points, cf: Coefficients, lin: "Linearisation") -> Rows:
     the row ``s F_lin / S^k + 3 l <= 1 + log(B_s / S^k)`` meets the true limit:
     iterates stay feasible at the sample points, as for order 2.  ``S^k`` is
     chosen as for order 2 (the iterate's own ``|F|``, floored at the bound at the
-    speed cap, capped at the bound at the iterate's speed); at pinned points
+    speed cap, capped at the bound at the iterate's speed), and floored at
+    :data:`SLACK_FLOOR` of the bound at the iterate's speed as well; at pinned points
     (``k`` and ``k'`` known: inside a rest ramp, where the path jerk is
     constant, and at a moving boundary node) ``F`` is a constant and the row
     ``3 l <= log(B_s / |F|)`` is exact.
@@ -804,7 +816,9 @@ def _rows_order3(pts: Points, cf: Coefficients, lin: "Linearisation") -> Rows:
     k1, k2 = k - delta, k + delta
     # S^k: the linear bound's value at the iterate (the secant's excess included)
     sF_lin = np.stack([F, -F]) + np.where(convex, 2.0 * np.abs(a)[None] * (delta**2)[None, :, None], 0.0)
-    S = np.maximum(np.minimum(sF_lin, cap), floor)
+    # (an iterate at standstill somewhere has an infinite cap there: no share of it)
+    share = np.where(np.isfinite(cap), SLACK_FLOOR * cap, 0.0)
+    S = np.maximum(np.minimum(sF_lin, cap), np.maximum(floor, share))
     S = np.where(pinned[None, :, None], np.abs(F)[None], S)
     slope = np.where(convex, (k1 + k2)[None, :, None], (2.0 * k)[None, :, None])  # of the k^2 bound
     const = np.where(convex, (-k1 * k2)[None, :, None], (-(k**2))[None, :, None])
