@@ -740,6 +740,15 @@ def _rows_order2(pts: Points, cf: Coefficients, lin: "Linearisation", slack=None
 #: rows then exclude every point near the iterate (``docs/decisions.md``, "Secant room").
 SECANT_ROOM = 0.1
 
+#: Share of the slack an order-3 limit leaves at the iterate (``(B_s e^(-3 l) - s F) / |a|``,
+#: what ``F`` may still grow by before the limit binds) that the secant's excess
+#: ``2 |a| delta^2`` may always take: a width no narrower than that keeps the iterate strictly
+#: inside its own row, so the excess costs the iterate nothing while it widens the trust region
+#: where the limit does not bind.  The width from the last step alone collapses after one short
+#: step and then only doubles per SCP step, a crawl the convergence test can take for
+#: convergence (``docs/decisions.md``, "The order-3 secant's width at the limit's slack").
+SECANT_SLACK = 0.25
+
 #: Smallest ``S^k`` of an order-3 row as a share of ``B_s e^(-3 l)``, the bound at the
 #: iterate's speed.  The row is the tangent of the concave ``log S`` at ``S^k``; at the
 #: iterate's own ``|F|`` far below that bound (a joint's jerk near a change of sign, or at a
@@ -748,7 +757,7 @@ SECANT_ROOM = 0.1
 #: factor of the logarithm of the distance to the bound, and the SCP crawls
 #: (``docs/decisions.md``, "The order-3 slack's floor").  From ``S^k`` at this share the
 #: row admits ``s F`` up to ``SLACK_FLOOR (1 + log(1 / SLACK_FLOOR))`` of the bound (0.33
-#: at 0.1) and a speed-up of ``udot`` up to ``exp((1 + log(1 / SLACK_FLOOR)) / 3)`` (1.4).
+#: at 0.1) and a speed-up of ``udot`` up to ``exp((1 + log(1 / SLACK_FLOOR)) / 3)`` (3.0).
 SLACK_FLOOR = 0.1
 
 
@@ -767,9 +776,10 @@ def _rows_order3(pts: Points, cf: Coefficients, lin: "Linearisation") -> Rows:
       it is convex, and on an interval ``[k_1, k_2]`` the secant lies above it:
       ``k^2 <= (k_1 + k_2) k - k_1 k_2``; the interval becomes two rows
       ``k_1 <= k <= k_2`` (a trust region, centred on ``k^k``, as wide as the
-      last step in ``k`` (see below): the secant's
+      last step in ``k``, and at least as wide as :data:`SECANT_SLACK` of the
+      limit's slack at the iterate allows (see below): the secant's
       excess at ``k^k`` is ``2 s a delta^2``, which vanishes as the iterates
-      converge).  The width is also capped so that this excess stays within
+      converge where the limit binds).  The width is also capped so that this excess stays within
       :data:`SECANT_ROOM` of ``B_s e^(-3 l) / |a|``, what the limit leaves for
       ``F`` at the iterate's speed: wider, the excess alone breaks the row at
       any point of the region (see :data:`SECANT_ROOM`).  The secant is used
@@ -808,6 +818,10 @@ def _rows_order3(pts: Points, cf: Coefficients, lin: "Linearisation") -> Rows:
     near = (score >= 0.25).any(axis=(0, 2))
     convex = ((sign * a[None]) > 0) & near[None, :, None]  # (2, P, m)
     delta = np.maximum(2.0 * np.abs(step), 0.05 * (np.abs(k) + 1.0))  # k in units of 1 / path length
+    # ... and as wide as the limit's slack at the iterate allows (see SECANT_SLACK) ...
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        unused = np.where(convex, (cap - np.stack([F, -F])) / (2.0 * np.abs(a))[None], np.inf).min(axis=(0, 2))
+    delta = np.maximum(delta, np.sqrt(SECANT_SLACK * np.where(np.isfinite(unused), np.maximum(unused, 0.0), 0.0)))
     # ... but no wider than the jerk the limits leave at the iterate's speed allows: the
     # secant's excess 2 |a| delta^2 within SECANT_ROOM of that room (cap / |a|)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
