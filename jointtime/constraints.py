@@ -750,15 +750,22 @@ SECANT_ROOM = 0.1
 SECANT_SLACK = 0.25
 
 #: Smallest ``S^k`` of an order-3 row as a share of ``B_s e^(-3 l)``, the bound at the
-#: iterate's speed.  The row is the tangent of the concave ``log S`` at ``S^k``; at the
-#: iterate's own ``|F|`` far below that bound (a joint's jerk near a change of sign, or at a
-#: point far below its speed cap, where the floor at the cap's bound is small too) the
-#: tangent lets ``s F`` grow only to ``S^k (1 + log(B_s e^(-3 l) / S^k))`` per SCP step, a
-#: factor of the logarithm of the distance to the bound, and the SCP crawls
-#: (``docs/decisions.md``, "The order-3 slack's floor").  From ``S^k`` at this share the
-#: row admits ``s F`` up to ``SLACK_FLOOR (1 + log(1 / SLACK_FLOOR))`` of the bound (0.33
-#: at 0.1) and a speed-up of ``udot`` up to ``exp((1 + log(1 / SLACK_FLOOR)) / 3)`` (3.0).
+#: iterate's speed (but see :data:`SLACK_LOG_SHARE`).  The row is the tangent of the concave
+#: ``log S`` at ``S^k``; at the iterate's own ``|F|`` far below that bound (a joint's jerk near
+#: a change of sign, or at a point far below its speed cap, where the floor at the cap's
+#: bound is small too) the tangent lets ``s F`` grow only to
+#: ``S^k (1 + log(B_s e^(-3 l) / S^k))`` per SCP step, a factor of the logarithm of the
+#: distance to the bound, and the SCP crawls (``docs/decisions.md``, "The order-3 slack's
+#: floor").  From ``S^k`` at this share the row admits ``s F`` up to
+#: ``SLACK_FLOOR (1 + log(1 / SLACK_FLOOR))`` of the bound (0.33 at 0.1) in one step.
 SLACK_FLOOR = 0.1
+
+#: ... and no more than this share of the way, in ``log S``, from the iterate's ``|F|`` to
+#: ``B_s e^(-3 l)``: the row at ``S^k`` admits at the same ``F`` a speed-up of ``l`` by
+#: ``(1 + log(B_s e^(-3 l) / S^k)) / 3``, and an iterate at a standstill (a first iterate
+#: of 1e14 s) needs almost all of the exact ``log(B_s e^(-3 l) / |F|) / 3`` to come back in
+#: a few steps; from ``S^k`` a quarter of the way it gets three quarters of it.
+SLACK_LOG_SHARE = 0.25
 
 
 def _rows_order3(pts: Points, cf: Coefficients, lin: "Linearisation") -> Rows:
@@ -796,7 +803,8 @@ def _rows_order3(pts: Points, cf: Coefficients, lin: "Linearisation") -> Rows:
     iterates stay feasible at the sample points, as for order 2.  ``S^k`` is
     chosen as for order 2 (the iterate's own ``|F|``, floored at the bound at the
     speed cap, capped at the bound at the iterate's speed), and floored at
-    :data:`SLACK_FLOOR` of the bound at the iterate's speed as well; at pinned points
+    :data:`SLACK_FLOOR` of the bound at the iterate's speed or :data:`SLACK_LOG_SHARE`
+    of the way there from ``|F|`` in ``log S``, whichever is lower; at pinned points
     (``k`` and ``k'`` known: inside a rest ramp, where the path jerk is
     constant, and at a moving boundary node) ``F`` is a constant and the row
     ``3 l <= log(B_s / |F|)`` is exact.
@@ -831,7 +839,9 @@ def _rows_order3(pts: Points, cf: Coefficients, lin: "Linearisation") -> Rows:
     # S^k: the linear bound's value at the iterate (the secant's excess included)
     sF_lin = np.stack([F, -F]) + np.where(convex, 2.0 * np.abs(a)[None] * (delta**2)[None, :, None], 0.0)
     # (an iterate at standstill somewhere has an infinite cap there: no share of it)
-    share = np.where(np.isfinite(cap), SLACK_FLOOR * cap, 0.0)
+    with np.errstate(invalid="ignore", over="ignore"):
+        share = np.minimum(SLACK_FLOOR * cap, np.abs(F)[None] ** (1.0 - SLACK_LOG_SHARE) * cap ** SLACK_LOG_SHARE)
+    share = np.where(np.isfinite(cap), share, 0.0)
     S = np.maximum(np.minimum(sF_lin, cap), np.maximum(floor, share))
     S = np.where(pinned[None, :, None], np.abs(F)[None], S)
     slope = np.where(convex, (k1 + k2)[None, :, None], (2.0 * k)[None, :, None])  # of the k^2 bound
