@@ -15,8 +15,7 @@
 4. **refine** (:func:`refine`): limits must hold at every instant, not only at the
    sample points, so every feasible iterate that has settled is checked densely
    inside every cell; where a limit is exceeded, the worst point becomes a new sample
-   point, the cell's bounds are tightened by the excess (and the neighbours of a speed
-   cap's transition by a share of it, :meth:`Problem.round_cells`), and the loop goes on;
+   point, the cell's bounds are tightened by the excess, and the loop goes on;
 5. **decide** (:func:`decide`): converged (objective change below ``tol`` after a step
    the line search took; a refused step is followed by one more linearisation around
    the same point) or not.
@@ -316,15 +315,14 @@ def refine(st: State, prob: Problem, refine_above: float, points: int, zoom: boo
     """Step 4: dense check of a feasible iterate; refine the cells that exceed a limit.
 
     Once a round is needed it takes every cell with any excess (not only those above
-    ``refine_above``): the slow-down at the end then has less to remove; and the neighbours
-    of a speed cap's transition (:meth:`Problem.round_cells`)."""
+    ``refine_above``): the slow-down at the end then has less to remove."""
     chk = checked(st, prob, points, zoom)
     worst, where = chk.worst, chk.tau
     if not (worst > 1 + refine_above).any():
         return False
-    bad, by = prob.round_cells(worst)
+    bad = np.flatnonzero(worst > 1)
     st.refinements += 1
-    prob.refine(bad, where[bad], by)
+    prob.refine(bad, where[bad], worst[bad])
     st.feasible, st.refined = False, True
     st.window = prob.window(bad)  # the other cells' profile stands: only these need a new QP
     return True

@@ -17,7 +17,7 @@ import scipy.sparse as sp
 from .. import constraints as cons
 from ..dense import LimitCheck, SampleCache, SamePoints, dense_check
 from ..rows import Points, Rows, matvec
-from ..scaling import EXP, RAMP_END, RAMP_START, ExponentialProfile
+from ..scaling import RAMP_END, RAMP_START, ExponentialProfile
 from . import grid as gridmod
 from .failure import cell_margins
 from .guess import first_iterate
@@ -32,14 +32,6 @@ from .shape import band_rows, leave_like_rest_rows, snap_rows
 WINDOW_CELLS = 4
 WINDOW_FRACTION = 0.1
 WINDOW_MIN_CELLS = 1000
-
-#: A refinement round that tightens a cell by more than SHIFT_ABOVE (where the speed reaches
-#: a cap) also samples and tightens the SHIFT_CELLS exponential cells on either side of it,
-#: by SHIFT_SHARE of its excess (:meth:`Problem.round_cells`; ``docs/decisions.md``, "The
-#: third QP").
-SHIFT_ABOVE = 1e-3
-SHIFT_CELLS = 2
-SHIFT_SHARE = 0.05
 
 
 def _rows(cf: cons.Coefficients, rows: slice, copy: bool = False) -> cons.Coefficients:
@@ -196,44 +188,6 @@ class Problem:
         self.cell_margin[cells] /= worst * (1.0 + self.headroom)  # new points get their cell's bounds too
         seg = np.concatenate((self.pts.seg, cells))
         self.pts = self._points(seg, np.concatenate((self.pts.tau, tau)), self.cell_margin[seg], self.pts)
-
-    def round_cells(self, worst: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The cells a refinement round takes and the factors it tightens them by (:meth:`refine`'s
-        ``cells`` and ``worst``), from each cell's worst ratio ``worst`` in a dense check.
-
-        Every cell above its limits, by its excess.  Where the speed reaches a cap the
-        exponential cell's linear ``k`` cannot turn from full acceleration to cruise within the
-        cell, and its excess (up to ~1e-2) lies far above the others'; tightening that cell
-        moves the turn by part of a cell into its neighbours, which the next iterate then breaks
-        between their points by a few hundredths of the tightening: a second round and QP.  So
-        the :data:`SHIFT_CELLS` exponential cells on either side of a cell above
-        :data:`SHIFT_ABOVE` that hold their limits are taken too (a sample point at their worst
-        instant), tightened by :data:`SHIFT_SHARE` of that cell's excess.  Not next to a rest
-        ramp: the first cell after one exceeds by ~1.6e-3 on every path (the ramp's ``k`` at
-        its inner end), a junction, not a turn that moves.  Not with order-3 limits either:
-        the path jerk spreads the turn to cruise over several cells.
-        """
-        take = worst > 1
-        by = np.maximum(worst, 1.0)
-        if self.jerk:
-            cells = np.flatnonzero(take)
-            return cells, by[cells]
-        exp = self.param.kind == EXP
-        turn = exp & (worst > 1 + SHIFT_ABOVE)
-        turn[1:] &= exp[:-1]
-        turn[:-1] &= exp[1:]
-        c = np.flatnonzero(turn)
-        if len(c):
-            offsets = np.r_[-SHIFT_CELLS:0, 1:SHIFT_CELLS + 1]
-            side, of = (c[:, None] + offsets).ravel(), np.repeat(c, len(offsets))
-            keep = (side >= 0) & (side < len(worst))
-            side, of = side[keep], of[keep]
-            keep = exp[side] & (worst[side] <= 1)
-            side, of = side[keep], of[keep]
-            np.maximum.at(by, side, 1.0 + SHIFT_SHARE * (worst[of] - 1.0))
-            take[side] = True
-        cells = np.flatnonzero(take)
-        return cells, by[cells]
 
     def window(self, cells: np.ndarray) -> np.ndarray | None:
         """Unknowns of the cells within :data:`WINDOW_CELLS` of ``cells`` (a mask over ``x``),
