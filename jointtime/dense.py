@@ -230,10 +230,11 @@ def _box_order2(lim, cf) -> bool:
 def _scan(path, law, limits, nodes, best, jerk, tau, seg, u, plan, coeffs, transposed, shape):
     """Every limit's worst shifted ratio per sample (n_limits, *shape) at the samples ``(seg,
     tau)`` (at ``u``) of a law, and the worst true ratio of each limit so far in ``best``."""
-    if plan is not None:
-        sd, sdd, sddd = law.derivatives_at(plan, jerk)
-    else:
-        sd, sdd, sddd = law.derivatives(u, seg, tau, jerk=jerk)
+    with np.errstate(over="ignore", invalid="ignore"):  # (an iterate's overflowing udot: inf ratios below)
+        if plan is not None:
+            sd, sdd, sddd = law.derivatives_at(plan, jerk)
+        else:
+            sd, sdd, sddd = law.derivatives(u, seg, tau, jerk=jerk)
     out = np.empty((len(limits), len(u)))
     cfs = [cf if cf is not None else lim.coefficients(path, u) for lim, cf in zip(limits, coeffs)]
     with np.errstate(invalid="ignore", over="ignore"):
