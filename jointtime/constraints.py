@@ -825,19 +825,20 @@ def _rows_order3(pts: Points, cf: Coefficients, lin: "Linearisation") -> Rows:
     # the secant and its trust region where the row may bind (within 4x of its bound)
     near = (score >= 0.25).any(axis=(0, 2))
     convex = ((sign * a[None]) > 0) & near[None, :, None]  # (2, P, m)
+    sF, two_a = sign * F[None], 2.0 * np.abs(a)[None]  # s F, and 2 |a| of the secant
     delta = np.maximum(2.0 * np.abs(step), 0.05 * (np.abs(k) + 1.0))  # k in units of 1 / path length
     # ... and as wide as the limit's slack at the iterate allows (see SECANT_SLACK) ...
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        unused = np.where(convex, (cap - np.stack([F, -F])) / (2.0 * np.abs(a))[None], np.inf).min(axis=(0, 2))
+        unused = np.where(convex, (cap - sF) / two_a, np.inf).min(axis=(0, 2))
     delta = np.maximum(delta, np.sqrt(SECANT_SLACK * np.where(np.isfinite(unused), np.maximum(unused, 0.0), 0.0)))
     # ... but no wider than the jerk the limits leave at the iterate's speed allows: the
     # secant's excess 2 |a| delta^2 within SECANT_ROOM of that room (cap / |a|)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        room = np.where(convex, cap / (2.0 * np.abs(a))[None], np.inf).min(axis=(0, 2))
+        room = np.where(convex, cap / two_a, np.inf).min(axis=(0, 2))
     delta = np.minimum(delta, np.sqrt(SECANT_ROOM * room))
     k1, k2 = k - delta, k + delta
     # S^k: the linear bound's value at the iterate (the secant's excess included)
-    sF_lin = np.stack([F, -F]) + np.where(convex, 2.0 * np.abs(a)[None] * (delta**2)[None, :, None], 0.0)
+    sF_lin = sF + np.where(convex, two_a * (delta**2)[None, :, None], 0.0)
     # (an iterate at standstill somewhere has an infinite cap there: no share of it)
     with np.errstate(invalid="ignore", over="ignore"):
         share = np.minimum(SLACK_FLOOR * cap, np.abs(F)[None] ** (1.0 - SLACK_LOG_SHARE) * cap ** SLACK_LOG_SHARE)
