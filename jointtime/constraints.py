@@ -50,6 +50,7 @@ The QP row types are in :mod:`jointtime.rows`, the dense check in
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 from dataclasses import dataclass
 from functools import cached_property
@@ -81,14 +82,19 @@ class Coefficients:
     lo: np.ndarray
     hi: np.ndarray
     e: np.ndarray | None = None  # order 3 only: the coefficient of udot^3 alone (q^(3) for jerk)
+    #: order 2 only, shape (P, 2, m): the entries (point, sign +1 / -1, component) whose row can
+    #: bind before every other component's at some state the point admits
+    #: (:func:`order2_binding`); None: every entry
+    binds: np.ndarray | None = None
 
     def __len__(self) -> int:
         return self.a.shape[0]
 
     @staticmethod
     def concat(parts: Sequence["Coefficients"]) -> "Coefficients":
-        fields = ("a", "b", "c", "lo", "hi") + (("e",) if parts[0].e is not None else ())
-        return Coefficients(*(_concat([getattr(p, f) for p in parts]) for f in fields))
+        fields = ("a", "b", "c", "lo", "hi", "e", "binds")
+        return Coefficients(*(None if any(getattr(p, f) is None for p in parts)
+                              else _concat([getattr(p, f) for p in parts]) for f in fields))
 
     # the bounds' derived quantities (shifted bounds, reciprocals, flags): see Bounds
     @cached_property
@@ -500,6 +506,7 @@ class Order1:
         return _log_cap(row_min(s))
 
     rate_cap = None  # no path derivative is bounded from rest
+    binding = None  # one row per point already (the smallest cap over the components)
 
     @staticmethod
     def rows(pts: Points, cf: Coefficients, lin: Linearisation, slack=None) -> Rows:
@@ -529,6 +536,11 @@ class Order2:
     def rows(pts: Points, cf: Coefficients, lin: Linearisation, slack=None) -> Rows:
         return _rows_order2(pts, cf, lin, slack)
 
+    @staticmethod
+    def binding(cf: Coefficients, l_speed: np.ndarray, margin: np.ndarray) -> Coefficients:
+        """``cf`` with :attr:`Coefficients.binds` (:func:`order2_binding`)."""
+        return dataclasses.replace(cf, binds=order2_binding(cf, l_speed, margin))
+
 
 class Order3:
     """``value = udot^3 (a (k' + 2 k^2) + 3 b k + e) + c`` (joint jerk), rows :func:`_rows_order3`."""
@@ -548,6 +560,7 @@ class Order3:
 
     #: the path jerk ``udddot`` the limit allows from rest, ``bound / |a|`` (``a = q'`` for joint jerk)
     rate_cap = staticmethod(_rate_of)
+    binding = None  # every component's rows (their secants are not reduced)
 
     @staticmethod
     def rows(pts: Points, cf: Coefficients, lin: Linearisation, slack=None) -> Rows:
@@ -656,6 +669,76 @@ def check_statically_feasible(limit: Limit, cf: Coefficients, u: np.ndarray, sca
 
 
 
+def order2_binding(cf: Coefficients, l_speed: np.ndarray, margin: np.ndarray) -> np.ndarray:
+    """The entries of an order-2 limit that the point's binding components do not imply,
+    shape (P, 2, m) (point, sign +1 / -1, component): those whose rows the QP needs.
+
+    At a point, in the state ``(x_1, x_2) = (udot^2, uddot)``, the entry of sign ``s`` and
+    component ``j`` reads ``s (a_j x_2 + b_j x_1) <= B_sj`` (``B`` the shifted bound; the
+    point's margin scales every ``B`` alike).  Where ``a_j != 0``, with ``t = s sign(a_j)``,
+    it is a bound on ``t x_2`` linear in ``x_1``::
+
+        t x_2 <= gamma_j + delta_j x_1,   gamma_j = B_sj / |a_j|,  delta_j = -s b_j / |a_j|
+
+    over the speeds the point admits, ``0 <= x_1 <= X = exp(2 l_speed) max(margin, 1)``
+    (``l_speed``: the order-1 limits' speed cap, ``+inf`` if none; ``X`` covers any later,
+    smaller margin: the entries' lines scale with the margin as ``x_1`` does).  An entry
+    whose line lies on or above another's of the same ``t`` at both ends of ``[0, X]`` lies
+    above it everywhere between: that one implies it at every admissible state, so its row
+    (eq. 30, an inner approximation of its own limit) can stay out of the QP and the QP's
+    solutions keep it, as long as they keep ``x_1 <= X``.  They do: the order-1 rows are
+    among the QP's rows, and :func:`jointtime.scp.loop.solve_qp` adds any row a solution
+    breaks at a point where a limit is broken.
+
+    The entry tested against is the lowest line at ``x_1 = 0``, the binding component from
+    rest (of ties the first): on the Panda's paths that leaves about a sixth of the entries
+    on a curved path, a few hundredths more than a test against every other line, and one
+    per sign along a straight line (``b = 0``).  Entries with ``a_j = 0`` (a bound on the
+    speed alone) all stay.
+    """
+    P, m = cf.a.shape
+    if m < 2:
+        return np.ones((P, 2, m), bool)
+    X_all = np.exp(2.0 * np.asarray(l_speed, dtype=float)) * np.maximum(margin, 1.0)
+    parts = []
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        for start in range(0, P, _CHUNK):
+            ch = slice(start, start + _CHUNK)
+            a, b = cf.a[ch].T, cf.b[ch].T  # (m, n): [t, component, point] below
+            up = (cf.up[:1] if _is_row(cf.up) else cf.up[ch]).T
+            down = (cf.down[:1] if _is_row(cf.down) else cf.down[ch]).T
+            n = a.shape[1]
+            positive = a > 0
+            inv = 1.0 / np.abs(a)
+            # t = +1 and t = -1: the entry of sign +1 is t = +1's where a > 0, t = -1's elsewhere
+            gamma = np.empty((2, m, n))
+            np.multiply(np.where(positive, up, down), inv, out=gamma[0])
+            np.multiply(np.where(positive, down, up), inv, out=gamma[1])
+            # the lines' values at X (their slopes where X is infinite: the order at infinity)
+            slope = -b / a
+            at_X = np.empty((2, m, n))
+            X = X_all[ch]
+            if np.isinf(X).any():
+                at_X[0], at_X[1] = np.where(np.isinf(X), slope, gamma[0] + slope * X), \
+                    np.where(np.isinf(X), -slope, gamma[1] - slope * X)
+            else:
+                slope *= X
+                np.add(gamma[0], slope, out=at_X[0])
+                np.subtract(gamma[1], slope, out=at_X[1])
+            off = ~((inv < 1.0 / _TINY) & np.isfinite(at_X))  # implies nothing (gamma inf too)
+            gamma[off], at_X[off] = np.inf, np.inf
+            best = gamma.argmin(axis=1)  # (2, n)
+            at = best * n + (np.arange(2)[:, None] * (m * n) + np.arange(n))
+            implied = (gamma.min(axis=1)[:, None] <= gamma) & (at_X.ravel().take(at)[:, None] <= at_X)
+            implied &= np.arange(m)[None, :, None] != best[:, None]
+            keep = off | ~implied
+            out = np.empty((n, 2, m), bool)
+            out[:, 0] = np.where(positive, keep[0], keep[1]).T
+            out[:, 1] = np.where(positive, keep[1], keep[0]).T
+            parts.append(out)
+    return parts[0] if len(parts) == 1 else np.concatenate(parts)
+
+
 # ---------------------------------------------------------------- QP rows, per order
 
 def _rows_order1(pts: Points, cf: Coefficients, lin: "Linearisation") -> Rows:
@@ -680,7 +763,8 @@ def _rows_order2(pts: Points, cf: Coefficients, lin: "Linearisation", slack=None
     value per component) replaces ``|g|`` as the paper's initial ``J^0``.
 
     Rows come at the entries that can give one (a point whose ``l`` or ``k`` is free, a
-    component that depends on ``udot``, a finite bound, ``J > 0``): those of sign +1
+    component that depends on ``udot``, a finite bound, ``J > 0``, and one that can bind
+    before the point's other components, :attr:`Coefficients.binds`): those of sign +1
     first, then those of -1, each in the order of their points and components.  Every
     entry is computed on the (points, components) arrays as they are, the dropped ones
     too; where the two shifted bounds are the same row (:attr:`Coefficients.same_sides`:
@@ -690,40 +774,42 @@ def _rows_order2(pts: Points, cf: Coefficients, lin: "Linearisation", slack=None
     if slack is not None:
         slack = np.broadcast_to(np.asarray(slack, dtype=float), (2, P, m))
     sides = ((1.0, cf.up), (-1.0, cf.down))
-    same = cf.same_sides
     out = ([[], [], [], []], [[], [], [], []])  # per sign: point, beta, h and score of each chunk
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         cap_scale, speed2 = np.exp(-2.0 * lin.l), np.exp(2.0 * lin.l)
         floor_scale = np.exp(-2.0 * pts.l_cap)
         lc2 = 2.0 * pts.lc
-        # in chunks of points: the (P, m) temporaries of a refined 10,000-waypoint path
-        # would be 10 MB each
+        # in chunks of points: the (P, m) masks of a refined 10,000-waypoint path would be
+        # 1 MB each; the rows' terms are computed at the entries that give one only
         for start in range(0, P, _CHUNK):
             chunk = slice(start, start + _CHUNK)
             a, b = cf.a[chunk], cf.b[chunk]
-            n = len(a)
-            rows = pts.free[chunk][:, None] & ((np.abs(a) + np.abs(b)) > _TINY)
-            margin, pinned = pts.margin[chunk][:, None], pts.pinned[chunk][:, None]
-            g = b + a * lin.k[chunk][:, None]
-            g0 = b + a * pts.kc[chunk][:, None]  # g = a (K x) + g0
-            value = g * speed2[chunk][:, None]
-            abs_g = np.abs(g)
-            point = np.repeat(np.arange(start, start + n, dtype=np.int32), m)
+            depends = pts.free[chunk][:, None] & ((np.abs(a) + np.abs(b)) > _TINY)
             for i, (sign, side) in enumerate(sides):
-                if i == 0 or not same:
-                    bound = side[:1] if _is_row(side) else side[chunk]  # (the joint limits: one row)
-                    bounds = bound * margin
-                    cap = bounds * cap_scale[chunk][:, None]  # (inf * 0: an unbounded component, dropped)
-                    floor = bounds * floor_scale[chunk][:, None]
-                    finite = rows & np.isfinite(bounds)
-                s_g, s_a, s_g0, s_value = (g, a, g0, value) if sign > 0 else (-g, -a, -g0, -value)
-                J = np.minimum(s_g, cap) if slack is None else slack[i][chunk]
-                J = np.where(pinned, abs_g, np.maximum(J, floor))
-                keep = (finite & (J > 0)).ravel()
-                every = keep.all()  # (the usual case: no entry dropped)
-                for f, x in zip(out[i], (point, s_a / J, 1.0 + np.log(bounds / J) - lc2[chunk][:, None] - s_g0 / J,
-                                         s_value / bound)):
-                    f.append(x.ravel() if every else x.ravel()[keep])
+                bound = side[:1] if _is_row(side) else side[chunk]  # (the joint limits: one row)
+                entry = depends & np.isfinite(bound)
+                if cf.binds is not None:
+                    entry &= cf.binds[chunk, i]
+                e = np.flatnonzero(entry)  # (point, component) entries in order
+                p = e // m + start
+                a_e, b_e = a.take(e), b.take(e)
+                bound_e = bound.take(e % m) if len(bound) == 1 else bound.take(e)
+                g = b_e + a_e * lin.k.take(p)
+                g0 = b_e + a_e * pts.kc.take(p)  # g = a (K x) + g0
+                bounds = bound_e * pts.margin.take(p)
+                cap = bounds * cap_scale.take(p)
+                floor = bounds * floor_scale.take(p)
+                s_g, s_a, s_g0 = (g, a_e, g0) if sign > 0 else (-g, -a_e, -g0)
+                J = np.minimum(s_g, cap) if slack is None else slack[i][chunk].take(e)
+                J = np.where(pts.pinned.take(p), np.abs(g), np.maximum(J, floor))
+                keep = J > 0
+                if not keep.all():
+                    p, J, bounds, bound_e, g, s_g, s_a, s_g0 = (x[keep] for x in (p, J, bounds, bound_e, g, s_g,
+                                                                                     s_a, s_g0))
+                s_value = s_g * speed2.take(p)
+                for f, x in zip(out[i], (p.astype(np.int32), s_a / J,
+                                         1.0 + np.log(bounds / J) - lc2.take(p) - s_g0 / J, s_value / bound_e)):
+                    f.append(x)
     if P == 0:
         return Rows(np.zeros(0, np.int32), np.zeros(0, np.float32), np.zeros(0), np.zeros(0), np.zeros(0))
     fields = []

@@ -543,14 +543,23 @@ def test_a_slow_switch_leaves_without_an_acceleration_step(robots, name):
     the new motion's acceleration leaves the switch in one smooth piece over its first
     cell (``scp.grid.FIRST_CELL_TIME``), so the one-sided limits of positions on both
     sides agree within 1e-4 of the acceleration limit, their error included (the
-    verdict "within"), where cells of microseconds stepped the jerk from cell to cell."""
+    verdict "within"), where cells of microseconds stepped the jerk from cell to cell.
+    Positions and velocities are read from sampled positions; the acceleration from sampled
+    velocities (``switch_fd.velocity_jumps``, checked against the positions), since the
+    positions' own reading of it has an error of about the bar itself here."""
     rb = robots[name]
     waypoints, goal = SLOW_SWITCHES[name]
     old = retime(JointPath.from_waypoints(waypoints), rb.limits)
     ts = 0.01 * old.duration
     traj = jointtime.replan(old, ts, goal, rb.limits)
     got = switch_fd.jumps(traj, ts, rb.limits.acceleration, span=(0.0, traj.duration))
-    assert switch_fd.verdict(got) == "within", got
+    for key in ("position", "velocity"):
+        jump, err, _ = got[key]
+        assert jump + err <= switch_fd.BAR[key], (key, got)
+    vel = switch_fd.velocity_jumps(traj, ts, rb.limits.acceleration, span=(0.0, traj.duration))
+    assert vel["consistent"], vel
+    jump, err, _ = vel["acceleration"]
+    assert jump + err <= switch_fd.BAR["acceleration"], vel
     for key, r in fd_ratios(traj, rb.limits).items():
         assert r <= 1 + TOL["limit"], (key, r)
 

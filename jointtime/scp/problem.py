@@ -45,7 +45,8 @@ def _rows(cf: cons.Coefficients, rows: slice, copy: bool = False) -> cons.Coeffi
         y = x[rows].copy()
         y.flags.writeable = False
         return y
-    return cons.Coefficients(take(cf.a), take(cf.b), take(cf.c), take(cf.lo), take(cf.hi), take(cf.e))
+    return cons.Coefficients(take(cf.a), take(cf.b), take(cf.c), take(cf.lo), take(cf.hi), take(cf.e),
+                             take(cf.binds))
 
 
 class FirstCaps(NamedTuple):
@@ -161,6 +162,9 @@ class Problem:
             cons.check_statically_feasible(lim, cf, u_new, self.path.L, self.path.u0)
         if speed is None:
             speed = cons.smallest(self.limits, coeffs, "speed_cap", orders=(1,))
+        # the order-2 entries that can bind before the others at the point, for the rows
+        coeffs = [cf if (binding := cons.order_of(lim).binding) is None else binding(cf, speed, margin[n_old:])
+                  for lim, cf in zip(self.limits, coeffs)]
         l_cap = np.minimum(speed, self.l_reach)
         if old is None:
             return Points.at(seg, tau, u, maps, coeffs, l_cap, margin, pattern)
