@@ -568,8 +568,11 @@ class JointPath(_PathBase):
 
     def __init__(self, spline: BSpline, waypoints: np.ndarray, knots_u: np.ndarray, *,
                  corner_radii: np.ndarray | None = None, deviation_bound: float | None = None,
-                 derivatives: list | None = None):
+                 derivatives: list | None = None, line: np.ndarray | None = None):
         self._spline = spline
+        # the constant q' of a path that is one straight segment (``spline`` is then that line
+        # to rounding): its derivatives are evaluated as such (see _line_derivative)
+        self._line = line
         derivatives = _derivative_splines(spline) if derivatives is None else derivatives
         self._derivs, self._ends = _piecewise_polynomials(derivatives, waypoints[[0, -1]])
         self._pair = _velocity_acceleration(self._derivs)
@@ -775,7 +778,8 @@ class JointPath(_PathBase):
         # (the solve leaves ~1e-16 ripples; equal coefficients give zero derivatives)
         still = np.ptp(w, axis=0) == 0
         spline.c[:, still] = w[0, still]
-        return cls(spline, w, u)
+        # two waypoints: the quintic with these end conditions is the line itself
+        return cls(spline, w, u, line=d0 if len(w) == 2 else None)
 
     @classmethod
     def _blend(cls, corners: _Corners, rho: np.ndarray, d: int, delta: float, box):
@@ -894,7 +898,19 @@ class JointPath(_PathBase):
     def __call__(self, u, order: int = 0) -> np.ndarray:
         """Evaluate ``d^order q / du^order`` at ``u``; returns shape (len(u), dof)."""
         u, at_start, at_end = _path_points(u, order, self.interval)
-        return self._pin_ends(self._derivs[order](u).reshape(u.size, self.dof), order, u, at_start, at_end)
+        q = self._derivs[order](u).reshape(u.size, self.dof) if self._line is None else self._line_derivative(u, order)
+        return self._pin_ends(q, order, u, at_start, at_end)
+
+    def _line_derivative(self, u: np.ndarray, order: int) -> np.ndarray:
+        """``d^order q / du^order`` of a straight segment at ``u``: ``q_0 + (u - u_0) q'``, ``q'``,
+        then zeros (the spline's own pieces give the same to rounding, at several times the cost
+        on the dense checks' thousands of samples)."""
+        if order == 0:
+            return self.waypoints[0] + (u - self.interval[0])[:, None] * self._line
+        out = np.zeros((u.size, self.dof))
+        if order == 1:
+            out[:] = self._line
+        return out
 
     def _pin_ends(self, q: np.ndarray, order, u: np.ndarray, at_start: bool, at_end: bool) -> np.ndarray:
         """``q`` (derivative ``order`` at ``u``, or the derivatives of a slice of orders) with the
@@ -909,6 +925,8 @@ class JointPath(_PathBase):
         """``(self(u, 1), self(u, 2))``, the same numbers from one pass over the pieces (the
         acceleration limits and the checks ask for both at every set of samples)."""
         u, at_start, at_end = _path_points(u, 1, self.interval)
+        if self._line is not None:
+            return tuple(self._pin_ends(self._line_derivative(u, k), k, u, at_start, at_end) for k in (1, 2))
         both = self._pin_ends(self._pair(u).reshape(u.size, 2, self.dof), slice(1, 3), u, at_start, at_end)
         return both[:, 0].copy(), both[:, 1].copy()
 
