@@ -9,6 +9,7 @@ import warnings
 import numpy as np
 
 from . import scp
+from .scp import linetable
 from .errors import ConvergenceWarning, InfeasibleError, InvalidInputError, SolverError
 from .limits import Limits
 from .path import JointPath, as_path
@@ -52,18 +53,40 @@ def default_segments(path, constraints=(), moving: bool = False) -> int:
     ``L a / v^2 >= CRUISE`` the bang-bang motion cruises at ``v`` over at least
     ``1 - 1 / CRUISE`` of the line, and its switches sit within the refined end cells.
     """
-    gaps = len(path.knots_u) - 1
+    caps = line_caps(path, constraints, moving)
+    if caps is None:
+        return max(scp.Options().segments, 2 * (len(path.knots_u) - 1))
+    speed, accel = caps
+    cruises = np.isfinite(accel) and path.length * accel >= CRUISE * speed**2
+    return CRUISING_LINE_SEGMENTS if cruises else LINE_SEGMENTS
+
+
+def line_caps(path, constraints=(), moving: bool = False) -> tuple[float, float] | None:
+    """``(v, a)``, the path speed and acceleration that joint velocity and acceleration limits
+    allow along a straight line (a path of two waypoints) from rest to rest (the binding
+    joints'); None for any other path, limits or ends."""
     straight = isinstance(path, JointPath) and len(path.waypoints) == 2  # from_waypoints' line
     if not straight or moving or not constraints or not all(
             type(lim) in (cons.JointVelocity, cons.JointAcceleration) for lim in constraints):
-        return max(scp.Options().segments, 2 * gaps)
+        return None
     mid = np.array([0.5 * (path.interval[0] + path.interval[1])])
     same = SamePoints(path)  # (q' once for both limits)
     coeffs = [lim.coefficients(same, mid) for lim in constraints]
     speed = float(np.exp(cons.smallest(constraints, coeffs, "speed_cap", orders=(1,))[0]))
     accel = float(cons.smallest(constraints, coeffs, "rate_cap", orders=(2,))[0])
-    cruises = np.isfinite(accel) and path.length * accel >= CRUISE * speed**2
-    return CRUISING_LINE_SEGMENTS if cruises else LINE_SEGMENTS
+    return speed, accel
+
+
+def _line_warm(path, constraints, method: str, bc, options: dict, segments: int):
+    """The tabulated warm start of a straight line (:mod:`jointtime.scp.linetable`), for
+    ``"continuous"`` from rest to rest with every option at its default; None otherwise."""
+    if method != "continuous" or options or any(bc):
+        return None
+    caps = line_caps(path, constraints)
+    if caps is None or not (np.isfinite(caps[1]) and caps[0] > 0):
+        return None
+    speed, accel = caps
+    return linetable.lookup(path.length * accel / speed**2, segments)
 
 
 def _boundary_value(name: str, value) -> float:
@@ -267,7 +290,7 @@ def _toppra_duration(path, constraints, bc: tuple) -> float:
         return np.inf
 
 
-def _solve(path, constraints, method: str, opts, bc: tuple) -> tuple:
+def _solve(path, constraints, method: str, opts, bc: tuple, warm=None) -> tuple:
     """:func:`scp.solve` with the post-solve rule: ``(profile, ScpInfo, samples)``.
 
     The first iterate starts from the caps of the limits at the sample points, so the
@@ -286,13 +309,15 @@ def _solve(path, constraints, method: str, opts, bc: tuple) -> tuple:
     fast moving end's cells can be too long for the exponential law to follow the limits
     there, so that the phase-1 QPs settle at a positive slack; the error of the finer
     grid's solve is raised if it fails too.  A result that stopped before converging
-    warns with :class:`ConvergenceWarning` (as well as ``info.status``).
+    warns with :class:`ConvergenceWarning` (as well as ``info.status``).  ``warm``: the first
+    solve's warm start (:func:`_line_warm`), not the finer grid's.
     """
     for attempt in range(2):
         finer = RETRY_REFINE * int(opts.segments)
         retry = not attempt and finer <= MAX_RETRY_SEGMENTS
         try:
-            profile, sinfo, samples = scp.solve(path, constraints, method, opts, bc)
+            profile, sinfo, samples = scp.solve(path, constraints, method, opts, bc,
+                                                warm=None if attempt else warm)
         except SolverError:
             if not retry:
                 raise
@@ -444,6 +469,7 @@ def retime(
     unknown = set(options) - _OPTION_NAMES
     if unknown:
         raise InvalidInputError(f"unknown options {sorted(unknown)}; valid: {sorted(_OPTION_NAMES)}")
+    given = dict(options)
     if "segments" not in options:
         # two cells per waypoint gap at least: a coarser grid cannot follow the
         # path's curvature (docs/decisions.md, "Two cells per waypoint gap"); corner
@@ -462,7 +488,8 @@ def retime(
     if not _at_rest_within_joint_limits(constraints, bc):
         scp.check_boundary(path, constraints, bc)
     _check_boundary_direction(path, constraints, bc)
-    profile, sinfo, samples = _solve(path, constraints, method, opts, (bc[0], bc[1], bc[2], bc[3]))
+    warm = _line_warm(path, constraints, method, bc, given, int(opts.segments))
+    profile, sinfo, samples = _solve(path, constraints, method, opts, (bc[0], bc[1], bc[2], bc[3]), warm)
     # (ScpInfo holds numbers, strings, tuples of them and the timings' dict: a shallow copy
     # with its own dict is what dataclasses.asdict's recursive copy gives)
     details = {f.name: getattr(sinfo, f.name) for f in _SCP_INFO_FIELDS}

@@ -90,11 +90,17 @@ def test_a_run_converged_after_a_refinement_round_is_at_the_optimum(robots):
     # the round's, not the descent's); iterated on to tol = 1e-7 they move by far less than tol
     robot = robots["panda"]
     limits = robot.limits.without_jerk()
+    # (two-waypoint lines: with every option at its default the SCP starts from the line
+    # table's rounds and iterate, jointtime.scp.linetable, and the same rule stops its first
+    # QP; segments given leaves the table out)
     for seed in (912, 947):
         path = random_path(robot, seed)
-        traj = retime(path, limits)
+        traj = retime(path, limits, segments=default_segments(path, limits.constraints))
         h = traj.info.history
         assert traj.info.details["refinements"] >= 1 and abs(h[-1] - h[-2]) > 1e-4 * h[-1]  # the rule stopped it
         tight = retime(path, limits, tol=1e-7)
         assert tight.info.iterations > traj.info.iterations
         assert abs(traj.duration / tight.duration - 1) <= 1e-5
+        warm = retime(path, limits)
+        assert warm.info.iterations <= traj.info.iterations
+        assert abs(warm.duration / tight.duration - 1) <= 1e-5

@@ -93,6 +93,7 @@ class State:
     window: np.ndarray | None = None  # unknowns the next QP may move (after a local refinement), or all
     history: list = field(default_factory=list)
     durations: list = field(default_factory=list)
+    rounds: list = field(default_factory=list)  # each refinement round's (cells, tau, worst)
     phases: list = field(default_factory=list)
 
     @property
@@ -322,6 +323,7 @@ def refine(st: State, prob: Problem, refine_above: float, points: int, zoom: boo
         return False
     bad = np.flatnonzero(worst > 1)
     st.refinements += 1
+    st.rounds.append((bad, where[bad], worst[bad]))
     prob.refine(bad, where[bad], worst[bad])
     st.feasible, st.refined = False, True
     st.window = prob.window(bad)  # the other cells' profile stands: only these need a new QP
@@ -401,7 +403,15 @@ def finish(st: State, prob: Problem, limits, unit: UnitPath, gate_points: int, c
     return law, worst_ratio, shift
 
 
-def solve(path, limits, method: str, opts: Options, boundary, band: bool = True) -> Solution:
+def line_speed(prob: Problem) -> float:
+    """``log`` of the order-1 speed cap in the middle of the grid (along a straight line the
+    cap is one constant): the level :mod:`jointtime.scp.linetable` gives ``l`` relative to."""
+    speed = prob.first_caps.speed
+    return float(speed[len(speed) // 2])
+
+
+def solve(path, limits, method: str, opts: Options, boundary, band: bool = True, warm=None,
+          record: dict | None = None) -> Solution:
     """Run the SCP on ``path`` within ``limits``; returns a :class:`Solution`.
 
     Parameters
@@ -416,6 +426,15 @@ def solve(path, limits, method: str, opts: Options, boundary, band: bool = True)
     band : bool
         Impose the moving ends' band (:func:`jointtime.scp.shape.band_rows`); a run that
         finds no feasible iterate with it starts again without (:func:`band_failed`).
+    warm : jointtime.scp.linetable.Warm, optional
+        A first iterate and refinement rounds known in advance (a straight line's, from
+        :mod:`jointtime.scp.linetable`): the rounds are placed before the first QP and the
+        SCP starts from the iterate, ``l`` relative to the order-1 speed cap (ignored if its
+        grid is not this problem's).
+    record : dict, optional
+        Filled with what :mod:`jointtime.scp.linetable` tabulates: ``"l"`` and ``"k"`` at the
+        nodes of the last iterate (``l`` relative to the order-1 speed cap) and ``"rounds"``,
+        each refinement round's ``(cells, tau, worst)``.
 
     Returns
     -------
@@ -433,11 +452,19 @@ def solve(path, limits, method: str, opts: Options, boundary, band: bool = True)
     # The time objective's quadratic model only trusts steps of about one e-fold in udot;
     # the first guess is a bang-bang profile near the optimum, so "time" starts on it
     # directly, unless the first iterate shows a poor start (see poor_start)
-    x0 = prob.initial_x()
-    if prob.moving:  # a moving end's band (scp.shape) holds for the first iterate too
-        x0 = guess_in_band(prob.param, x0, prob.boundary, prob.band_reach, guess_jerk)
-        x0 = guess_in_snap(prob.param, x0, prob.snap)
+    if warm is not None and len(warm.l) == prob.param.N + 1 and not prob.moving:
+        for cells, tau, worst in warm.rounds:
+            prob.refine(cells, tau, worst)
+        x0 = prob.param.to_x(warm.l + line_speed(prob), warm.k)
+    else:
+        warm = None
+        x0 = prob.initial_x()
+        if prob.moving:  # a moving end's band (scp.shape) holds for the first iterate too
+            x0 = guess_in_band(prob.param, x0, prob.boundary, prob.band_reach, guess_jerk)
+            x0 = guess_in_snap(prob.param, x0, prob.snap)
     st = State(x=x0, qp=QPSolver(), phase=opts.objective)
+    if warm is not None:
+        st.refinements = len(warm.rounds)  # (the first iterate's step decides, see decide)
     t_guess = prob.time(st.x)
     gate_points = max(opts.check_points, DENSE_POINTS)
     # a uniform slow-down would break moving boundary states, so refine fully there
@@ -500,6 +527,9 @@ def solve(path, limits, method: str, opts: Options, boundary, band: bool = True)
         fail(f"no feasible iterate in {len(st.history)} SCP iterations")
     # an iterate refined in the last iteration is feasible up to the excess its dense check
     # measured, which finish removes (rest to rest) or refuses (moving ends)
+    if record is not None:
+        lk = st.x * prob.param.col_scale
+        record.update(l=lk[:prob.param.N + 1] - line_speed(prob), k=lk[prob.param.N + 1:], rounds=st.rounds)
     profile, worst_ratio, shift = finish(st, prob, limits, unit, gate_points, can_scale, fail)
     info = ScpInfo(
         status=status,
