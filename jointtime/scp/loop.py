@@ -453,8 +453,8 @@ def solve(path, limits, method: str, opts: Options, boundary, band: bool = True,
     # the first guess is a bang-bang profile near the optimum, so "time" starts on it
     # directly, unless the first iterate shows a poor start (see poor_start)
     if warm is not None and len(warm.l) == prob.param.N + 1 and not prob.moving:
-        for cells, tau, worst in warm.rounds:
-            prob.refine(cells, tau, worst)
+        if warm.rounds:  # (all rounds' points in one extension)
+            prob.refine(*(np.concatenate(part) for part in zip(*warm.rounds)))
         x0 = prob.param.to_x(warm.l + line_speed(prob), warm.k)
     else:
         warm = None

@@ -189,7 +189,8 @@ class Problem:
         kind, h = p.kind[cells], p.h[cells]
         tau = np.where(kind == RAMP_START, np.maximum(tau, 0.01 * h),
                        np.where(kind == RAMP_END, np.minimum(tau, 0.99 * h), tau))
-        self.cell_margin[cells] /= worst * (1.0 + self.headroom)  # new points get their cell's bounds too
+        # (a cell given twice, rounds placed at once, is divided twice; new points get their cell's bounds too)
+        np.divide.at(self.cell_margin, cells, worst * (1.0 + self.headroom))
         seg = np.concatenate((self.pts.seg, cells))
         self.pts = self._points(seg, np.concatenate((self.pts.tau, tau)), self.cell_margin[seg], self.pts)
 
