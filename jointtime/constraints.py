@@ -82,8 +82,8 @@ class Coefficients:
     lo: np.ndarray
     hi: np.ndarray
     e: np.ndarray | None = None  # order 3 only: the coefficient of udot^3 alone (q^(3) for jerk)
-    #: order 2 only, shape (P, 2, m): the entries (point, sign +1 / -1, component) whose row can
-    #: bind before every other component's at some state the point admits
+    #: order 2 only, shape (P, 2, m): the entries (point, sign +1 / -1, component) that no other
+    #: component of the point implies at the states it admits, the ones that give QP rows
     #: (:func:`order2_binding`); None: every entry
     binds: np.ndarray | None = None
 

@@ -162,7 +162,7 @@ class Problem:
             cons.check_statically_feasible(lim, cf, u_new, self.path.L, self.path.u0)
         if speed is None:
             speed = cons.smallest(self.limits, coeffs, "speed_cap", orders=(1,))
-        # the order-2 entries that can bind before the others at the point, for the rows
+        # the order-2 entries no other component of the point implies: those that give rows
         coeffs = [cf if (binding := cons.order_of(lim).binding) is None else binding(cf, speed, margin[n_old:])
                   for lim, cf in zip(self.limits, coeffs)]
         l_cap = np.minimum(speed, self.l_reach)
