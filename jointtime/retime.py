@@ -392,6 +392,9 @@ def retime(
         ``Options.segments`` and twice the number of waypoint gaps, so that long
         waypoint lists get a grid that resolves them, and fewer for a straight
         line (two waypoints) from rest to rest under velocity and acceleration limits.
+        Such a line, with no option given, starts from the tabulated run of the
+        SCP on lines (:mod:`jointtime.scp.linetable`): the same motion to within the
+        SCP's tolerance (about 1e-5 of the duration) in fewer QPs.
 
     Returns
     -------
