@@ -588,6 +588,7 @@ class JointPath(_PathBase):
         # hand back unaligned buffers (Dask's do), which scipy's compiled evaluation
         # refuses ("Expected a 1-dim C contiguous array")
         self.__dict__.update(state)
+        self.__dict__.setdefault("_line", None)  # (a path pickled before it had one: evaluated as a spline)
         sp = self._spline
         spline = BSpline(np.array(sp.t, dtype=float), np.array(sp.c, dtype=float), sp.k)
         self._spline = spline
