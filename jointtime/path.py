@@ -905,7 +905,7 @@ class JointPath(_PathBase):
     def _line_derivative(self, u: np.ndarray, order: int) -> np.ndarray:
         """``d^order q / du^order`` of a straight segment at ``u``: ``q_0 + (u - u_0) q'``, ``q'``,
         then zeros (the spline's own pieces give the same to rounding, at several times the cost
-        on the dense checks' thousands of samples)."""
+        on the dense checks' thousands of samples; the callers pin the ends to the spline's)."""
         if order == 0:
             return self.waypoints[0] + (u - self.interval[0])[:, None] * self._line
         out = np.zeros((u.size, self.dof))

@@ -47,7 +47,7 @@ def test_warm_line_keeps_the_cold_solution(name):
 
 
 def test_line_off_the_table_is_solved_cold():
-    """A line with rho beyond the table, and a moving end, get no warm start and are solved."""
+    """A line with rho beyond the table gets no warm start and is solved."""
     rb = jointtime.load_robot("panda")
     lim = jointtime.Limits(rb.limits.velocity, rb.limits.acceleration * 1e4)  # rho far above RHO_MAX
     path = jointtime.JointPath.from_waypoints(rb.random_waypoints(2, np.random.default_rng(2)))
@@ -55,8 +55,21 @@ def test_line_off_the_table_is_solved_cold():
     tr = jointtime.retime(path, lim)
     ref = jointtime.retime(path, lim, "toppra", grid_points=4000)
     assert tr.duration >= ref.duration * (1 - 1e-3)
-    moving = jointtime.retime(path, rb.limits.without_jerk(), start_velocity=0.1)
-    assert moving.duration > 0
+
+
+def test_moving_end_and_options_leave_the_table_out(monkeypatch):
+    rb = jointtime.load_robot("panda")
+    lim = rb.limits.without_jerk()
+    path = jointtime.JointPath.from_waypoints(rb.random_waypoints(2, np.random.default_rng(2)))
+
+    def no_table(*args):
+        raise AssertionError("the line table was looked up")
+
+    monkeypatch.setattr(linetable, "lookup", no_table)
+    for kwargs in ({"start_velocity": 0.1}, {"tol": 1e-4}, {"method": "discontinuous"}):
+        tr = jointtime.retime(path, lim, **kwargs)
+        ref = jointtime.retime(path, lim, "toppra", grid_points=4000, start_velocity=kwargs.get("start_velocity", 0.0))
+        assert tr.duration >= ref.duration * (1 - 1e-3)
 
 
 @pytest.mark.parametrize("entry", [7, 120, 400])
@@ -75,5 +88,8 @@ def test_stored_entries_match_a_fresh_build(entry):
     stored = linetable._rounds(table, entry)
     assert len(stored) == len(record["rounds"])
     for (c0, _, w0), (c1, _, w1) in zip(stored, record["rounds"]):
-        assert np.array_equal(c0, c1)
-        assert np.allclose(w0, w1, rtol=0, atol=1e-4)
+        # the same cells, but for those at the edge of a round (an excess within 1e-5 of
+        # none, which another machine's rounding can move to either side)
+        assert set(c0[w0 > 1 + 1e-5]) <= set(c1) and set(c1[w1 > 1 + 1e-5]) <= set(c0)
+        common, i0, i1 = np.intersect1d(c0, c1, return_indices=True)
+        assert np.allclose(w0[i0], w1[i1], rtol=0, atol=1e-4)

@@ -556,6 +556,7 @@ def test_a_slow_switch_leaves_without_an_acceleration_step(robots, name):
     for key in ("position", "velocity"):
         jump, err, _ = got[key]
         assert jump + err <= switch_fd.BAR[key], (key, got)
+    assert switch_fd.verdict(got) != "over", got  # (the positions' own reading: no jump beyond its error)
     vel = switch_fd.velocity_jumps(traj, ts, rb.limits.acceleration, span=(0.0, traj.duration))
     assert vel["consistent"], vel
     jump, err, _ = vel["acceleration"]

@@ -19,7 +19,8 @@ rounds before the first QP and starts from the iterate, whose step to the first 
 is then within the convergence test's ``sqrt(tol)`` (``jointtime.scp.loop.decide``): one QP and
 one dense check instead of two or three of each.  The table only starts the SCP; the rows, the
 convergence test, the dense checks and the final gate are the same as without it, so an entry
-that does not fit (a stale table, another machine's rounding) costs QPs, not correctness.
+that does not fit (a stale table, another machine's rounding) costs QPs, and at most the
+tightening of its rounds' cells (a slightly slower motion), never a limit.
 
     python -c "from jointtime.scp import linetable; linetable.build()"   # after a change to the SCP
 """
