@@ -53,7 +53,11 @@ def default_segments(path, constraints=(), moving: bool = False) -> int:
     ``L a / v^2 >= CRUISE`` the bang-bang motion cruises at ``v`` over at least
     ``1 - 1 / CRUISE`` of the line, and its switches sit within the refined end cells.
     """
-    caps = line_caps(path, constraints, moving)
+    return _segments_of(path, line_caps(path, constraints, moving))
+
+
+def _segments_of(path, caps: tuple[float, float] | None) -> int:
+    """:func:`default_segments` from the path's :func:`line_caps`."""
     if caps is None:
         return max(scp.Options().segments, 2 * (len(path.knots_u) - 1))
     speed, accel = caps
@@ -77,13 +81,10 @@ def line_caps(path, constraints=(), moving: bool = False) -> tuple[float, float]
     return speed, accel
 
 
-def _line_warm(path, constraints, method: str, bc, options: dict, segments: int):
-    """The tabulated warm start of a straight line (:mod:`jointtime.scp.linetable`), for
-    ``"continuous"`` from rest to rest with every option at its default; None otherwise."""
-    if method != "continuous" or options or any(bc):
-        return None
-    caps = line_caps(path, constraints)
-    if caps is None or not (np.isfinite(caps[1]) and caps[0] > 0):
+def _line_warm(path, caps: tuple[float, float] | None, method: str, segments: int):
+    """The tabulated warm start (:mod:`jointtime.scp.linetable`) of a straight line from rest
+    to rest with :func:`line_caps` ``caps``, for ``"continuous"``; None otherwise."""
+    if method != "continuous" or caps is None or not (np.isfinite(caps[1]) and caps[0] > 0):
         return None
     speed, accel = caps
     return linetable.lookup(path.length * accel / speed**2, segments)
@@ -472,12 +473,15 @@ def retime(
     unknown = set(options) - _OPTION_NAMES
     if unknown:
         raise InvalidInputError(f"unknown options {sorted(unknown)}; valid: {sorted(_OPTION_NAMES)}")
-    given = dict(options)
+    # a straight line's caps (None otherwise), for its grid and, with no option given, the
+    # line table's warm start
+    caps = line_caps(path, constraints, moving=bc[0] > 0 or bc[2] > 0)
+    any_option = bool(options)
     if "segments" not in options:
         # two cells per waypoint gap at least: a coarser grid cannot follow the
         # path's curvature (docs/decisions.md, "Two cells per waypoint gap"); corner
         # blends: a cell per half of the narrowest blend
-        options["segments"] = default_segments(path, constraints, moving=bc[0] > 0 or bc[2] > 0)
+        options["segments"] = _segments_of(path, caps)
     opts = scp.Options(**options)
     _check_options(opts, path.dof)
     if opts.objective not in scp.OBJECTIVES:
@@ -491,7 +495,7 @@ def retime(
     if not _at_rest_within_joint_limits(constraints, bc):
         scp.check_boundary(path, constraints, bc)
     _check_boundary_direction(path, constraints, bc)
-    warm = _line_warm(path, constraints, method, bc, given, int(opts.segments))
+    warm = None if any_option else _line_warm(path, caps, method, int(opts.segments))
     profile, sinfo, samples = _solve(path, constraints, method, opts, (bc[0], bc[1], bc[2], bc[3]), warm)
     # (ScpInfo holds numbers, strings, tuples of them and the timings' dict: a shallow copy
     # with its own dict is what dataclasses.asdict's recursive copy gives)

@@ -198,7 +198,8 @@ def first_cell_ratios(path, limits, end: int, sd: float, sdd: float, h: float, k
     points = len(fractions)
     d = np.tile(h * fractions, len(kd))
     c = np.repeat(kd, points)
-    u = (0.0 if end == 0 else 1.0) + sign * d
+    at = np.tile(np.arange(points), len(kd))  # each (slope, distance) pair's distance
+    u = (0.0 if end == 0 else 1.0) + sign * h * np.asarray(fractions, dtype=float)
     k0 = sign * sdd / sd**2
     out = np.zeros(len(d))
     with np.errstate(over="ignore", invalid="ignore"):
@@ -207,8 +208,10 @@ def first_cell_ratios(path, limits, end: int, sd: float, sdd: float, h: float, k
         k = k0 + c * d
         sddot = sign * k * sdot**2  # eq. (17), in the path's direction of time
         sdddot = sdot**3 * (c + 2.0 * k**2)
-        for lim in limits:
-            out = np.maximum(out, cons.ratios(lim.order, lim.coefficients(path, u), sdot, sddot, sddd=sdddot).max(axis=1))
+        for lim in limits:  # (the coefficients at the distances once, for every slope)
+            cf = lim.coefficients(path, u)
+            cf = cons.Coefficients(*(None if x is None else x[at] for x in (cf.a, cf.b, cf.c, cf.lo, cf.hi, cf.e)))
+            out = np.maximum(out, cons.ratios(lim.order, cf, sdot, sddot, sddd=sdddot).max(axis=1))
         if np.isfinite(shape_jerk):
             out = np.maximum(out, k * sdot**1.5 / np.sqrt(2.0 * shape_jerk))
     return out.reshape(len(kd), points).max(axis=1)
