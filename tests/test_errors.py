@@ -428,7 +428,7 @@ def test_piqp_statuses_map_to_names():
 
 
 @pytest.mark.parametrize("status", STATUSES)
-@pytest.mark.parametrize("from_call", [1, 3])
+@pytest.mark.parametrize("from_call", [1, 2])
 def test_every_piqp_failure_is_typed_or_the_result_still_valid(monkeypatch, status, from_call):
     """Inject a PIQP failure from the n-th QP solve on: a typed error, or a checked trajectory."""
     real = qp_module.QPSolver.solve

@@ -71,7 +71,8 @@ def test_objectives_both_converge_and_history_is_recorded(robots):
                 assert value == duration
             else:  # eq. (28): a sum of squares
                 assert value >= 0.0
-        np.testing.assert_allclose(info.durations[-1], traj.duration * d["scaled_by"], rtol=1e-6)
+        # the last iterate's time, lengthened by the local and the uniform slow-down
+        np.testing.assert_allclose(info.durations[-1] * d["lowered_by"], traj.duration * d["scaled_by"], rtol=1e-6)
         # converged: the last step changed the objective by at most tol (1e-4, relative)
         assert abs(info.history[-1] - info.history[-2]) <= 1e-4 * abs(info.history[-1])
 

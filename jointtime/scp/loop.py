@@ -45,11 +45,19 @@ from .grid import UnitPath, to_path_units
 from .options import Boundary, Options, ScpInfo, Solution
 from .problem import CellCheck, Problem
 from .shape import guess_in_band, guess_in_snap
+from .slowdown import local_drop, lowered
 
 #: Price of breaking the linearised rows by one (log) unit in elastic mode.
 ELASTIC_WEIGHT = 1e3
 #: Elastic iterations allowed before the SCP gives up finding a feasible iterate.
 MAX_ELASTIC = 12
+#: The first iterate after a refinement round is converged if its step is at most this times
+#: ``sqrt(tol)`` (see :func:`decide`).
+AFTER_ROUND_STEP = 2.0
+#: Cells whose excess a drop in ``l`` of at most this times ``refine_above`` removes are left
+#: out of a local slow-down (the uniform one after it removes their excess for at most a
+#: quarter of ``refine_above`` of the duration; see :func:`slow_down_locally`).
+LOCAL_FLOOR = 0.25
 #: Sample points from which the SCP hands freed memory back after each iteration
 #: (:func:`jointtime._allocator.release_freed_memory`).
 TRIM_POINTS = 20_000
@@ -63,6 +71,18 @@ class Checked:
     points: int
     zoom: bool
     result: CellCheck
+
+
+@dataclass
+class Slowed:
+    """A local slow-down of the converged iterate ``x`` (:mod:`jointtime.scp.slowdown`):
+    the unknowns of the lowered profile, its dense check (zoomed, as dense as the gate's), and
+    the log of the uniform slow-down that removes what that check still finds."""
+
+    x: np.ndarray
+    lowered: np.ndarray
+    result: CellCheck
+    shift: float
 
 
 @dataclass
@@ -89,6 +109,7 @@ class State:
     warmed_up: bool = False  # eq. (28) was run first (see warm_up)
     rejected: int = 0  # consecutive QP steps the line search refused (see accept)
     checked: Checked | None = None
+    slowed: Slowed | None = None  # a local slow-down that stands in for a refinement round (see refine)
     ratios: tuple | None = None  # (x, prob.point_ratios(x)) of the last QP solution solve_qp checked
     window: np.ndarray | None = None  # unknowns the next QP may move (after a local refinement), or all
     history: list = field(default_factory=list)
@@ -312,14 +333,47 @@ def band_failed(st: State, prob: Problem) -> bool:
     return not st.feasible and shapes
 
 
-def refine(st: State, prob: Problem, refine_above: float, points: int, zoom: bool) -> bool:
+def uniform_shift(limits, chk: CellCheck) -> float:
+    """``log s`` of the uniform slow-down ``udot -> s udot`` that brings the worst ratios of
+    ``chk`` to 1 (0 if none exceeds it): an order-``m`` limit without a value at rest scales by
+    ``s^m``."""
+    over = [float(r.max()) ** (-1.0 / lim.order) for lim, r in zip(limits, chk.per_limit) if r.max() > 1.0]
+    return float(np.log(min(over) * (1 - 1e-12))) if over else 0.0
+
+
+def slow_down_locally(st: State, prob: Problem, chk: CellCheck, points: int, refine_above: float) -> bool:
+    """In place of a refinement round at the converged iterate: the local slow-down of
+    :mod:`jointtime.scp.slowdown`, kept (``st.slowed``) if, with the uniform slow-down of what
+    its dense check still finds, it lengthens the motion by at most ``refine_above``."""
+    orders = np.array([lim.order for lim in prob.limits], dtype=float)
+    drop = local_drop(prob.param, chk.per_limit, orders, LOCAL_FLOOR * refine_above)
+    if drop is None:
+        return False
+    x = lowered(prob.param, st.x, *drop)
+    if np.abs(prob.A @ x - prob.b).max(initial=0.0) > 1e-9:
+        return False
+    t0 = time.perf_counter()
+    result = prob.dense_check(prob.param.profile(x), points, True)
+    st.t_check += time.perf_counter() - t0
+    shift = uniform_shift(prob.limits, result)
+    if prob.time(x) * np.exp(-shift) > (1.0 + refine_above) * st.durations[-1]:
+        return False
+    st.slowed = Slowed(st.x.copy(), x, result, shift)
+    return True
+
+
+def refine(st: State, prob: Problem, refine_above: float, points: int, zoom: bool, local: bool = False) -> bool:
     """Step 4: dense check of a feasible iterate; refine the cells that exceed a limit.
 
     Once a round is needed it takes every cell with any excess (not only those above
-    ``refine_above``): the slow-down at the end then has less to remove."""
+    ``refine_above``): the slow-down at the end then has less to remove.  ``local``: at the
+    converged iterate (``zoom``) a local slow-down that costs at most ``refine_above`` of the
+    duration stands in for the round (:func:`slow_down_locally`)."""
     chk = checked(st, prob, points, zoom)
     worst, where = chk.worst, chk.tau
     if not (worst > 1 + refine_above).any():
+        return False
+    if zoom and local and slow_down_locally(st, prob, chk, points, refine_above):
         return False
     bad = np.flatnonzero(worst > 1)
     st.refinements += 1
@@ -346,12 +400,13 @@ def decide(st: State, opts: Options, gate_points: int, step: float = np.inf, jer
     Converged: feasible, and the objective changed by at most ``tol`` (relative) since the
     last iterate, or, for the first iterate after a refinement round, the step from the
     last one (``step``: the largest change of ``l = log udot`` at the sample points) is at
-    most ``sqrt(tol)``.  A round changes the problem (tighter bounds in a few cells), so the
-    change since the last iterate measures the round, not the descent; an SCP step linearised
-    at a point that close to the new iterate leaves a change of second order in the step
-    for the next one (Newton's model of the time and the rows' tangents are exact to first
-    order), below ``tol`` (``docs/decisions.md``, "Converged after a refinement round").  Not
-    with order-3 limits (``jerk``): their rows are secants over a trust region, not tangents.
+    most :data:`AFTER_ROUND_STEP` ``sqrt(tol)``.  A round changes the problem (tighter bounds
+    in a few cells), so the change since the last iterate measures the round, not the descent;
+    an SCP step linearised at a point that close to the new iterate leaves a change of second
+    order in the step for the next one (Newton's model of the time and the rows' tangents are
+    exact to first order), measured at most 0.06 times its square: below ``tol / 4``
+    (``docs/decisions.md``, "Converged after a refinement round").  Not with order-3 limits
+    (``jerk``): their rows are secants over a trust region, not tangents.
 
     An iterate still moving by more than ``settle_tol`` is not refined (its peaks move
     on); the first iterate of a phase is always checked, and a converged one too,
@@ -366,7 +421,8 @@ def decide(st: State, opts: Options, gate_points: int, step: float = np.inf, jer
     scale = max(abs(obj), 1e-12)
     after_round = st.refinements > st.refinements_seen
     st.refinements_seen = st.refinements
-    small = change <= tol * scale or (after_round and st.rejected == 0 and step <= np.sqrt(tol) and not jerk)
+    small = change <= tol * scale or (after_round and st.rejected == 0 and not jerk
+                                      and step <= AFTER_ROUND_STEP * np.sqrt(tol))
     converged = st.feasible and small and st.rejected != 1  # (twice in a row: no descent from here)
     settled = converged or st.prev is None or change <= opts.settle_tol * scale
     st.prev = obj
@@ -379,11 +435,18 @@ def finish(st: State, prob: Problem, limits, unit: UnitPath, gate_points: int, c
     rest-to-rest, the uniform slow-down that removes what remains.
 
     ``udot -> s udot`` scales a limit of order ``m`` by ``s^m`` in shifted bounds and
-    keeps ``k``: a provable fix that leaves rest-to-rest boundaries intact.  Returns
-    ``(profile in path units, worst ratio before scaling, log of the slow-down)``.
+    keeps ``k``: a provable fix that leaves rest-to-rest boundaries intact.  A local
+    slow-down kept for the converged iterate (``st.slowed``, :func:`slow_down_locally`) comes
+    first, with its own dense check.  Returns ``(profile in path units, worst ratio before
+    scaling, log of the slow-down, the local slow-down's factor on the duration)``.
     """
-    profile = prob.param.profile(st.x)
-    chk = checked(st, prob, gate_points)
+    slowed = st.slowed
+    lowered_by = 1.0
+    if slowed is not None and np.array_equal(slowed.x, st.x):
+        profile, chk = prob.param.profile(slowed.lowered), slowed.result
+        lowered_by = prob.time(slowed.lowered) / prob.time(st.x)
+    else:
+        profile, chk = prob.param.profile(st.x), checked(st, prob, gate_points)
     worst_ratio = float(chk.worst.max())
     shift = 0.0
     if worst_ratio > 1.0:
@@ -392,15 +455,13 @@ def finish(st: State, prob: Problem, limits, unit: UnitPath, gate_points: int, c
                 fail(f"limits exceeded by {worst_ratio - 1:.2e} (relative) after {st.refinements} "
                      "refinements, and a uniform slow-down would change the moving boundary states")
         else:
-            scale = min(float(r.max()) ** (-1.0 / lim.order)
-                        for lim, r in zip(limits, chk.per_limit) if r.max() > 1.0)
-            shift = float(np.log(scale * (1 - 1e-12)))
+            shift = uniform_shift(limits, chk)
     law = to_path_units(profile, unit, shift)
     if gate_points == DENSE_POINTS and (shift == 0.0 or slows_down_exactly(limits)):
         # retime's gate would check this law at the same samples: the check just made,
         # slowed down exactly (LimitCheck.slowed_down), is its result
         prob.dense_samples["verified"] = law, chk.check.slowed_down(limits, float(np.exp(shift)))
-    return law, worst_ratio, shift
+    return law, worst_ratio, shift, lowered_by
 
 
 def line_speed(prob: Problem) -> float:
@@ -470,6 +531,9 @@ def solve(path, limits, method: str, opts: Options, boundary, band: bool = True,
     # a uniform slow-down would break moving boundary states, so refine fully there
     can_scale = not prob.moving
     refine_above = opts.refine_above if can_scale else 1e-7
+    # a local slow-down in place of the converged iterate's round: rest to rest (it ends in the
+    # uniform one) and without order-3 limits (its flanks' sigma'' enters the jerk directly)
+    local = can_scale and not prob.jerk and gate_points == DENSE_POINTS
 
     def fail(what: str):
         no_motion(path, limits, boundary_in, f"{what} (grid of {prob.param.N} cells, "
@@ -514,7 +578,7 @@ def solve(path, limits, method: str, opts: Options, boundary, band: bool = True,
         step = float(np.abs(matvec(prob.pts.L, st.x - x_lin)).max(initial=0.0))
         d = decide(st, opts, gate_points, step, prob.jerk)  # 5. decide (what to check)
         if st.feasible and d.settled and st.refinements < d.budget \
-                and refine(st, prob, refine_above, d.points, d.converged):
+                and refine(st, prob, refine_above, d.points, d.converged, local):
             continue  # 4. refined: the iterate is no longer feasible at the new points
         if not d.converged:
             continue
@@ -530,7 +594,7 @@ def solve(path, limits, method: str, opts: Options, boundary, band: bool = True,
     if record is not None:
         lk = st.x * prob.param.col_scale
         record.update(l=lk[:prob.param.N + 1] - line_speed(prob), k=lk[prob.param.N + 1:], rounds=st.rounds)
-    profile, worst_ratio, shift = finish(st, prob, limits, unit, gate_points, can_scale, fail)
+    profile, worst_ratio, shift, lowered_by = finish(st, prob, limits, unit, gate_points, can_scale, fail)
     info = ScpInfo(
         status=status,
         iterations=len(st.history),
@@ -543,6 +607,7 @@ def solve(path, limits, method: str, opts: Options, boundary, band: bool = True,
         qp_time=st.qp_time,
         worst_ratio_before_scaling=worst_ratio,
         scaled_by=float(np.exp(shift)),
+        lowered_by=lowered_by,
         timings={"rows": st.t_rows, "objective": st.t_model, "qp": st.qp_time, "check": st.t_check,
                  "qp_solves": st.qp_solves, "window_solves": st.window_solves,
                  "elastic_iterations": st.elastic_iterations},

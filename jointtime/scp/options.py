@@ -95,6 +95,9 @@ class ScpInfo:
         Worst limit ratio of the last dense check, before the uniform slow-down.
     scaled_by : float
         The uniform slow-down's factor on ``udot`` (1: none).
+    lowered_by : float
+        The local slow-down's factor on the duration (1: none; :mod:`jointtime.scp.slowdown`),
+        applied before the uniform one.
     phases : tuple of str
         The objective of each iteration (``"paper"`` while eq. (28) warms up).
     timings : dict
@@ -112,6 +115,7 @@ class ScpInfo:
     qp_time: float
     worst_ratio_before_scaling: float
     scaled_by: float = 1.0
+    lowered_by: float = 1.0
     phases: tuple[str, ...] = ()
     timings: dict = field(default_factory=dict)
 
