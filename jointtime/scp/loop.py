@@ -58,6 +58,8 @@ AFTER_ROUND_STEP = 2.0
 #: out of a local slow-down (the uniform one after it removes their excess for at most a
 #: quarter of ``refine_above`` of the duration; see :func:`slow_down_locally`).
 LOCAL_FLOOR = 0.25
+#: Local drops stacked at most (see :func:`slow_down_locally`).
+LOCAL_PASSES = 2
 #: Sample points from which the SCP hands freed memory back after each iteration
 #: (:func:`jointtime._allocator.release_freed_memory`).
 TRIM_POINTS = 20_000
@@ -344,22 +346,30 @@ def uniform_shift(limits, chk: CellCheck) -> float:
 def slow_down_locally(st: State, prob: Problem, chk: CellCheck, points: int, refine_above: float) -> bool:
     """In place of a refinement round at the converged iterate: the local slow-down of
     :mod:`jointtime.scp.slowdown`, kept (``st.slowed``) if, with the uniform slow-down of what
-    its dense check still finds, it lengthens the motion by at most ``refine_above``."""
+    its dense check still finds, it lengthens the motion by at most ``refine_above``.
+
+    A flank of the drop can itself exceed a limit (its ``sigma'`` enters the acceleration):
+    up to :data:`LOCAL_PASSES` drops are stacked, each for what the last one's check found."""
     orders = np.array([lim.order for lim in prob.limits], dtype=float)
-    drop = local_drop(prob.param, chk.per_limit, orders, LOCAL_FLOOR * refine_above)
-    if drop is None:
-        return False
-    x = lowered(prob.param, st.x, *drop)
-    if np.abs(prob.A @ x - prob.b).max(initial=0.0) > 1e-9:
-        return False
-    t0 = time.perf_counter()
-    result = prob.dense_check(prob.param.profile(x), points, True)
-    st.t_check += time.perf_counter() - t0
-    shift = uniform_shift(prob.limits, result)
-    if prob.time(x) * np.exp(-shift) > (1.0 + refine_above) * st.durations[-1]:
-        return False
-    st.slowed = Slowed(st.x.copy(), x, result, shift)
-    return True
+    budget = (1.0 + refine_above) * st.durations[-1]
+    x, found = st.x, chk
+    for _ in range(LOCAL_PASSES):
+        drop = local_drop(prob.param, found.per_limit, orders, LOCAL_FLOOR * refine_above)
+        if drop is None:
+            return False
+        x = lowered(prob.param, x, *drop)
+        if np.abs(prob.A @ x - prob.b).max(initial=0.0) > 1e-9:
+            return False
+        if prob.time(x) > budget:  # (the uniform slow-down after it only adds)
+            return False
+        t0 = time.perf_counter()
+        found = prob.dense_check(prob.param.profile(x), points, True)
+        st.t_check += time.perf_counter() - t0
+        shift = uniform_shift(prob.limits, found)
+        if prob.time(x) * np.exp(-shift) <= budget:
+            st.slowed = Slowed(st.x.copy(), x, found, shift)
+            return True
+    return False
 
 
 def refine(st: State, prob: Problem, refine_above: float, points: int, zoom: bool, local: bool = False) -> bool:
