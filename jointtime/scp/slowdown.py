@@ -98,17 +98,14 @@ def local_drop(param, per_limit: np.ndarray, orders: np.ndarray, floor: float = 
             lo = a = first
         if hi > last:
             hi = b = last
-        level = np.zeros(N + 1)
-        level[a:b + 1] = 1.0
-        d = np.zeros(N + 1)
+        # (merged clusters' flanks do not overlap)
+        sigma[a:b + 1] = D
         if lo < a:
             s, ds = _rise(u, lo, a)
-            level[lo:a + 1], d[lo:a + 1] = s, ds
+            sigma[lo:a + 1], slope[lo:a + 1] = D * s, D * ds
         if b < hi:
             s, ds = _rise(u, b, hi)
-            level[b:hi + 1], d[b:hi + 1] = 1.0 - s, -ds
-        sigma += D * level  # (the clusters' flanks do not overlap)
-        slope += D * d
+            sigma[b:hi + 1], slope[b:hi + 1] = D * (1.0 - s), -D * ds
     if param.kind[0] != EXP:
         sigma[0] = slope[0] = 0.0
     if param.kind[-1] != EXP:
