@@ -12,7 +12,7 @@ This module lowers ``l = log udot`` by ``sigma(u) >= 0`` near those cells only:
 - ``sigma`` is C1 and piecewise quadratic on the grid (its slope ``sigma'`` piecewise
   linear, ``sigma`` the trapezoid integral of ``sigma'``), so ``(l - sigma, k - sigma')`` at
   the nodes is again a profile of the parametrization: the trapezoid equalities (from eq. 22)
-  hold, acceleration stays continuous (eqs. 21-23), and the rest ramps keep their law,
+  hold, acceleration stays continuous (eq. 22, C_cont), and the rest ramps keep their law,
   scaled (a ramp's level is its inner node's ``l``, its ``k`` stays ``beta / h``).
 - On a cluster of cells with an excess, ``sigma`` is flat at the depth
   ``max_i log(r_i) / m_i`` (``r_i``: limit ``i``'s worst ratio in the cells, ``m_i`` its
