@@ -543,7 +543,7 @@ def solve(path, limits, method: str, opts: Options, boundary, band: bool = True,
     refine_above = opts.refine_above if can_scale else 1e-7
     # a local slow-down in place of the converged iterate's round: rest to rest (it ends in the
     # uniform one) and without order-3 limits (its flanks' sigma'' enters the jerk directly)
-    local = can_scale and not prob.jerk and gate_points == DENSE_POINTS
+    local = can_scale and not prob.jerk
 
     def fail(what: str):
         no_motion(path, limits, boundary_in, f"{what} (grid of {prob.param.N} cells, "
@@ -588,7 +588,7 @@ def solve(path, limits, method: str, opts: Options, boundary, band: bool = True,
         step = float(np.abs(matvec(prob.pts.L, st.x - x_lin)).max(initial=0.0))
         d = decide(st, opts, gate_points, step, prob.jerk)  # 5. decide (what to check)
         if st.feasible and d.settled and st.refinements < d.budget \
-                and refine(st, prob, refine_above, d.points, d.converged, local):
+                and refine(st, prob, refine_above, d.points, d.converged, local and st.phase == opts.objective):
             continue  # 4. refined: the iterate is no longer feasible at the new points
         if not d.converged:
             continue
