@@ -89,24 +89,26 @@ def _panda_path(seed: int):
     return rb, jointtime.JointPath.from_waypoints(rb.random_waypoints(int(rng.integers(3, 7)), rng))
 
 
-@pytest.mark.parametrize("seed", [4, 8, 9])
-def test_local_slow_down_keeps_the_limits_and_the_duration(monkeypatch, seed):
+@pytest.mark.parametrize("method, seed", [("continuous", 4), ("continuous", 8), ("continuous", 9),
+                                          ("discontinuous", 3), ("discontinuous", 12)])
+def test_local_slow_down_keeps_the_limits_and_the_duration(monkeypatch, method, seed):
     rb, path = _panda_path(seed)
     lim = rb.limits.without_jerk()
-    traj = jointtime.retime(path, lim)
+    traj = jointtime.retime(path, lim, method=method)
     d = traj.info.details
     assert d["lowered_by"] > 1.0  # these paths take it
     assert_valid(traj, lim.velocity, lim.acceleration)
-    # acceleration continuous at the time law's nodes (central differences of the velocity
-    # just before and after each node against the analytic acceleration on either side)
-    t_n = np.asarray(traj.law.t_nodes)[1:-1]
-    eps = 1e-7 * traj.duration
-    before = (traj(t_n - eps, 1) - traj(t_n - 3 * eps, 1)) / (2 * eps)
-    after = (traj(t_n + 3 * eps, 1) - traj(t_n + eps, 1)) / (2 * eps)
-    assert np.abs(after - before).max() <= 1e-3 * lim.acceleration.min()
+    if method == "continuous":
+        # acceleration continuous at the time law's nodes (central differences of the velocity
+        # just before and after each node)
+        t_n = np.asarray(traj.law.t_nodes)[1:-1]
+        eps = 1e-7 * traj.duration
+        before = (traj(t_n - eps, 1) - traj(t_n - 3 * eps, 1)) / (2 * eps)
+        after = (traj(t_n + 3 * eps, 1) - traj(t_n + eps, 1)) / (2 * eps)
+        assert np.abs(after - before).max() <= 1e-3 * lim.acceleration.min()
 
     monkeypatch.setattr(loop, "slow_down_locally", lambda *args: False)
-    rounds = jointtime.retime(path, lim)
+    rounds = jointtime.retime(path, lim, method=method)
     assert rounds.info.details["lowered_by"] == 1.0
     assert rounds.info.details["timings"]["qp_solves"] > d["timings"]["qp_solves"]
     assert abs(traj.duration / rounds.duration - 1) <= 1e-4
