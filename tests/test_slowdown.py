@@ -75,12 +75,14 @@ def test_lowered_profile_is_slower_where_it_exceeds_and_the_same_elsewhere(metho
             np.testing.assert_allclose(k_left, k_right, rtol=1e-9, atol=1e-9 * np.abs(k_left).max())
 
 
-def test_no_excess_no_drop():
+def test_no_excess_or_an_infinite_one_no_drop():
     param, _, _, _ = _rest_profile("continuous")
     per_limit = np.full((2, param.N), 0.999)
     assert slowdown.local_drop(param, per_limit, np.array([1.0, 2.0])) is None
     per_limit[1, 30] = 1 + 1e-6
     assert slowdown.local_drop(param, per_limit, np.array([1.0, 2.0]), floor=1e-5) is None
+    per_limit[1, 30] = np.inf
+    assert slowdown.local_drop(param, per_limit, np.array([1.0, 2.0])) is None
 
 
 def _panda_path(seed: int):

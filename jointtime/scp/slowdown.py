@@ -79,10 +79,12 @@ def local_drop(param, per_limit: np.ndarray, orders: np.ndarray, floor: float = 
                flank: int | None = None) -> tuple[np.ndarray, np.ndarray] | None:
     """``(sigma, sigma')`` at the nodes of ``param``'s grid for the cells' excesses
     ``per_limit``, or None if no cell needs a drop in ``l`` above ``floor`` (the cells below
-    it are left to the uniform slow-down).  Rest to rest only (the outer node of each end's
+    it are left to the uniform slow-down) or a ratio is not finite.  Rest to rest only (the outer node of each end's
     rest ramp keeps its fixed unknowns)."""
     flank = FLANK_CELLS if flank is None else flank
     depth = depth_per_cell(per_limit, orders)
+    if not np.isfinite(depth).all():  # (a ratio that is not finite: no drop removes it)
+        return None
     runs = _clusters(depth > floor, 2 * flank)
     if not runs:
         return None
