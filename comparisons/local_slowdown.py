@@ -31,7 +31,10 @@ def run(n: int, kind: str) -> dict:
     def recorded(st, prob, chk, points, refine_above):
         kept = own(st, prob, chk, points, refine_above)
         uniform = float(np.expm1(-loop.uniform_shift(prob.limits, chk)))  # 1/s - 1, the same excess
-        cost = (prob.time(st.slowed.lowered) * np.exp(-st.slowed.shift) / st.durations[-1] - 1) if kept else None
+        cost = None
+        if kept:
+            shift = loop.uniform_shift(prob.limits, st.slowed.result)
+            cost = prob.time(st.slowed.lowered) * np.exp(-shift) / st.durations[-1] - 1
         tries.append((kept, cost, uniform))
         return kept
 

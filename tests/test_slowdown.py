@@ -17,6 +17,7 @@ import pytest
 from conftest import assert_valid
 
 import jointtime
+from jointtime import dense
 from jointtime.scaling import Parametrization
 from jointtime.scp import grid as gridmod
 from jointtime.scp import slowdown
@@ -39,7 +40,11 @@ def test_lowered_profile_is_slower_where_it_exceeds_and_the_same_elsewhere(metho
     N = param.N
     orders = np.array([1.0, 2.0])
     per_limit = np.full((2, N), 0.97)
-    excess = {(1, 3): 1.004, (1, 19): 1.00074, (1, 20): 1.0002, (0, 45): 1.002, (1, 80): 1.0007, (1, N - 2): 1.001}
+    # single cells, neighbours, and pairs two to six cells apart with unequal depths (merged
+    # into one cluster: their flanks would overlap) in both orders
+    excess = {(1, 3): 1.004, (1, 19): 1.00074, (1, 20): 1.0002, (0, 30): 1.0003, (1, 32): 1.002,
+              (0, 45): 1.002, (1, 49): 1.0001, (1, 58): 1.0005, (0, 64): 1.003, (1, 80): 1.0007,
+              (1, N - 2): 1.001}
     for (i, c), r in excess.items():
         per_limit[i, c] = r
     drop = slowdown.local_drop(param, per_limit, orders)
@@ -51,8 +56,8 @@ def test_lowered_profile_is_slower_where_it_exceeds_and_the_same_elsewhere(metho
     f = np.linspace(0.0, 1.0, 41)[1:-1]
     u = (param.u[:-1, None] + param.h[:, None] * f).ravel()
     seg = cells.repeat(len(f))
-    sd0, sdd0, _ = p0.derivatives(u, seg, jerk=False)
-    sd1, sdd1, _ = p1.derivatives(u, seg, jerk=False)
+    sd0 = p0.derivatives(u, seg, jerk=False)[0]
+    sd1 = p1.derivatives(u, seg, jerk=False)[0]
     sigma = np.log(sd0 / sd1)
     assert sigma.min() >= -1e-12  # never faster
     for (i, c), r in excess.items():
@@ -61,7 +66,7 @@ def test_lowered_profile_is_slower_where_it_exceeds_and_the_same_elsewhere(metho
     far = np.abs(cells[:, None] - hot[None, :]).min(axis=1) > slowdown.FLANK_CELLS + 1
     far &= cells > 6  # (the cluster at the start runs on to the rest ramp)
     far &= cells < N - 6
-    assert far.sum() > 30
+    assert far.sum() > 20
     assert np.abs(sigma[far[seg]]).max() <= 1e-12
     # k = uddot / udot^2 from both sides of every interior node: continuous ("continuous") or as
     # continuous as it was ("discontinuous": k is constant per cell)
@@ -109,6 +114,12 @@ def test_local_slow_down_keeps_the_limits_and_the_duration(monkeypatch, method, 
         after = (traj(t_n + 3 * eps, 1) - traj(t_n + eps, 1)) / (2 * eps)
         assert np.abs(after - before).max() <= 1e-3 * lim.acceleration.min()
 
+    # the figures retime reports are those of a fresh dense check of the returned law
+    fresh = dense.dense_check(traj.path, traj.law, traj.constraints, dense.DENSE_POINTS)
+    assert d["check"]["samples"] == fresh.samples
+    for name, ratio in fresh.ratios.items():
+        assert d["check"][name] == pytest.approx(ratio, rel=1e-12)
+
     monkeypatch.setattr(loop, "slow_down_locally", lambda *args: False)
     rounds = jointtime.retime(path, lim, method=method)
     assert rounds.info.details["lowered_by"] == 1.0
@@ -116,3 +127,17 @@ def test_local_slow_down_keeps_the_limits_and_the_duration(monkeypatch, method, 
     assert abs(traj.duration / rounds.duration - 1) <= 1e-4
     ref = jointtime.retime(path, lim, "toppra", grid_points=4000)
     assert traj.duration >= ref.duration * (1 - 1e-3)
+
+
+@pytest.mark.parametrize("seed", [4, 8, 9])
+def test_local_slow_down_costs_at_most_refine_above(monkeypatch, seed):
+    """With a small ``refine_above`` a slow-down that would cost more is not taken: the motion
+    is at most that much longer than with the refinement round in its place."""
+    rb, path = _panda_path(seed)
+    lim = rb.limits.without_jerk()
+    small = 2e-5
+    traj = jointtime.retime(path, lim, refine_above=small)
+    assert_valid(traj, lim.velocity, lim.acceleration)
+    monkeypatch.setattr(loop, "slow_down_locally", lambda *args: False)
+    rounds = jointtime.retime(path, lim, refine_above=small)
+    assert traj.duration <= rounds.duration * (1 + small)

@@ -78,13 +78,11 @@ class Checked:
 @dataclass
 class Slowed:
     """A local slow-down of the converged iterate ``x`` (:mod:`jointtime.scp.slowdown`):
-    the unknowns of the lowered profile, its dense check (zoomed, as dense as the gate's), and
-    the log of the uniform slow-down that removes what that check still finds."""
+    the unknowns of the lowered profile and its dense check (zoomed, as dense as the gate's)."""
 
     x: np.ndarray
     lowered: np.ndarray
     result: CellCheck
-    shift: float
 
 
 @dataclass
@@ -346,12 +344,17 @@ def uniform_shift(limits, chk: CellCheck) -> float:
 def slow_down_locally(st: State, prob: Problem, chk: CellCheck, points: int, refine_above: float) -> bool:
     """In place of a refinement round at the converged iterate: the local slow-down of
     :mod:`jointtime.scp.slowdown`, kept (``st.slowed``) if, with the uniform slow-down of what
-    its dense check still finds, it lengthens the motion by at most ``refine_above``.
+    its dense check still finds, it lengthens the motion by at most ``refine_above`` and by
+    no more than the uniform slow-down of ``chk``'s excess alone would.
 
     A flank of the drop can itself exceed a limit (its ``sigma'`` enters the acceleration):
-    up to :data:`LOCAL_PASSES` drops are stacked, each for what the last one's check found."""
+    up to :data:`LOCAL_PASSES` drops are stacked, each for what the last one's check found.
+    With a limit that the uniform slow-down does not scale exactly (a value at rest, such as
+    gravity's torque, see :func:`jointtime.dense.slows_down_exactly`), what the last check
+    finds must also be within ``refine_above``, as after a round."""
     orders = np.array([lim.order for lim in prob.limits], dtype=float)
-    budget = (1.0 + refine_above) * st.durations[-1]
+    budget = st.durations[-1] * min(1.0 + refine_above, float(np.exp(-uniform_shift(prob.limits, chk))))
+    exact = slows_down_exactly(prob.limits)
     x, found = st.x, chk
     for _ in range(LOCAL_PASSES):
         drop = local_drop(prob.param, found.per_limit, orders, LOCAL_FLOOR * refine_above)
@@ -365,9 +368,9 @@ def slow_down_locally(st: State, prob: Problem, chk: CellCheck, points: int, ref
         t0 = time.perf_counter()
         found = prob.dense_check(prob.param.profile(x), points, True)
         st.t_check += time.perf_counter() - t0
-        shift = uniform_shift(prob.limits, found)
-        if prob.time(x) * np.exp(-shift) <= budget:
-            st.slowed = Slowed(st.x.copy(), x, found, shift)
+        if prob.time(x) * np.exp(-uniform_shift(prob.limits, found)) <= budget and (
+                exact or found.worst.max() <= 1.0 + refine_above):
+            st.slowed = Slowed(st.x.copy(), x, found)
             return True
     return False
 
@@ -414,8 +417,8 @@ def decide(st: State, opts: Options, gate_points: int, step: float = np.inf, jer
     in a few cells), so the change since the last iterate measures the round, not the descent;
     an SCP step linearised at a point that close to the new iterate leaves a change of second
     order in the step for the next one (Newton's model of the time and the rows' tangents are
-    exact to first order), measured at most 0.06 times its square: below ``tol / 4``
-    (``docs/decisions.md``, "Converged after a refinement round").  Not with order-3 limits
+    exact to first order), below ``tol`` (``docs/decisions.md``, "Converged after a
+    refinement round").  Not with order-3 limits
     (``jerk``): their rows are secants over a trust region, not tangents.
 
     An iterate still moving by more than ``settle_tol`` is not refined (its peaks move
