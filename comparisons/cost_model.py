@@ -494,9 +494,9 @@ def why(n: int, seed: int, waypoints=(2,), repeat: int = 3, part: str = "all"):
             chk = prob.dense_check(prob.param.profile(st.x), DENSE_POINTS, True)
             first["excess"] = float(chk.worst.max()) - 1.0
 
-    def decide(st, opts, gate_points, step=np.inf, jerk=False):
+    def decide(st, opts, gate_points, step=np.inf, after_round_step=1.0):
         prev = st.prev
-        d = plain["decide"](st, opts, gate_points, step, jerk)
+        d = plain["decide"](st, opts, gate_points, step, after_round_step)
         change = np.nan if prev is None else abs(st.history[-1] - prev) / abs(st.history[-1])
         log.append(("change", change, d.converged))
         return d

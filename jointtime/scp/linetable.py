@@ -16,7 +16,7 @@ of length 1 with ``V = 1``, ``A = rho``), stored with the package (``linetable.n
 a new line, :func:`lookup` interpolates the iterate between the two neighbouring entries (in
 ``log rho``) and takes the rounds of the nearer one; :func:`jointtime.scp.solve` places the
 rounds before the first QP and starts from the iterate, whose step to the first QP's solution
-is then within the convergence test's ``2 sqrt(tol)`` (``jointtime.scp.loop.decide``): one QP and
+is then within the convergence test's ``sqrt(tol)`` (``jointtime.scp.loop.decide``): one QP and
 one dense check instead of two or three of each.  The table only starts the SCP; the rows, the
 convergence test, the dense checks and the final gate are the same as without it, so an entry
 that does not fit (a stale table, another machine's rounding) costs QPs, and at most the

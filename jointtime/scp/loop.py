@@ -52,7 +52,7 @@ ELASTIC_WEIGHT = 1e3
 #: Elastic iterations allowed before the SCP gives up finding a feasible iterate.
 MAX_ELASTIC = 12
 #: The first iterate after a refinement round is converged if its step is at most this times
-#: ``sqrt(tol)`` (see :func:`decide`).
+#: ``sqrt(tol)``, where a local slow-down may stand in for its round (see :func:`decide`).
 AFTER_ROUND_STEP = 2.0
 #: Cells whose excess a drop in ``l`` of at most this times ``refine_above`` removes are left
 #: out of a local slow-down (the uniform one after it removes their excess for at most a
@@ -349,12 +349,10 @@ def slow_down_locally(st: State, prob: Problem, chk: CellCheck, points: int, ref
 
     A flank of the drop can itself exceed a limit (its ``sigma'`` enters the acceleration):
     up to :data:`LOCAL_PASSES` drops are stacked, each for what the last one's check found.
-    With a limit that the uniform slow-down does not scale exactly (a value at rest, such as
-    gravity's torque, see :func:`jointtime.dense.slows_down_exactly`), what the last check
-    finds must also be within ``refine_above``, as after a round."""
+    For limits the uniform slow-down scales exactly (:func:`jointtime.dense.slows_down_exactly`,
+    as :func:`solve` calls it)."""
     orders = np.array([lim.order for lim in prob.limits], dtype=float)
     budget = st.durations[-1] * min(1.0 + refine_above, float(np.exp(-uniform_shift(prob.limits, chk))))
-    exact = slows_down_exactly(prob.limits)
     x, found = st.x, chk
     for _ in range(LOCAL_PASSES):
         drop = local_drop(prob.param, found.per_limit, orders, LOCAL_FLOOR * refine_above)
@@ -368,8 +366,7 @@ def slow_down_locally(st: State, prob: Problem, chk: CellCheck, points: int, ref
         t0 = time.perf_counter()
         found = prob.dense_check(prob.param.profile(x), points, True)
         st.t_check += time.perf_counter() - t0
-        if prob.time(x) * np.exp(-uniform_shift(prob.limits, found)) <= budget and (
-                exact or found.worst.max() <= 1.0 + refine_above):
+        if prob.time(x) * np.exp(-uniform_shift(prob.limits, found)) <= budget:
             st.slowed = Slowed(st.x.copy(), x, found)
             return True
     return False
@@ -407,19 +404,23 @@ class Decision:
     budget: int  # refinement rounds allowed so far
 
 
-def decide(st: State, opts: Options, gate_points: int, step: float = np.inf, jerk: bool = False) -> Decision:
+def decide(st: State, opts: Options, gate_points: int, step: float = np.inf,
+           after_round_step: float = 1.0) -> Decision:
     """Step 5: convergence, and whether (and how densely) to check the iterate.
 
     Converged: feasible, and the objective changed by at most ``tol`` (relative) since the
     last iterate, or, for the first iterate after a refinement round, the step from the
     last one (``step``: the largest change of ``l = log udot`` at the sample points) is at
-    most :data:`AFTER_ROUND_STEP` ``sqrt(tol)``.  A round changes the problem (tighter bounds
-    in a few cells), so the change since the last iterate measures the round, not the descent;
-    an SCP step linearised at a point that close to the new iterate leaves a change of second
-    order in the step for the next one (Newton's model of the time and the rows' tangents are
-    exact to first order), below ``tol`` (``docs/decisions.md``, "Converged after a
-    refinement round").  Not with order-3 limits
-    (``jerk``): their rows are secants over a trust region, not tangents.
+    most ``after_round_step`` times ``sqrt(tol)``.  A round changes the problem (tighter
+    bounds in a few cells), so the change since the last iterate measures the round, not the
+    descent; an SCP step linearised at a point that close to the new iterate leaves a change
+    of second order in the step for the next one (Newton's model of the time and the rows'
+    tangents are exact to first order), below ``tol`` (``docs/decisions.md``, "Converged
+    after a refinement round").  :func:`solve` passes 0 with order-3 limits (their rows are
+    secants over a trust region, not tangents), :data:`AFTER_ROUND_STEP` where a local
+    slow-down may stand in for the converged iterate's round, and 1 elsewhere (there a
+    converged iterate's zoomed check, before a round that follows anyway, costs about what
+    the QP it saves would: torque's Pinocchio evaluations at every zoom sample).
 
     An iterate still moving by more than ``settle_tol`` is not refined (its peaks move
     on); the first iterate of a phase is always checked, and a converged one too,
@@ -434,8 +435,8 @@ def decide(st: State, opts: Options, gate_points: int, step: float = np.inf, jer
     scale = max(abs(obj), 1e-12)
     after_round = st.refinements > st.refinements_seen
     st.refinements_seen = st.refinements
-    small = change <= tol * scale or (after_round and st.rejected == 0 and not jerk
-                                      and step <= AFTER_ROUND_STEP * np.sqrt(tol))
+    small = change <= tol * scale or (after_round and st.rejected == 0 and after_round_step > 0
+                                      and step <= after_round_step * np.sqrt(tol))
     converged = st.feasible and small and st.rejected != 1  # (twice in a row: no descent from here)
     settled = converged or st.prev is None or change <= opts.settle_tol * scale
     st.prev = obj
@@ -545,8 +546,11 @@ def solve(path, limits, method: str, opts: Options, boundary, band: bool = True,
     can_scale = not prob.moving
     refine_above = opts.refine_above if can_scale else 1e-7
     # a local slow-down in place of the converged iterate's round: rest to rest (it ends in the
-    # uniform one) and without order-3 limits (its flanks' sigma'' enters the jerk directly)
-    local = can_scale and not prob.jerk
+    # uniform one), without order-3 limits (its flanks' sigma'' enters the jerk directly), and
+    # where the uniform slow-down scales every limit exactly (joint velocity and acceleration;
+    # torque's dense checks cost what the saved QP would, docs/decisions.md)
+    local = can_scale and not prob.jerk and slows_down_exactly(limits)
+    after_round_step = 0.0 if prob.jerk else (AFTER_ROUND_STEP if local else 1.0)
 
     def fail(what: str):
         no_motion(path, limits, boundary_in, f"{what} (grid of {prob.param.N} cells, "
@@ -589,7 +593,7 @@ def solve(path, limits, method: str, opts: Options, boundary, band: bool = True,
         if it == 0 and poor_start(st, prob, t_guess):
             warm_up(st)
         step = float(np.abs(matvec(prob.pts.L, st.x - x_lin)).max(initial=0.0))
-        d = decide(st, opts, gate_points, step, prob.jerk)  # 5. decide (what to check)
+        d = decide(st, opts, gate_points, step, after_round_step)  # 5. decide (what to check)
         if st.feasible and d.settled and st.refinements < d.budget \
                 and refine(st, prob, refine_above, d.points, d.converged, local and st.phase == opts.objective):
             continue  # 4. refined: the iterate is no longer feasible at the new points
