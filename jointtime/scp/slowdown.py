@@ -23,9 +23,10 @@ This module lowers ``l = log udot`` by ``sigma(u) >= 0`` near those cells only:
   is not bounded here: the dense check of the result measures it.  A flank that would
   reach a rest ramp is not built; the flat part then runs on to the resting end instead.
 
-The result is accepted only through the caller's checks: the equalities, a dense check of
-the new profile as dense as the gate's, and, rest-to-rest, the uniform slow-down of what
-that check still finds.
+The result is accepted only through the caller's checks (:func:`jointtime.scp.loop.slow_down_locally`,
+which :func:`jointtime.scp.loop.solve` calls rest to rest under joint velocity and acceleration
+limits): the equalities, a dense check of the new profile as dense as the gate's, and the
+uniform slow-down of what that check still finds.
 """
 
 from __future__ import annotations
