@@ -361,12 +361,13 @@ def slow_down_locally(st: State, prob: Problem, chk: CellCheck, points: int, ref
         x = lowered(prob.param, x, *drop)
         if np.abs(prob.A @ x - prob.b).max(initial=0.0) > 1e-9:
             return False
-        if prob.time(x) > budget:  # (the uniform slow-down after it only adds)
+        T = prob.time(x)
+        if T > budget:  # (the uniform slow-down after it only adds)
             return False
         t0 = time.perf_counter()
         found = prob.dense_check(prob.param.profile(x), points, True)
         st.t_check += time.perf_counter() - t0
-        if prob.time(x) * np.exp(-uniform_shift(prob.limits, found)) <= budget:
+        if T * np.exp(-uniform_shift(prob.limits, found)) <= budget:
             st.slowed = Slowed(st.x.copy(), x, found)
             return True
     return False

@@ -76,13 +76,13 @@ def _rise(u: np.ndarray, start: int, end: int) -> tuple[np.ndarray, np.ndarray]:
     return level, slope
 
 
-def local_drop(param, per_limit: np.ndarray, orders: np.ndarray, floor: float = 0.0,
-               flank: int | None = None) -> tuple[np.ndarray, np.ndarray] | None:
+def local_drop(param, per_limit: np.ndarray, orders: np.ndarray,
+               floor: float = 0.0) -> tuple[np.ndarray, np.ndarray] | None:
     """``(sigma, sigma')`` at the nodes of ``param``'s grid for the cells' excesses
     ``per_limit``, or None if no cell needs a drop in ``l`` above ``floor`` (the cells below
     it are left to the uniform slow-down) or a ratio is not finite.  Rest to rest only (the outer node of each end's
     rest ramp keeps its fixed unknowns)."""
-    flank = FLANK_CELLS if flank is None else flank
+    flank = FLANK_CELLS
     depth = depth_per_cell(per_limit, orders)
     if not np.isfinite(depth).all():  # (a ratio that is not finite: no drop removes it)
         return None
